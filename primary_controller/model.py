@@ -1,0 +1,151 @@
+"""The frozen description of a serial chain that every algorithm reads (model/data split).
+
+Pure numpy. Build one with `ChainModel.build(...)` (or from URDF with `urdf_model.load_chain`);
+it is immutable afterwards, and all algorithms are pure functions of (model, state).
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class ModelError(ValueError):
+    """An invalid robot description; the message names the element and the value."""
+
+
+def _frozen(a, shape=None):
+    a = np.array(a, dtype=float)
+    if shape is not None:
+        a = a.reshape(shape)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class ChainModel:
+    """A serial chain of n moving links after fixed joints were folded into their parents.
+
+    Per joint i (0-based; link i is its child): `joint_origins[i]` (4, 4) places joint i in link
+    i-1 (the base for i = 0), `axes[i]` the unit axis u_i in the joint frame, `sigma[i]` 0 for a
+    rotation joint and 1 for a translation joint (eq. (6)). Per link: `masses` (kg), `coms` (m, in
+    the link frame) and `inertias` (kg m^2, about the centre of mass, link-frame axes), payload and
+    fixed children included. `motor_inertias` (kg m^2) add to A_ii (rotor model of eq. (20), (22)).
+    `gravity` (m/s^2, base frame). Limits: `lower`, `upper` (rad or m), `velocity`, `effort`
+    (+inf where absent).
+    """
+
+    name: str
+    base_link: str
+    tip_link: str
+    joint_names: tuple
+    link_names: tuple
+    joint_origins: np.ndarray
+    axes: np.ndarray
+    sigma: np.ndarray
+    masses: np.ndarray
+    coms: np.ndarray
+    inertias: np.ndarray
+    tip_offset: np.ndarray
+    motor_inertias: np.ndarray
+    gravity: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    description: str = ''
+    ancestor_mask: np.ndarray = field(init=False, repr=False)
+    strict_ancestor_mask: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        n = len(self.joint_names)
+        for key, shape in (('joint_origins', (n, 4, 4)), ('axes', (n, 3)), ('sigma', (n,)),
+                           ('masses', (n,)), ('coms', (n, 3)), ('inertias', (n, 3, 3)),
+                           ('tip_offset', (4, 4)), ('motor_inertias', (n,)), ('gravity', (3,)),
+                           ('lower', (n,)), ('upper', (n,)), ('velocity', (n,)),
+                           ('effort', (n,))):
+            value = np.asarray(getattr(self, key), dtype=float)
+            if value.shape != shape:
+                raise ModelError(f'{key}: expected shape {shape}, got {value.shape}')
+            object.__setattr__(self, key, _frozen(value))
+        if n == 0:
+            raise ModelError('chain: no moving joint between base and tip')
+        # ancestor_mask[l, j] = 1 when joint j moves link l (j <= l in a serial chain).
+        object.__setattr__(self, 'ancestor_mask', _frozen(np.tril(np.ones((n, n)))))
+        object.__setattr__(self, 'strict_ancestor_mask', _frozen(np.tril(np.ones((n, n)), -1)))
+        self._validate()
+
+    @property
+    def n(self):
+        """Return the number of joints n."""
+        return len(self.joint_names)
+
+    @property
+    def n_pairs(self):
+        """Return n(n-1)/2, the length of P, eq. (10)."""
+        return self.n * (self.n - 1) // 2
+
+    def _validate(self):
+        for i, name in enumerate(self.joint_names):
+            norm = np.linalg.norm(self.axes[i])
+            if not abs(norm - 1.0) < 1e-9:
+                raise ModelError(f'joint {name!r}: axis must be a unit vector, got {self.axes[i]}')
+            if self.sigma[i] not in (0.0, 1.0):
+                raise ModelError(f'joint {name!r}: sigma must be 0 or 1, got {self.sigma[i]}')
+            if self.lower[i] > self.upper[i]:
+                raise ModelError(f'joint {name!r}: limit lower={self.lower[i]} > '
+                                 f'upper={self.upper[i]}')
+            for key in ('velocity', 'effort'):
+                if not getattr(self, key)[i] > 0.0:
+                    raise ModelError(f'joint {name!r}: limit {key} must be > 0, '
+                                     f'got {getattr(self, key)[i]}')
+        for i, name in enumerate(self.link_names):
+            if not np.isfinite(self.masses[i]) or self.masses[i] < 0.0:
+                raise ModelError(f'link {name!r}: mass must be >= 0, got {self.masses[i]}')
+            check_inertia(f'link {name!r}', self.inertias[i])
+        for i, name in enumerate(self.joint_names):
+            if not np.isfinite(self.motor_inertias[i]) or self.motor_inertias[i] < 0.0:
+                raise ModelError(f'motor_inertias[{i}] (joint {name!r}): must be >= 0, '
+                                 f'got {self.motor_inertias[i]}')
+        if not np.all(np.isfinite(self.gravity)):
+            raise ModelError(f'gravity: must be finite, got {list(self.gravity)}')
+        for key in ('joint_origins', 'axes', 'coms', 'tip_offset'):
+            if not np.all(np.isfinite(getattr(self, key))):
+                raise ModelError(f'{key}: non-finite value')
+
+    def with_extras(self, motor_inertias=None, gravity=None):
+        """Return a copy with other motor inertias (n,) and/or gravity (3,)."""
+        kwargs = {k: getattr(self, k) for k in self.__dataclass_fields__
+                  if self.__dataclass_fields__[k].init}
+        if motor_inertias is not None:
+            motor_inertias = np.asarray(motor_inertias, dtype=float)
+            if motor_inertias.shape != (self.n,):
+                raise ModelError(f'motor_inertias: expected {self.n} values (one per joint '
+                                 f'{list(self.joint_names)}), got {motor_inertias.size}: '
+                                 f'{motor_inertias.tolist()}')
+            kwargs['motor_inertias'] = motor_inertias
+        if gravity is not None:
+            gravity = np.asarray(gravity, dtype=float)
+            if gravity.shape != (3,):
+                raise ModelError(f'gravity: expected 3 values (m/s^2), got {gravity.size}: '
+                                 f'{gravity.tolist()}')
+            kwargs['gravity'] = gravity
+        return ChainModel(**kwargs)
+
+
+def check_inertia(where, inertia, definite=False):
+    """Raise ModelError unless inertia (3, 3) is a physical inertia tensor (definite: PD)."""
+    inertia = np.asarray(inertia, dtype=float)
+    if not np.all(np.isfinite(inertia)):
+        raise ModelError(f'{where}: inertia has non-finite values {inertia.tolist()}')
+    if not np.allclose(inertia, inertia.T, atol=1e-12):
+        raise ModelError(f'{where}: inertia is not symmetric: {inertia.tolist()}')
+    eig = np.linalg.eigvalsh(inertia)
+    scale = max(1e-12, float(np.max(np.abs(eig))))
+    if eig[0] < -1e-12 * scale:
+        raise ModelError(f'{where}: inertia is not positive semi-definite, eigenvalues '
+                         f'{eig.tolist()}')
+    if definite and not eig[0] > 0.0:
+        raise ModelError(f'{where}: inertia is not positive definite, eigenvalues {eig.tolist()}')
+    # Triangle inequality of principal moments: a physical body satisfies I_a <= I_b + I_c.
+    if eig[2] > eig[0] + eig[1] + 1e-9 * scale:
+        raise ModelError(f'{where}: principal moments {eig.tolist()} violate the triangle '
+                         'inequality I_max <= I_a + I_b of a physical body')

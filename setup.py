@@ -1,0 +1,34 @@
+"""ament_python set-up of primary_controller (executables go to lib/primary_controller)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'primary_controller'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml', 'README.md']),
+        ('share/' + package_name + '/config', sorted(glob('config/*'))),
+    ],
+    install_requires=['setuptools', 'numpy'],
+    zip_safe=True,
+    maintainer='primary_controller maintainers',
+    maintainer_email='maintainers@primary-controller.example.org',
+    description='Primary-controller torques of serial robot arms (Badoiu), streamed over ROS 2.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'controller_node = primary_controller.controller_node:main',
+            'plan_trajectory = primary_controller.plan_client:main',
+            'recorder_node = primary_controller.recorder_node:main',
+            'recover = primary_controller.mcap_recover:main',
+            'compare_run = primary_controller.compare_run:main',
+            'paper_demo = primary_controller.paper_summary:main',
+        ],
+    },
+)

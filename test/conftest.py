@@ -1,0 +1,18 @@
+"""Test-session set-up: DDS stays on this machine, in a domain of its own, before rclpy starts."""
+import os
+import sys
+from pathlib import Path
+
+# Discovery on localhost only (Fast DDS multicasts on every interface otherwise), and a domain id
+# chosen per pytest session so that concurrent sessions on one machine do not see each other.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = os.environ.get('PC_TEST_DOMAIN_ID', str(os.getpid() % 90 + 10))
+os.environ.pop('ROS_STATIC_PEERS', None)
+
+# ament_index look-ups (installed message definitions, our share directory) need the venv prefix.
+_prefix = sys.prefix
+_paths = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+if _prefix not in _paths:
+    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join([_prefix] + _paths)
+
+REPO = Path(__file__).resolve().parents[1]
