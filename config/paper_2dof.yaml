@@ -1,0 +1,31 @@
+# Parameters of the primary_controller node for the paper's 2-DOF arm (Badoiu, fig. 2).
+# This file is the node's default when no --params-file is given; every key is declared, with
+# its description and range, in primary_controller/controller_node.py (PARAMETERS), one to one.
+primary_controller:
+  ros__parameters:
+    # URDF text of the robot; when non-empty it wins over robot_description_file. (read-only)
+    robot_description: ''
+    # Path of a URDF file; '' means the installed share/primary_controller/config/paper_2dof.urdf.
+    robot_description_file: ''
+    # First and last link of the serial chain in the URDF. (read-only)
+    base_link: base_link
+    tip_link: payload
+    # Rotor inertia of each joint's motor, kg m^2, one per moving joint (eq. (20), (22): motor i
+    # adds I_mi to A_ii). [] means zeros. Paper: I_m1 = 1.8e-2, I_m2 = 4.7605e-2. (read-only)
+    motor_inertias: [1.8e-2, 4.7605e-2]
+    # Gravity in the base frame, m/s^2. The paper's arm moves in the horizontal plane: G = 0.
+    gravity: [0.0, 0.0, 0.0]
+    # Rate of the joint_states / dynamics stream and of the planned samples, Hz. (read-only)
+    rate_hz: 1000.0
+    # Configuration at start-up and after ~/reset, rad or m; [0, pi/2] puts O_s at (0.5, 0.3) m.
+    initial_positions: [0.0, 1.5707963267948966]
+    # Largest distance between a request's start and the current end-effector position, m
+    # (and rad for the orientation of chains with 6+ joints).
+    start_tolerance: 0.001
+    # Longest accepted trajectory, s.
+    max_duration: 600.0
+    # Smallest singular value of the task Jacobian allowed along a path (m/rad).
+    singularity_threshold: 0.001
+    # Earliest start of a "start now" request after its plan is computed, s (so that the
+    # response reaches the caller before the motion starts).
+    start_delay: 0.01

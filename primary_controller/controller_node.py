@@ -1,0 +1,547 @@
+"""The primary_controller node: ~/plan_trajectory service and the fixed-rate effort stream.
+
+Thin shell over the pure core (urdf_model, planner): it turns messages into arrays and back and
+owns parameters, timing and I/O. Interfaces: docs/interfaces.md and the README.
+"""
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+import yaml
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .cdr_stream import FixedLayout
+from .inverse_geometry import structural_rank, task_dim
+from .model import ModelError
+from .paths import config_file
+from .planner import holding_torque, plan_line, PlannerSettings, PlanRejected, tip_pose
+from .urdf_model import load_chain
+
+NODE_NAME = 'primary_controller'
+DEFAULTS_FILE = 'paper_2dof.yaml'
+
+
+def _range(lo, hi):
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+# Every parameter, in one place: name -> descriptor. Defaults come from config/paper_2dof.yaml.
+PARAMETERS = {
+    'robot_description': ParameterDescriptor(
+        description='URDF text of the robot; wins over robot_description_file when non-empty',
+        read_only=True),
+    'robot_description_file': ParameterDescriptor(
+        description="URDF file path; '' = the installed config/paper_2dof.urdf", read_only=True),
+    'base_link': ParameterDescriptor(description='first link of the chain', read_only=True),
+    'tip_link': ParameterDescriptor(description='end-effector link of the chain',
+                                    read_only=True),
+    'motor_inertias': ParameterDescriptor(
+        description='rotor inertia per joint, kg m^2, added to A_ii (eq. (20), (22)); [] = 0',
+        read_only=True),
+    'gravity': ParameterDescriptor(description='gravity in the base frame, m/s^2 (3 values)',
+                                   read_only=True),
+    'rate_hz': ParameterDescriptor(description='stream and sample rate, Hz',
+                                   floating_point_range=_range(1.0, 10000.0), read_only=True),
+    'initial_positions': ParameterDescriptor(
+        description='configuration at start-up and after ~/reset, rad or m (one per joint)',
+        read_only=True),
+    'start_tolerance': ParameterDescriptor(
+        description='allowed distance of a request start from the current pose, m (rad)',
+        floating_point_range=_range(1e-9, 1.0)),
+    'max_duration': ParameterDescriptor(description='longest accepted trajectory, s',
+                                        floating_point_range=_range(0.001, 86400.0)),
+    'singularity_threshold': ParameterDescriptor(
+        description='smallest singular value of the task Jacobian allowed on a path',
+        floating_point_range=_range(0.0, 1.0)),
+    'start_delay': ParameterDescriptor(
+        description='lead time of a "start now" motion after its plan is computed, s',
+        floating_point_range=_range(0.0, 10.0)),
+}
+
+
+class ConfigError(ValueError):
+    """A bad parameter value; the message names the parameter and the value."""
+
+
+def default_parameters():
+    """Return the default parameter values: the ros__parameters of config/paper_2dof.yaml."""
+    with open(config_file(DEFAULTS_FILE), encoding='utf-8') as f:
+        return yaml.safe_load(f)[NODE_NAME]['ros__parameters']
+
+
+@dataclass(frozen=True)
+class Config:
+    """Validated start-up configuration of the node."""
+
+    model: object
+    rate_hz: float
+    initial_positions: np.ndarray
+    urdf: str
+
+
+def _float_list(name, value, count=None):
+    try:
+        arr = np.array([float(v) for v in value], dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f'parameter {name}={value!r}: expected a list of numbers') from None
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f'parameter {name}={list(value)!r}: values must be finite')
+    if count is not None and arr.size != count:
+        raise ConfigError(f'parameter {name}={list(value)!r}: expected {count} values')
+    return arr
+
+
+def load_config(get):
+    """Return the `Config` from a parameter getter get(name) -> value, or raise ConfigError."""
+    urdf = get('robot_description')
+    source = 'robot_description'
+    if not urdf:
+        path = get('robot_description_file') or str(config_file('paper_2dof.urdf'))
+        source = f'robot_description_file={path!r}'
+        try:
+            with open(path, encoding='utf-8') as f:
+                urdf = f.read()
+        except OSError as exc:
+            raise ConfigError(f'parameter robot_description_file={path!r}: cannot read '
+                              f'({exc.strerror})') from None
+    rate = float(get('rate_hz'))
+    if not (math.isfinite(rate) and 1.0 <= rate <= 10000.0):
+        raise ConfigError(f'parameter rate_hz={rate!r}: must be in [1, 10000] Hz')
+    motor = _float_list('motor_inertias', get('motor_inertias') or [])
+    gravity = _float_list('gravity', get('gravity'), 3)
+    try:
+        model = load_chain(urdf, get('base_link'), get('tip_link'),
+                           motor if motor.size else None, gravity)
+    except ModelError as exc:
+        text = str(exc)
+        for key in ('base_link', 'tip_link'):
+            if text.startswith(key + ':'):
+                raise ConfigError(f'parameter {key}={get(key)!r}: {text[len(key) + 2:]}') from None
+        if text.startswith('motor_inertias:'):
+            raise ConfigError(f'parameter motor_inertias={list(motor)!r}: '
+                              f'{text[len("motor_inertias: "):]}') from None
+        raise ConfigError(f'{source}: {text}') from None
+    q0 = _float_list('initial_positions', get('initial_positions'))
+    if q0.size != model.n:
+        raise ConfigError(f'parameter initial_positions={q0.tolist()!r}: expected {model.n} '
+                          f'values (joints {list(model.joint_names)})')
+    outside = (q0 < model.lower) | (q0 > model.upper)
+    if np.any(outside):
+        j = int(np.argmax(outside))
+        raise ConfigError(f'parameter initial_positions={q0.tolist()!r}: joint '
+                          f'{model.joint_names[j]!r} = {q0[j]:.6g} is outside its limits '
+                          f'[{model.lower[j]:.6g}, {model.upper[j]:.6g}]')
+    for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay'):
+        value = get(key)
+        if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise ConfigError(f'parameter {key}={value!r}: must be a finite number >= 0')
+    return Config(model, rate, q0, urdf)
+
+
+def _fmt_time(ns):
+    """Return ns as 'seconds.nanoseconds' without rounding."""
+    return f'{int(ns) // 10 ** 9}.{int(ns) % 10 ** 9:09d}'
+
+
+def _stamp_ns(stamp):
+    return int(stamp.sec) * 10 ** 9 + int(stamp.nanosec)
+
+
+def _time_msg(ns):
+    return Time(sec=int(ns // 10 ** 9), nanosec=int(ns % 10 ** 9))
+
+
+def _quat_to_matrix(q):
+    x, y, z, w = q.x, q.y, q.z, q.w
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if not norm > 0.0 or not math.isfinite(norm):
+        raise PlanRejected(f'orientation quaternion ({x}, {y}, {z}, {w}) is not a rotation')
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _matrix_to_quat(R):
+    """Return (N, 4) quaternions x, y, z, w of rotation matrices (N, 3, 3)."""
+    R = np.asarray(R)
+    w = np.sqrt(np.maximum(0.0, 1.0 + R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2])) / 2.0
+    x = np.sqrt(np.maximum(0.0, 1.0 + R[:, 0, 0] - R[:, 1, 1] - R[:, 2, 2])) / 2.0
+    y = np.sqrt(np.maximum(0.0, 1.0 - R[:, 0, 0] + R[:, 1, 1] - R[:, 2, 2])) / 2.0
+    z = np.sqrt(np.maximum(0.0, 1.0 - R[:, 0, 0] - R[:, 1, 1] + R[:, 2, 2])) / 2.0
+    x = np.copysign(x, R[:, 2, 1] - R[:, 1, 2])
+    y = np.copysign(y, R[:, 0, 2] - R[:, 2, 0])
+    z = np.copysign(z, R[:, 1, 0] - R[:, 0, 1])
+    return np.stack([x, y, z, w], axis=1)
+
+
+class Stream:
+    """What the tick loop publishes: serialized samples on the grid anchor + k / rate."""
+
+    def __init__(self, joint_rows, dyn_rows, anchor_ns, q_end, end_ns=None):
+        self.joint_rows = joint_rows   # (K, L) uint8
+        self.dyn_rows = dyn_rows
+        self.anchor_ns = anchor_ns
+        self.q_end = q_end
+        self.end_ns = end_ns           # None for an idle (hold) stream
+
+
+class PrimaryController(Node):
+    """ROS shell: parameters, the plan service, the tick loop and diagnostics."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        defaults = default_parameters()
+        for name, descriptor in PARAMETERS.items():
+            self.declare_parameter(name, defaults[name], descriptor)
+        self.config = load_config(lambda name: self.get_parameter(name).value)
+        self.model = self.config.model
+        self.rate_hz = self.config.rate_hz
+        self.rank = structural_rank(self.model)
+        self.six = task_dim(self.model) == 6
+        n = self.model.n
+        names = list(self.model.joint_names)
+        base = self.model.base_link
+
+        def joint_state(values, times):
+            msg = JointState(name=names, position=values[:n], velocity=values[n:2 * n],
+                             effort=values[2 * n:3 * n])
+            msg.header.stamp = Time(sec=times[0][0], nanosec=times[0][1])
+            return msg
+
+        def dynamics(values, times):
+            msg = JointTrajectory(joint_names=names)
+            msg.header.stamp = Time(sec=times[0][0], nanosec=times[0][1])
+            msg.header.frame_id = base
+            rel = Duration(sec=times[1][0], nanosec=times[1][1])
+            state = JointTrajectoryPoint(positions=values[:n], velocities=values[n:2 * n],
+                                         accelerations=values[2 * n:3 * n],
+                                         effort=values[3 * n:4 * n], time_from_start=rel)
+            terms = [JointTrajectoryPoint(effort=values[(4 + i) * n:(5 + i) * n],
+                                          time_from_start=rel) for i in range(4)]
+            msg.points = [state] + terms
+            return msg
+
+        self.joint_layout = FixedLayout(joint_state, 3 * n, 1)
+        self.dyn_layout = FixedLayout(dynamics, 8 * n, 2)
+
+        stream_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE,
+                                history=HistoryPolicy.KEEP_LAST)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             history=HistoryPolicy.KEEP_LAST)
+        self.pub_joints = self.create_publisher(JointState, 'joint_states', stream_qos)
+        self.pub_dyn = self.create_publisher(JointTrajectory, '~/dynamics', stream_qos)
+        self.pub_description = self.create_publisher(String, 'robot_description', latched)
+        self.pub_path = self.create_publisher(Path, '~/planned_path', latched)
+        self.pub_diag = self.create_publisher(
+            DiagnosticArray, '/diagnostics',
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_description.publish(String(data=self.config.urdf))
+
+        self.lock = threading.Lock()
+        self.period_ns = 1e9 / self.rate_hz
+        self.stats = {'ticks': 0, 'late_ticks': 0, 'max_lateness_us': 0.0, 'accepted': 0,
+                      'rejected': 0}
+        self.q = self.config.initial_positions.copy()
+        now = self.get_clock().now().nanoseconds
+        self.stream = self._hold_stream(self.q, now + int(self.period_ns))
+        self.k = 0
+        self.pending = None
+        self.running = True
+        self.create_service(GetPlan, '~/plan_trajectory', self.on_plan)
+        self.create_service(Trigger, '~/reset', self.on_reset)
+        self.create_timer(1.0, self.publish_status)
+        self.thread = threading.Thread(target=self._tick_loop, name='tick_loop', daemon=True)
+        self.thread.start()
+        x, _ = tip_pose(self.model, self.q)
+        self.get_logger().info(
+            f'{self.model.name}: {n} joints {names}, {base} -> {self.model.tip_link}, '
+            f'{self.rate_hz:g} Hz; end effector at ({x[0]:.6g}, {x[1]:.6g}, {x[2]:.6g}) m')
+
+    # ---------------------------------------------------------------- streaming
+    def _hold_stream(self, q, anchor_ns):
+        """Return an idle stream holding q: zero velocity, torque G(q), one row reused."""
+        n = self.model.n
+        G = holding_torque(self.model, q)
+        jvals = np.concatenate([q, np.zeros(n), G])[None]
+        dvals = np.concatenate([q, np.zeros(2 * n), G, np.zeros(3 * n), G])[None]
+        zero = np.zeros((1, 2), dtype=np.int64)
+        return Stream(self.joint_layout.encode(jvals, zero[:, :1]),
+                      self.dyn_layout.encode(dvals, zero), anchor_ns, q.copy())
+
+    def _tick_ns(self, stream, k):
+        return stream.anchor_ns + int(round(k * self.period_ns))
+
+    def _tick_loop(self):
+        """Publish one sample per tick against absolute deadlines (no drift, no skipped sample)."""
+        joint_pub, dyn_pub = self.pub_joints, self.pub_dyn
+        while self.running:
+            with self.lock:
+                stream, k, pending = self.stream, self.k, self.pending
+                deadline = self._tick_ns(stream, k)
+                if pending is not None and stream.end_ns is None and pending.anchor_ns <= deadline:
+                    # Idle and the plan's first sample is due before the next hold tick.
+                    stream, k, deadline = pending, 0, pending.anchor_ns
+                    self.stream, self.k, self.pending = pending, 0, None
+            wait = deadline - time.time_ns()
+            if wait > 0:
+                time.sleep(wait * 1e-9)
+            lateness = time.time_ns() - deadline
+            if stream.end_ns is None:
+                jrow, drow = stream.joint_rows[0].copy(), stream.dyn_rows[0].copy()
+                self._restamp(jrow, drow, deadline)
+            else:
+                jrow, drow = stream.joint_rows[k], stream.dyn_rows[k]
+            joint_pub.publish(jrow.tobytes())
+            dyn_pub.publish(drow.tobytes())
+            with self.lock:
+                self.stats['ticks'] += 1
+                if lateness > self.period_ns:
+                    self.stats['late_ticks'] += 1
+                self.stats['max_lateness_us'] = max(self.stats['max_lateness_us'],
+                                                    lateness * 1e-3)
+                if self.stream is stream:
+                    self.k = k + 1
+                    if stream.end_ns is not None and k + 1 >= len(stream.joint_rows):
+                        # Last planned sample sent: hold the final configuration on the grid.
+                        self.q = stream.q_end.copy()
+                        self.stream = self._hold_stream(self.q, stream.end_ns
+                                                        + int(round(self.period_ns)))
+                        self.k = 0
+
+    def _restamp(self, jrow, drow, stamp_ns):
+        sec = np.array([stamp_ns // 10 ** 9], '<i4').view(np.uint8)
+        nsec = np.array([stamp_ns % 10 ** 9], '<u4').view(np.uint8)
+        for layout, row in ((self.joint_layout, jrow), (self.dyn_layout, drow)):
+            so, no = layout.time_offsets[0]
+            for off in so:
+                row[off:off + 4] = sec
+            for off in no:
+                row[off:off + 4] = nsec
+
+    # ---------------------------------------------------------------- service
+    def on_plan(self, request, response):
+        """Handle ~/plan_trajectory (nav_msgs/srv/GetPlan); see the README for the contract."""
+        try:
+            plan, t_start, notes = self._plan(request)
+        except PlanRejected as exc:
+            self._reject(str(exc))
+            response.plan = Path()
+            return response
+        n = len(plan.t)
+        stamps = t_start + np.round(np.arange(n) * self.period_ns).astype(np.int64)
+        T = plan.terms
+        jvals = np.concatenate([plan.q, plan.dq, T.Q], axis=1)
+        dvals = np.concatenate([plan.q, plan.dq, plan.ddq, T.Q, T.inertial, T.coriolis,
+                                T.centrifugal, T.gravity], axis=1)
+        rel = stamps - t_start
+        stream = Stream(self.joint_layout.encode(jvals, stamps[:, None]),
+                        self.dyn_layout.encode(dvals, np.stack([stamps, rel], axis=1)),
+                        t_start, plan.q[-1].copy(), int(stamps[-1]))
+        path = self._path_message(plan, stamps)
+        with self.lock:
+            busy = self._busy_reason_locked()
+            if busy:
+                stream = None
+            else:
+                self.pending = stream
+                self.stats['accepted'] += 1
+        if stream is None:
+            self._reject(busy)
+            response.plan = Path()
+            return response
+        self.pub_path.publish(path)
+        response.plan = path
+        peak = np.max(np.abs(T.Q), axis=0)
+        self.get_logger().info(
+            f'accepted: {n} samples at {self.rate_hz:g} Hz, {plan.duration:.6g} s from '
+            f't_start = {_fmt_time(t_start)} s (ROS time); peak |Q| = '
+            + ', '.join(f'{name} {p:.6g}' for name, p in zip(self.model.joint_names, peak))
+            + ''.join(f'; {note}' for note in notes))
+        return response
+
+    def _plan(self, request):
+        base = self.model.base_link
+        for which, pose in (('start', request.start), ('goal', request.goal)):
+            frame = pose.header.frame_id
+            if frame not in ('', base):
+                raise PlanRejected(f'wrong frame: {which}.header.frame_id is {frame!r}; '
+                                   f'use {base!r} (or empty)')
+        start_ns = _stamp_ns(request.start.header.stamp)
+        goal_ns = _stamp_ns(request.goal.header.stamp)
+        duration = (goal_ns - start_ns) * 1e-9
+        now = self.get_clock().now().nanoseconds
+        if start_ns != 0 and start_ns <= now:
+            raise PlanRejected(f'start in the past: start.header.stamp = {_fmt_time(start_ns)} s '
+                               f'is {(now - start_ns) / 1e9:.6g} s before now '
+                               f'({_fmt_time(now)} s, ROS time)')
+        if not duration > 0.0:
+            raise PlanRejected(f'duration must be > 0 s: goal.header.stamp - start.header.stamp '
+                               f'= {duration:.9g} s')
+        p0 = request.start.pose.position
+        p1 = request.goal.pose.position
+        start = np.array([p0.x, p0.y, p0.z])
+        goal = np.array([p1.x, p1.y, p1.z])
+        with self.lock:
+            busy = self._busy_reason_locked()
+            q_now = self.stream.q_end.copy() if self.stream.end_ns is None else None
+        if busy:
+            raise PlanRejected(busy)
+        R0 = R1 = None
+        if self.six:
+            R0 = _quat_to_matrix(request.start.pose.orientation)
+            R1 = _quat_to_matrix(request.goal.pose.orientation)
+        p = self.get_parameter
+        settings = PlannerSettings(
+            rate_hz=self.rate_hz, start_tolerance=p('start_tolerance').value,
+            max_duration=p('max_duration').value,
+            singularity_threshold=p('singularity_threshold').value)
+        plan = plan_line(self.model, q_now, start, goal, duration, settings, R0, R1, self.rank)
+        now = self.get_clock().now().nanoseconds
+        if start_ns == 0:
+            lead = now + int(p('start_delay').value * 1e9)
+            with self.lock:
+                s, k = self.stream, self.k
+                t = self._tick_ns(s, k)
+                while t < lead:
+                    k += 1
+                    t = self._tick_ns(s, k)
+            start_ns = t
+        elif start_ns <= now:
+            raise PlanRejected(f'start in the past: planning finished at {_fmt_time(now)} s, '
+                               f'after the requested start {_fmt_time(start_ns)} s')
+        return plan, start_ns, plan.notes
+
+    def _busy_reason_locked(self):
+        active = self.pending if self.pending is not None else (
+            self.stream if self.stream.end_ns is not None else None)
+        if active is None:
+            return ''
+        return (f'busy with another trajectory until {_fmt_time(active.end_ns)} s (ROS time, '
+                f'its last sample)')
+
+    def _path_message(self, plan, stamps):
+        base = self.model.base_link
+        quat = _matrix_to_quat(plan.R)
+        msg = Path()
+        msg.header.frame_id = base
+        msg.header.stamp = _time_msg(int(stamps[0]))
+        poses = []
+        for k in range(len(stamps)):
+            ps = PoseStamped()
+            ps.header.frame_id = base
+            ps.header.stamp = _time_msg(int(stamps[k]))
+            pos = ps.pose.position
+            pos.x, pos.y, pos.z = (float(v) for v in plan.x[k])
+            ori = ps.pose.orientation
+            ori.x, ori.y, ori.z, ori.w = (float(v) for v in quat[k])
+            poses.append(ps)
+        msg.poses = poses
+        return msg
+
+    def _reject(self, reason):
+        self.get_logger().error(f'rejected: {reason}')
+        with self.lock:
+            self.stats['rejected'] += 1
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
+                                  name=f'{NODE_NAME}: plan_trajectory', message=reason,
+                                  hardware_id=self.model.name)
+        self.pub_diag.publish(DiagnosticArray(header=self._header_now(), status=[status]))
+
+    def _header_now(self):
+        msg = DiagnosticArray().header
+        msg.stamp = self.get_clock().now().to_msg()
+        return msg
+
+    def on_reset(self, request, response):
+        """Handle ~/reset (std_srvs/srv/Trigger): when idle, hold initial_positions."""
+        with self.lock:
+            busy = self._busy_reason_locked()
+            if not busy:
+                self.q = self.config.initial_positions.copy()
+                t = self._tick_ns(self.stream, self.k)
+                self.stream = self._hold_stream(self.q, t)
+                self.k = 0
+        response.success = not busy
+        response.message = busy or f'holding initial_positions {self.q.tolist()}'
+        (self.get_logger().warn if busy else self.get_logger().info)(
+            f'reset: {response.message}')
+        return response
+
+    def publish_status(self):
+        """Publish the 1 Hz controller status on /diagnostics."""
+        with self.lock:
+            stats = dict(self.stats)
+            moving = self.stream.end_ns is not None or self.pending is not None
+            active = self.pending or self.stream
+            q = self.stream.q_end
+        if moving:
+            message = f'moving until {_fmt_time(active.end_ns)} s'
+        else:
+            message = 'idle, holding ' + ', '.join(f'{v:.6g}' for v in q)
+        values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
+                  for k, v in stats.items()]
+        values.append(KeyValue(key='rate_hz', value=f'{self.rate_hz:g}'))
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f'{NODE_NAME}: controller',
+                                  message=message, hardware_id=self.model.name, values=values)
+        self.pub_diag.publish(DiagnosticArray(header=self._header_now(), status=[status]))
+
+    def stop(self):
+        """Stop the tick loop and wait for it."""
+        self.running = False
+        if self.thread.is_alive():
+            self.thread.join(timeout=2.0)
+
+
+def main(args=None):
+    """Run the node: `ros2 run primary_controller controller_node [--ros-args ...]`."""
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # malformed --ros-args or params file: say so, no traceback
+        print(f'[{NODE_NAME}] cannot start: {exc}', file=sys.stderr)
+        return 2
+    node = None
+    try:
+        node = PrimaryController()
+        executor = MultiThreadedExecutor(num_threads=2)
+        executor.add_node(node)
+        executor.spin()
+    except ConfigError as exc:
+        print(f'[{NODE_NAME}] bad parameter: {exc}', file=sys.stderr)
+        return 2
+    except (rclpy.exceptions.ParameterException, rclpy.exceptions.InvalidParameterTypeException,
+            rclpy.exceptions.InvalidParameterValueException) as exc:
+        print(f'[{NODE_NAME}] bad parameter: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
