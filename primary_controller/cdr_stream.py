@@ -50,14 +50,21 @@ class FixedLayout:
         for i, off in enumerate(self.value_offsets):
             buf[:, off:off + 8] = vb[:, i]
         times_ns = np.asarray(times_ns, dtype=np.int64).reshape(N, -1)
-        for k, (so, no) in enumerate(self.time_offsets):
-            sec = (times_ns[:, k] // 10 ** 9).astype('<i4').view(np.uint8).reshape(N, 4)
-            nsec = (times_ns[:, k] % 10 ** 9).astype('<u4').view(np.uint8).reshape(N, 4)
-            for off in so:
-                buf[:, off:off + 4] = sec
-            for off in no:
-                buf[:, off:off + 4] = nsec
+        for k in range(len(self.time_offsets)):
+            self.set_times(buf, times_ns[:, k], k)
         return buf
+
+    def set_times(self, buf, times_ns, group=0):
+        """Write times_ns (N,) ns into time group `group` of the serialized rows buf (N, L)."""
+        times_ns = np.asarray(times_ns, dtype=np.int64).reshape(-1)
+        N = len(times_ns)
+        so, no = self.time_offsets[group]
+        sec = (times_ns // 10 ** 9).astype('<i4').view(np.uint8).reshape(N, 4)
+        nsec = (times_ns % 10 ** 9).astype('<u4').view(np.uint8).reshape(N, 4)
+        for off in so:
+            buf[:, off:off + 4] = sec
+        for off in no:
+            buf[:, off:off + 4] = nsec
 
 
 def _zero_padding(template, blob, make_message, sentinels, marks):

@@ -312,8 +312,13 @@ class PrimaryController(Node):
                 self._restamp(jrow, drow, deadline)
             else:
                 jrow, drow = stream.joint_rows[k], stream.dyn_rows[k]
-            joint_pub.publish(jrow.tobytes())
-            dyn_pub.publish(drow.tobytes())
+            try:
+                joint_pub.publish(jrow.tobytes())
+                dyn_pub.publish(drow.tobytes())
+            except Exception:   # the context was shut down under us (Ctrl-C): stop quietly
+                if self.context.ok():
+                    raise
+                return
             with self.lock:
                 self.stats['ticks'] += 1
                 if lateness > self.period_ns:
@@ -343,42 +348,66 @@ class PrimaryController(Node):
     def on_plan(self, request, response):
         """Handle ~/plan_trajectory (nav_msgs/srv/GetPlan); see the README for the contract."""
         try:
-            plan, t_start, notes = self._plan(request)
+            plan, requested_start = self._plan(request)
+            stream = self._prepare_stream(plan)
+            with self.lock:
+                t_start = self._hand_over(stream, requested_start)
         except PlanRejected as exc:
             self._reject(str(exc))
             response.plan = Path()
             return response
-        n = len(plan.t)
-        stamps = t_start + np.round(np.arange(n) * self.period_ns).astype(np.int64)
+        stamps = t_start + self._offsets_ns(len(plan.t))
+        path = self._path_message(plan, stamps)
+        self.pub_path.publish(path)
+        response.plan = path
+        peak = np.max(np.abs(plan.terms.Q), axis=0)
+        self.get_logger().info(
+            f'accepted: {len(plan.t)} samples at {self.rate_hz:g} Hz, {plan.duration:.6g} s from '
+            f't_start = {_fmt_time(t_start)} s (ROS time); peak |Q| = '
+            + ', '.join(f'{name} {p:.6g}' for name, p in zip(self.model.joint_names, peak))
+            + ''.join(f'; {note}' for note in plan.notes))
+        return response
+
+    def _offsets_ns(self, n):
+        return np.round(np.arange(n) * self.period_ns).astype(np.int64)
+
+    def _prepare_stream(self, plan):
+        """Return the plan's serialized samples (stamps relative to its start until hand-over)."""
         T = plan.terms
+        rel = self._offsets_ns(len(plan.t))
         jvals = np.concatenate([plan.q, plan.dq, T.Q], axis=1)
         dvals = np.concatenate([plan.q, plan.dq, plan.ddq, T.Q, T.inertial, T.coriolis,
                                 T.centrifugal, T.gravity], axis=1)
-        rel = stamps - t_start
-        stream = Stream(self.joint_layout.encode(jvals, stamps[:, None]),
-                        self.dyn_layout.encode(dvals, np.stack([stamps, rel], axis=1)),
-                        t_start, plan.q[-1].copy(), int(stamps[-1]))
-        path = self._path_message(plan, stamps)
-        with self.lock:
-            busy = self._busy_reason_locked()
-            if busy:
-                stream = None
-            else:
-                self.pending = stream
-                self.stats['accepted'] += 1
-        if stream is None:
-            self._reject(busy)
-            response.plan = Path()
-            return response
-        self.pub_path.publish(path)
-        response.plan = path
-        peak = np.max(np.abs(T.Q), axis=0)
-        self.get_logger().info(
-            f'accepted: {n} samples at {self.rate_hz:g} Hz, {plan.duration:.6g} s from '
-            f't_start = {_fmt_time(t_start)} s (ROS time); peak |Q| = '
-            + ', '.join(f'{name} {p:.6g}' for name, p in zip(self.model.joint_names, peak))
-            + ''.join(f'; {note}' for note in notes))
-        return response
+        return Stream(self.joint_layout.encode(jvals, rel[:, None]),
+                      self.dyn_layout.encode(dvals, np.stack([rel, rel], axis=1)),
+                      0, plan.q[-1].copy(), int(rel[-1]))
+
+    def _hand_over(self, stream, requested_start):
+        """Stamp the stream at its start time and queue it for the tick loop (lock held)."""
+        busy = self._busy_reason_locked()
+        if busy:
+            raise PlanRejected(busy)
+        now = self.get_clock().now().nanoseconds
+        if requested_start == 0:
+            # Start now: the first tick of the hold grid after the lead time.
+            lead = now + int(self.get_parameter('start_delay').value * 1e9)
+            k = self.k
+            while self._tick_ns(self.stream, k) < lead:
+                k += 1
+            t_start = self._tick_ns(self.stream, k)
+        elif requested_start <= now:
+            raise PlanRejected(f'start in the past: planning finished at {_fmt_time(now)} s, '
+                               f'after the requested start {_fmt_time(requested_start)} s')
+        else:
+            t_start = requested_start
+        stamps = t_start + self._offsets_ns(len(stream.joint_rows))
+        self.joint_layout.set_times(stream.joint_rows, stamps, 0)
+        self.dyn_layout.set_times(stream.dyn_rows, stamps, 0)
+        stream.anchor_ns = t_start
+        stream.end_ns = int(stamps[-1])
+        self.pending = stream
+        self.stats['accepted'] += 1
+        return t_start
 
     def _plan(self, request):
         base = self.model.base_link
@@ -417,20 +446,7 @@ class PrimaryController(Node):
             max_duration=p('max_duration').value,
             singularity_threshold=p('singularity_threshold').value)
         plan = plan_line(self.model, q_now, start, goal, duration, settings, R0, R1, self.rank)
-        now = self.get_clock().now().nanoseconds
-        if start_ns == 0:
-            lead = now + int(p('start_delay').value * 1e9)
-            with self.lock:
-                s, k = self.stream, self.k
-                t = self._tick_ns(s, k)
-                while t < lead:
-                    k += 1
-                    t = self._tick_ns(s, k)
-            start_ns = t
-        elif start_ns <= now:
-            raise PlanRejected(f'start in the past: planning finished at {_fmt_time(now)} s, '
-                               f'after the requested start {_fmt_time(start_ns)} s')
-        return plan, start_ns, plan.notes
+        return plan, start_ns
 
     def _busy_reason_locked(self):
         active = self.pending if self.pending is not None else (
@@ -484,8 +500,11 @@ class PrimaryController(Node):
                 self.k = 0
         response.success = not busy
         response.message = busy or f'holding initial_positions {self.q.tolist()}'
-        (self.get_logger().warn if busy else self.get_logger().info)(
-            f'reset: {response.message}')
+        # rclpy ties a severity to a call site: one call per severity.
+        if busy:
+            self.get_logger().warning(f'reset refused: {response.message}')
+        else:
+            self.get_logger().info(f'reset: {response.message}')
         return response
 
     def publish_status(self):
@@ -515,6 +534,8 @@ class PrimaryController(Node):
 
 def main(args=None):
     """Run the node: `ros2 run primary_controller controller_node [--ros-args ...]`."""
+    # Hand the GIL to the tick thread quickly when it wakes up (default 5 ms).
+    sys.setswitchinterval(0.0005)
     try:
         rclpy.init(args=args)
     except Exception as exc:  # malformed --ros-args or params file: say so, no traceback

@@ -141,19 +141,7 @@ def joint_motion(model, path, q0, rank=None, fine_path=None):
     xdot, xddot = _task_rates(model, path)
     N = len(path.t)
     if rank >= model.n:
-        q = np.empty((N, model.n))
-        coarse = np.unique(np.r_[np.arange(0, N, 10), N - 1])
-        seed = q0
-        for k in coarse:
-            try:
-                seed = inverse_geometry(model, path.x[k:k + 1], seed,
-                                        None if R is None else R[k:k + 1])[0]
-            except Unreachable as exc:
-                raise Unreachable(str(exc), k, exc.residual) from None
-            q[k] = seed
-        for dim in range(model.n):
-            q[:, dim] = np.interp(np.arange(N), coarse, q[coarse, dim])
-        q = inverse_geometry(model, path.x, q, R)
+        q = _continuation(model, path, q0, R)
     else:
         if not np.all(np.isfinite(q0)):
             raise ValueError(f'joint_motion: q0 must be finite, got {q0.tolist()}')
@@ -171,6 +159,29 @@ def joint_motion(model, path, q0, rank=None, fine_path=None):
             q[k + 1] = q[k] + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     dq, ddq = joint_rates(model, q, xdot, xddot)
     return q, dq, ddq
+
+
+def _continuation(model, path, q0, R, spacing=64):
+    """Return q (N, n) on the branch of q0: a sequential pass over every spacing-th sample seeds
+    a vectorised solve of all samples; the spacing shrinks where a seed was too far off."""
+    N = len(path.t)
+    while True:
+        coarse = np.unique(np.r_[np.arange(0, N, spacing), N - 1])
+        seeds = np.empty((len(coarse), model.n))
+        seed = q0
+        for i, k in enumerate(coarse):
+            try:
+                seed = inverse_geometry(model, path.x[k:k + 1], seed,
+                                        None if R is None else R[k:k + 1])[0]
+            except Unreachable as exc:
+                raise Unreachable(str(exc), int(k), exc.residual) from None
+            seeds[i] = seed
+        guess = np.stack([np.interp(np.arange(N), coarse, seeds[:, j])
+                          for j in range(model.n)], axis=1)
+        q = inverse_geometry(model, path.x, guess, R)
+        if spacing == 1 or np.max(np.abs(q - guess)) < 0.1:
+            return q
+        spacing = max(1, spacing // 8)
 
 
 def _min_norm_rate(model, q, xdot):

@@ -1,0 +1,162 @@
+"""Test helpers: an rclpy context with an executor thread, a stream listener and a plan client.
+
+Imported by the node tests only (conftest.py has already pinned DDS to localhost and a domain).
+"""
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.srv import GetPlan
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from primary_controller.plan_client import build_request
+
+STREAM_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+BIN = Path(sys.executable).parent
+
+
+class Harness:
+    """One rclpy context; every node added gets an executor and a thread of its own.
+
+    The node under test runs on a MultiThreadedExecutor (as in its main()); listeners run on
+    a SingleThreadedExecutor of their own, so that the plan callback never delays them.
+    """
+
+    def __init__(self):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.spinning = []
+
+    def add(self, node, events=False):
+        if events:
+            executor = SingleThreadedExecutor(context=self.context)
+        else:
+            executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        executor.add_node(node)
+        thread = threading.Thread(target=self._spin, args=(executor,), daemon=True)
+        thread.start()
+        self.spinning.append((node, executor, thread))
+        return node
+
+    @staticmethod
+    def _spin(executor):
+        try:
+            executor.spin()
+        except Exception:   # the context is shutting down
+            pass
+
+    def close(self):
+        for node, executor, _ in self.spinning:
+            if hasattr(node, 'stop'):
+                node.stop()
+        for node, executor, thread in self.spinning:
+            executor.shutdown(timeout_sec=2.0)
+            thread.join(timeout=2.0)
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+class Listener:
+    """Subscribes raw to joint_states, dynamics and /diagnostics; decodes on demand."""
+
+    def __init__(self, harness, ns=''):
+        namespace = ns + '/primary_controller'
+        self.node = rclpy.create_node('test_listener', context=harness.context)
+        self.lock = threading.Lock()
+        self.joint_raw = []
+        self.dyn_raw = []
+        self.diag = []
+        self.node.create_subscription(JointState, ns + '/joint_states', self._on_joint, STREAM_QOS,
+                                      raw=True)
+        self.node.create_subscription(JointTrajectory, namespace + '/dynamics', self._on_dyn,
+                                      STREAM_QOS, raw=True)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
+                                      QoSProfile(depth=100,
+                                                 reliability=ReliabilityPolicy.RELIABLE))
+        self.plan_client = self.node.create_client(GetPlan, namespace + '/plan_trajectory')
+        self.reset_client = self.node.create_client(Trigger, namespace + '/reset')
+        harness.add(self.node, events=True)
+
+    def _on_joint(self, raw):
+        with self.lock:
+            self.joint_raw.append(raw)
+
+    def _on_dyn(self, raw):
+        with self.lock:
+            self.dyn_raw.append(raw)
+
+    def _on_diag(self, msg):
+        with self.lock:
+            self.diag.extend(msg.status)
+
+    def joint_states(self, start=0):
+        with self.lock:
+            raw = self.joint_raw[start:]
+        return [deserialize_message(r, JointState) for r in raw]
+
+    def dynamics(self, start=0):
+        with self.lock:
+            raw = self.dyn_raw[start:]
+        return [deserialize_message(r, JointTrajectory) for r in raw]
+
+    def count(self):
+        with self.lock:
+            return len(self.joint_raw)
+
+    def wait_for_stream(self, n=20, timeout=10.0):
+        deadline = time.monotonic() + timeout
+        start = self.count()
+        while self.count() < start + n:
+            if time.monotonic() > deadline:
+                raise AssertionError('no joint_states stream')
+            time.sleep(0.01)
+
+    def rejection_reasons(self):
+        with self.lock:
+            return [s.message for s in self.diag if s.name.endswith('plan_trajectory')]
+
+    def call(self, client, request, timeout=20.0):
+        assert client.wait_for_service(timeout_sec=timeout), 'service not available'
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise AssertionError('no service response')
+            time.sleep(0.002)
+        return future.result()
+
+    def plan(self, start, goal, duration, **kwargs):
+        return self.call(self.plan_client, build_request(start, goal, duration, **kwargs))
+
+    def reset(self):
+        return self.call(self.reset_client, Trigger.Request())
+
+    def wait_reason(self, before, timeout=5.0):
+        deadline = time.monotonic() + timeout
+        while len(self.rejection_reasons()) <= before:
+            if time.monotonic() > deadline:
+                raise AssertionError('no rejection status on /diagnostics')
+            time.sleep(0.01)
+        return self.rejection_reasons()[-1]
+
+
+def stamp_ns(stamp):
+    return stamp.sec * 10 ** 9 + stamp.nanosec
+
+
+def start_process(executable, *args, env=None):
+    """Start an installed console script of the venv (as ros2 run would) and return it."""
+    full_env = dict(os.environ)
+    full_env.update(env or {})
+    return subprocess.Popen([str(BIN / executable), *args], env=full_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
