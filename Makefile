@@ -30,7 +30,7 @@ test: $(STAMP) lint
 	$(VENV)/bin/pytest -q test
 
 demo: $(STAMP)
-	$(PY) scripts/demo.py
+	$(VENV)/bin/paper_demo
 
 bench: $(STAMP)
 	$(PY) scripts/bench.py

@@ -20,7 +20,6 @@ setup(
     maintainer_email='maintainers@primary-controller.example.org',
     description='Primary-controller torques of serial robot arms (Badoiu), streamed over ROS 2.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'controller_node = primary_controller.controller_node:main',

@@ -10,7 +10,7 @@ def share_directory():
         from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
         try:
             return Path(get_package_share_directory(PACKAGE))
-        except PackageNotFoundError:
+        except (PackageNotFoundError, OSError):   # not installed, or no AMENT_PREFIX_PATH
             pass
     except ImportError:
         pass

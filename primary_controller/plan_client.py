@@ -58,10 +58,12 @@ def main(argv=None):
     rclpy.init(args=['plan_trajectory'] + argv)
     node = rclpy.create_node('plan_trajectory_client')
     reasons = []
-    node.create_subscription(
-        DiagnosticArray, '/diagnostics',
-        lambda msg: reasons.extend(s.message for s in msg.status if s.name.endswith('plan_trajectory')),
-        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+
+    def on_diagnostics(msg):
+        reasons.extend(s.message for s in msg.status if s.name.endswith('plan_trajectory'))
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     try:
         client = node.create_client(GetPlan, args.service)
         if not client.wait_for_service(timeout_sec=args.timeout):
