@@ -154,6 +154,16 @@ def load_config(get):
     return Config(model, rate, q0, urdf)
 
 
+def model_parameters_yaml(model, rate_hz):
+    """Return the YAML of ~/model_parameters: the model data that is not in the URDF."""
+    return yaml.safe_dump({
+        'base_link': model.base_link, 'tip_link': model.tip_link,
+        'joint_names': list(model.joint_names),
+        'motor_inertias': [float(v) for v in model.motor_inertias],
+        'gravity': [float(v) for v in model.gravity], 'rate_hz': float(rate_hz)},
+        sort_keys=False)
+
+
 def _fmt_time(ns):
     """Return ns as 'seconds.nanoseconds' without rounding."""
     return f'{int(ns) // 10 ** 9}.{int(ns) % 10 ** 9:09d}'
@@ -257,6 +267,9 @@ class PrimaryController(Node):
             DiagnosticArray, '/diagnostics',
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.pub_description.publish(String(data=self.config.urdf))
+        # What the URDF cannot carry, so that a recording is self-contained (compare_run).
+        self.pub_model = self.create_publisher(String, '~/model_parameters', latched)
+        self.pub_model.publish(String(data=model_parameters_yaml(self.model, self.rate_hz)))
 
         self.lock = threading.Lock()
         self.period_ns = 1e9 / self.rate_hz
