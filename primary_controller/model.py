@@ -106,7 +106,7 @@ class ChainModel:
                 raise ModelError(f'motor_inertias[{i}] (joint {name!r}): must be >= 0, '
                                  f'got {self.motor_inertias[i]}')
         if not np.all(np.isfinite(self.gravity)):
-            raise ModelError(f'gravity: must be finite, got {list(self.gravity)}')
+            raise ModelError(f'gravity: must be finite, got {self.gravity.tolist()}')
         for key in ('joint_origins', 'axes', 'coms', 'tip_offset'):
             if not np.all(np.isfinite(getattr(self, key))):
                 raise ModelError(f'{key}: non-finite value')
@@ -141,11 +141,13 @@ def check_inertia(where, inertia, definite=False):
     eig = np.linalg.eigvalsh(inertia)
     scale = max(1e-12, float(np.max(np.abs(eig))))
     if eig[0] < -1e-12 * scale:
-        raise ModelError(f'{where}: inertia is not positive semi-definite, eigenvalues '
-                         f'{eig.tolist()}')
+        raise ModelError(f'{where}: inertia {inertia.tolist()} is not positive semi-definite, '
+                         f'eigenvalues {eig.tolist()}')
     if definite and not eig[0] > 0.0:
-        raise ModelError(f'{where}: inertia is not positive definite, eigenvalues {eig.tolist()}')
+        raise ModelError(f'{where}: inertia {inertia.tolist()} is not positive definite, '
+                         f'eigenvalues {eig.tolist()}')
     # Triangle inequality of principal moments: a physical body satisfies I_a <= I_b + I_c.
     if eig[2] > eig[0] + eig[1] + 1e-9 * scale:
-        raise ModelError(f'{where}: principal moments {eig.tolist()} violate the triangle '
-                         'inequality I_max <= I_a + I_b of a physical body')
+        raise ModelError(f'{where}: inertia {inertia.tolist()} has principal moments '
+                         f'{eig.tolist()} that violate the triangle inequality '
+                         'I_max <= I_a + I_b of a physical body')

@@ -50,8 +50,9 @@ def rotation_log(R):
     out = scale[:, None] * v
     near_pi = np.pi - theta < 1e-4
     for k in np.flatnonzero(near_pi):
-        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part.
-        B = (R[k] + np.eye(3)) / 2.0
+        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part,
+        # (R + R^T) / 2 = cos(theta) 1 + (1 - cos(theta)) a a^T (exact for every theta).
+        B = ((R[k] + R[k].T) / 2.0 - c[k] * np.eye(3)) / (1.0 - c[k])
         d = np.sqrt(np.clip(np.diag(B), 0.0, None))
         i = int(np.argmax(d))
         axis = B[i] / d[i]

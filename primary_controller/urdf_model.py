@@ -47,8 +47,8 @@ def _scalar(element, attr, where, required=True, default=None):
         value = float(text)
     except ValueError:
         raise ModelError(f'{where}: {attr}="{text}" is not a number') from None
-    if np.isnan(value):
-        raise ModelError(f'{where}: {attr}="{text}" is not a number')
+    if not np.isfinite(value):
+        raise ModelError(f'{where}: {attr}="{text}" is not a finite number')
     return value
 
 
@@ -218,7 +218,8 @@ def load_chain(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.0
     for joint in path:
         if joint.get('type') in ('floating', 'planar'):
             raise ModelError(f'joint {joint.get("name")!r}: type {joint.get("type")!r} is not '
-                             'supported in a serial chain (revolute, continuous, prismatic, fixed)')
+                             'supported in a serial chain (revolute, continuous, prismatic, '
+                             'fixed)')
     moving = [j for j in path if j.get('type') in MOVING_TYPES]
     if not moving:
         raise ModelError(f'chain {base_link!r} -> {tip_link!r}: no moving joint')
