@@ -136,7 +136,7 @@ def gravity_vector_G(model, q, state=None):
 
 @dataclass(frozen=True)
 class TorqueTerms:
-    """Q and its parts at N samples, each (N, n): Q = inertial + coriolis + centrifugal + gravity."""
+    """Q and its parts at N samples, (N, n) each: Q = inertial + coriolis + centrifugal + G."""
 
     Q: np.ndarray            # generalized forces (actuator torques / forces), eq. (7)
     inertial: np.ndarray     # A(q) q''

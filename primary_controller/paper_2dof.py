@@ -1,4 +1,4 @@
-"""The paper's 2-DOF planar arm in closed form: eq. (14)-(24) (reference, independent of the engine).
+"""The paper's 2-DOF planar arm in closed form, eq. (14)-(24): a reference apart from the engine.
 
 Pure numpy, vectorised over samples. The planar 2R inverse geometric model is solved in closed
 form (both elbow branches), q' and q'' through the 2x2 Jacobian, and the torques

@@ -98,6 +98,16 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     """
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
+    q_now = np.asarray(q_now, dtype=float)
+    for name, value, shape in (('start position', start, (3,)), ('goal position', goal, (3,)),
+                               ('current configuration', q_now, (model.n,))):
+        if value.shape != shape:
+            raise PlanRejected(f'{name} must have {shape[0]} values, got {value.size}')
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise PlanRejected(f'duration must be a number of seconds, got {duration!r}') from None
+    _check_finite('current configuration', q_now)
     _check_finite('start position', start)
     _check_finite('goal position', goal)
     _check_finite('duration', duration)
@@ -155,17 +165,40 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     try:
         q, dq, ddq = joint_motion(model, path, q_now, rank=rank, fine_path=fine)
     except Unreachable as exc:
-        k = exc.index
+        k = _first_unreachable(model, path, q_now, exc.index, six)
         raise PlanRejected(f'path leaves the workspace mid-way: at t = {path.t[k]:.4g} s the '
                            f'point {_fmt(path.x[k])} m is unreachable') from None
     _check_singularity(model, path, q, rank, settings.singularity_threshold)
     _check_continuity(model, path, q, dq)
     _check_position_limits(model, path, q)
-    _check_velocity_limits(model, path, dq)
+
+    def replan(T):
+        """The same line and start in T seconds (no checks): for the duration hints."""
+        p = straight_line(x_now, goal, T, rate, R_now if six else None, goal_R if six else None)
+        f = None if rank >= model.n else straight_line(
+            x_now, goal, T, 2.0 * rate, R_now if six else None, goal_R if six else None)
+        qT, dqT, ddqT = joint_motion(model, p, q_now, rank=rank, fine_path=f)
+        return Plan(p.t, p.x, p.R, qT, dqT, ddqT, generalized_forces(model, qT, dqT, ddqT),
+                    float(p.t[-1]), ())
+
+    replan.period = period
+    _check_velocity_limits(model, path, dq, replan)
     terms = generalized_forces(model, q, dq, ddq)
     plan = Plan(path.t, path.x, path.R, q, dq, ddq, terms, float(t[-1]), tuple(notes))
-    _check_effort_limits(model, plan)
+    _check_effort_limits(model, plan, replan)
     return plan
+
+
+def _first_unreachable(model, path, q_now, k_fail, six):
+    """Return the first sample index <= k_fail that the continuation from q_now cannot reach."""
+    seed = q_now
+    for k in range(0, k_fail + 1):
+        try:
+            seed = inverse_geometry(model, path.x[k:k + 1], seed,
+                                    path.R[k:k + 1] if six else None)[0]
+        except Unreachable:
+            return k
+    return k_fail
 
 
 def _check_singularity(model, path, q, rank, threshold):
@@ -204,29 +237,46 @@ def _check_position_limits(model, path, q):
                                f'at t = {path.t[k]:.4g} s')
 
 
-def _check_velocity_limits(model, path, dq):
+def _check_velocity_limits(model, path, dq, replan):
     ratio = np.abs(dq) / model.velocity
     if np.max(ratio) > 1.0:
         k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-        t_min = path.t[-1] * float(np.max(ratio))
+        t_min = _verified_duration(path.t[-1] * float(np.max(ratio)), 1, replan,
+                                   lambda p: np.max(np.abs(p.dq) / model.velocity))
         raise PlanRejected(f'joint {model.joint_names[j]!r} exceeds its velocity limit '
                            f'{model.velocity[j]:.6g}: |dq| = {abs(dq[k, j]):.6g} at t = '
                            f'{path.t[k]:.4g} s; the smallest duration that respects the velocity '
-                           f'limits is {t_min:.6g} s')
+                           f'limits is {t_min:.9g} s')
 
 
-def _check_effort_limits(model, plan):
+def _check_effort_limits(model, plan, replan):
     ratio = np.abs(plan.terms.Q) / model.effort
     if np.max(ratio) > 1.0:
         k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
         t_min = minimum_duration_for_effort(model, plan)
         if np.isfinite(t_min):
-            hint = f'the smallest duration that respects the effort limits is {t_min:.6g} s'
+            t_min = _verified_duration(t_min, 2, replan,
+                                       lambda p: np.max(np.abs(p.terms.Q) / model.effort))
+            hint = f'the smallest duration that respects the effort limits is {t_min:.9g} s'
         else:
             hint = 'no duration respects them: gravity alone exceeds the limit on this path'
         raise PlanRejected(f'joint {model.joint_names[j]!r} exceeds its effort limit '
                            f'{model.effort[j]:.6g}: |Q| = {abs(plan.terms.Q[k, j]):.6g} at t = '
                            f'{plan.t[k]:.4g} s; {hint}')
+
+
+def _verified_duration(t_guess, power, replan, worst_ratio, tries=30):
+    """Return the first duration on the sample grid, from t_guess up, whose plan has
+    worst_ratio <= 1 (the scaling guess comes from the samples of the rejected plan, which
+    may miss the continuous maximum); power: the ratio scales as (t_f / T)^power."""
+    period = replan.period
+    T = period * np.ceil(t_guess / period - 1e-9)
+    for _ in range(tries):
+        ratio = worst_ratio(replan(T))
+        if ratio <= 1.0:
+            return T
+        T = max(T + period, period * np.ceil(T * ratio ** (1.0 / power) / period - 1e-9))
+    return T
 
 
 def holding_torque(model, q):

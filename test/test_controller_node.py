@@ -177,7 +177,7 @@ REJECTIONS = [
     ('velocity', dict(start=START, goal=GOAL, duration=0.1),
      "joint 'joint2' exceeds its velocity limit 5"),
     ('effort', dict(start=START, goal=GOAL, duration=0.22),
-     'the smallest duration that respects the effort limits is 0.234'),
+     'the smallest duration that respects the effort limits is 0.235 s'),
     ('zero duration', dict(start=START, goal=GOAL, duration=0.0), 'duration must be > 0'),
     ('negative duration', dict(start=START, goal=GOAL, duration=-1.0), 'duration must be > 0'),
     ('absurd duration', dict(start=START, goal=GOAL, duration=1e6), 'exceeds max_duration'),

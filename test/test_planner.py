@@ -1,8 +1,8 @@
 """planner.plan_line (pure): the paper request, and every rejection reason with its details.
 
 Limit cases are made with dataclasses.replace / ChainModel.with_extras on the paper's model.
-Durations are on the sample grid: a request is rounded to round(t_f rate) / rate, so a
-duration meant to pass a minimum is rounded *up* to the period here (see the xfail below).
+Durations are on the sample grid: a request is rounded to round(t_f rate) / rate; the suggested
+minimum durations are on that grid and verified by re-planning, so they can be requested verbatim.
 """
 import dataclasses
 import re
@@ -208,19 +208,21 @@ def test_position_limits():
 
 @pytest.mark.parametrize('duration', [0.2, 0.1, 0.05])
 def test_velocity_limits_give_the_smallest_duration(duration):
-    """|q'| > 5 rad/s: the message gives t_f max|q'| / v_max (time scaling), and a plan at that
-    duration rounded up to the period passes the velocity check; two periods less does not."""
+    """|q'| > 5 rad/s: the message gives the smallest duration on the sample grid whose plan
+    respects the limit (time scaling t_f max|q'| / v_max, verified by re-planning): a plan at
+    exactly that duration passes the velocity check; one period less does not."""
     model = replaced(effort=UNLIMITED['effort'])
     message = reject(model, Q0, START, GOAL, duration)
     assert message.startswith("joint 'joint2' exceeds its velocity limit 5")
     t_min = number(r'respects the velocity limits is ' + NUMBER + ' s', message)
     free = plan_line(replaced(**UNLIMITED), Q0, START, GOAL, duration)
-    assert t_min == pytest.approx(duration * np.max(np.abs(free.dq)) / 5.0, rel=1e-5)
+    assert t_min == pytest.approx(duration * np.max(np.abs(free.dq)) / 5.0, abs=2 * PERIOD)
+    assert round(t_min / PERIOD) * PERIOD == pytest.approx(t_min, abs=1e-12)
     assert number(r'\|dq\| = ' + NUMBER, message) == pytest.approx(np.max(np.abs(free.dq)),
                                                                    rel=1e-5)
-    plan = plan_line(model, Q0, START, GOAL, up(t_min))
+    plan = plan_line(model, Q0, START, GOAL, t_min)
     assert np.max(np.abs(plan.dq)) <= 5.0
-    message = reject(model, Q0, START, GOAL, up(t_min) - 2 * PERIOD)
+    message = reject(model, Q0, START, GOAL, t_min - PERIOD)
     assert 'velocity limit' in message
 
 
@@ -240,9 +242,10 @@ def test_effort_limits_without_gravity_scale_as_one_over_t_squared():
     message = reject(model, Q0, START, GOAL, 1.15)
     assert message.startswith("joint 'joint1' exceeds its effort limit 0.5")
     t_min = number(r'respects the effort limits is ' + NUMBER + ' s', message)
-    assert t_min == pytest.approx(expected, rel=1e-5)
-    plan = plan_line(model, Q0, START, GOAL, up(t_min))
+    assert t_min == up(expected)
+    plan = plan_line(model, Q0, START, GOAL, t_min)
     assert np.all(np.abs(plan.terms.Q) <= effort)
+    assert 'effort limit' in reject(model, Q0, START, GOAL, t_min - PERIOD)
     assert 'effort limit' in reject(model, Q0, START, GOAL, down(t_min * (1 - 1e-3)))
 
 
@@ -277,8 +280,6 @@ def test_effort_limits_gravity_alone_exceeds():
 # ---------------------------------------------------------------------------- known planner bugs
 
 
-@pytest.mark.xfail(strict=True, reason='planner: the suggested minimum duration, requested as '
-                   'printed, is rounded to the nearest period (1.81337 -> 1.813 s) and rejected')
 def test_planning_at_the_suggested_duration_verbatim():
     model = replaced(effort=np.array([0.5, 0.1]), velocity=UNLIMITED['velocity'])
     t_min = number(r'respects the effort limits is ' + NUMBER + ' s',
@@ -286,8 +287,6 @@ def test_planning_at_the_suggested_duration_verbatim():
     plan_line(model, Q0, START, GOAL, t_min)
 
 
-@pytest.mark.xfail(strict=True, reason='planner: the velocity hint comes from the coarse samples '
-                   'of a very short request (0.01 s: 0.213491 s), and 0.214 s still violates')
 def test_velocity_hint_from_a_very_short_request():
     model = replaced(effort=UNLIMITED['effort'])
     t_min = number(r'respects the velocity limits is ' + NUMBER + ' s',
@@ -295,8 +294,6 @@ def test_velocity_hint_from_a_very_short_request():
     plan_line(model, Q0, START, GOAL, up(t_min))
 
 
-@pytest.mark.xfail(strict=True, raises=np.linalg.LinAlgError,
-                   reason='planner: q_now is not checked for finiteness (LinAlgError from SVD)')
 def test_non_finite_current_configuration():
     message = reject(MODEL, np.array([np.nan, 1.0]), START, GOAL, 1.15)
     assert 'non-finite' in message
