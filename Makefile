@@ -12,7 +12,7 @@ export AMENT_PREFIX_PATH := $(VENV)$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PAT
 export PYENV_VERSION := 3.12.1
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup test demo bench lint colcon-check clean
+.PHONY: setup test demo bench lint figures clean
 
 setup: $(STAMP)
 
@@ -30,10 +30,14 @@ test: $(STAMP) lint
 	$(VENV)/bin/pytest -q test
 
 demo: $(STAMP)
-	$(VENV)/bin/paper_demo
+	$(PY) -m primary_controller.demo_run --out out
 
 bench: $(STAMP)
 	$(PY) scripts/bench.py
 
 clean:
 	rm -rf build install log out .pytest_cache
+
+# Regenerate the README's figures 3 and 4 (docs/figures) from a fresh demo run.
+figures: $(STAMP)
+	$(PY) -m primary_controller.demo_run --out out --update-docs docs/figures

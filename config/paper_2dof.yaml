@@ -26,6 +26,6 @@ primary_controller:
     max_duration: 600.0
     # Smallest singular value of the task Jacobian allowed along a path (m/rad).
     singularity_threshold: 0.001
-    # Earliest start of a "start now" request after its plan is computed, s (so that the
-    # response reaches the caller before the motion starts).
-    start_delay: 0.01
+    # Earliest start of a "start now" request after its plan is computed, s: time to publish
+    # the plan (~/planned_path) and answer the caller before the first sample.
+    start_delay: 0.1
