@@ -1,4 +1,4 @@
-"""PNG figures of a compared run (matplotlib, Agg backend): the paper's figures 3 and 4 and more."""
+"""PNG figures of a compared run (matplotlib, Agg): the paper's figures 3 and 4, and more."""
 from pathlib import Path
 
 import matplotlib
@@ -10,7 +10,7 @@ import numpy as np  # noqa: E402
 from .comparison import grid_indices, is_paper_robot  # noqa: E402
 from .kinematics import forward_kinematics  # noqa: E402
 
-TERM_NAMES = ('inertial A q\'\'', 'Coriolis B P', 'centrifugal C R', 'gravity G')
+TERM_NAMES = ("inertial A q''", 'Coriolis B P', 'centrifugal C R', 'gravity G')
 
 
 def _unit(model, j):
@@ -55,7 +55,7 @@ def write_figures(run, ref, out_dir):
             ax.plot(t_terms, run.terms[:, :, j].sum(axis=1), 'k--', lw=1.0, label='Q (sum)')
             ax.set(ylabel=f'{name} [{_unit(model, j)}]')
             ax.grid(True, alpha=0.3)
-        axes[0, 0].set_title('Torque terms per joint, eq. (7)-(8): Q = A q\'\' + B P + C R + G')
+        axes[0, 0].set_title("Torque terms per joint, eq. (7)-(8): Q = A q'' + B P + C R + G")
         axes[0, 0].legend(fontsize=7, ncol=3)
         axes[-1, 0].set_xlabel('t [s]')
         fig.tight_layout()
