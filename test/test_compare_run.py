@@ -1,0 +1,146 @@
+"""compare_run on a recorded paper run (made by the demo's own code path) and doctored copies."""
+import json
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from chains import planar_chain
+from primary_controller import compare_run, demo_run
+from primary_controller.comparison import compare, RecordedRun, reference, verdict
+from primary_controller.planner import plan_line, tip_pose
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    """The demo end to end: both nodes as processes, the client, the recorder, compare_run."""
+    out = tmp_path_factory.mktemp('demo')
+    assert demo_run.run_demo(out, timeout=60.0) == 0
+    (mcap_file,) = sorted((out / 'runs').glob('*/*.mcap'))
+    return out, mcap_file
+
+
+def test_demo_outputs(demo):
+    out, mcap_file = demo
+    report = json.loads((out / 'compare.json').read_text())
+    assert report['pass'] is True
+    assert report['facts']['samples_recorded'] == report['facts']['samples_expected'] == 1151
+    assert report['facts']['reference'].startswith('closed form eq. (20)-(24)')
+    for name in ('fig3_M1m.png', 'fig4_M2m.png', 'torque_terms.png', 'joint_motion.png',
+                 'path.png'):
+        assert (out / 'figures' / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'PASS' in (out / 'compare.txt').read_text()
+
+
+def test_recorded_paper_run_passes(demo, tmp_path, capsys):
+    _, mcap_file = demo
+    assert compare_run.main([str(mcap_file), '--json', str(tmp_path / 'r.json')]) == 0
+    report = json.loads((tmp_path / 'r.json').read_text())
+    joints = {j['name']: j for j in report['joints']}
+    assert joints['joint1']['max_error'] < 1e-9
+    assert joints['joint1']['peak'] == pytest.approx(1.166861, abs=1e-6)
+    assert joints['joint1']['minimum'] == pytest.approx(-1.243215, abs=1e-6)
+    assert joints['joint1']['minimum_t'] == pytest.approx(0.924, abs=1e-9)
+    assert report['facts']['missing_samples'] == []
+
+
+def doctor(src, dst, change=None, drop=None):
+    """Copy an MCAP file; JointState sample `change` (index in the run) gets effort[0] + 1e-3
+    N m, sample `drop` is left out. Returns the (stamp ns) of the touched samples."""
+    touched = {}
+    with open(src, 'rb') as f_in, open(dst, 'wb') as f_out:
+        reader = make_reader(f_in)
+        writer = Writer(f_out)
+        writer.start(profile='ros2', library='test')
+        schemas, channels = {}, {}
+        plan_t0 = None
+        messages = list(reader.iter_messages())
+        for schema, channel, message in messages:
+            if channel.topic == '/primary_controller/planned_path':
+                from nav_msgs.msg import Path
+                p = deserialize_message(message.data, Path)
+                plan_t0 = p.poses[0].header.stamp.sec * 10 ** 9 + p.poses[0].header.stamp.nanosec
+        for schema, channel, message in messages:
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                            schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas[schema.id],
+                    dict(channel.metadata))
+            data = message.data
+            if channel.topic == '/joint_states':
+                msg = deserialize_message(data, JointState)
+                k = round((msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+                           - plan_t0) / 1e6)
+                if k == drop:
+                    touched['drop'] = k
+                    continue
+                if k == change:
+                    msg.effort = [msg.effort[0] + 1e-3] + list(msg.effort[1:])
+                    data = serialize_message(msg)
+                    touched['change'] = k
+            writer.add_message(channels[channel.id], message.log_time, data,
+                               message.publish_time, message.sequence)
+        writer.finish()
+    return touched
+
+
+def test_doctored_torque_fails_naming_joint_time_and_sample(demo, tmp_path, capsys):
+    _, mcap_file = demo
+    bad = tmp_path / 'torque.mcap'
+    assert doctor(mcap_file, bad, change=500) == {'change': 500}
+    assert compare_run.main([str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL: joint 'joint1': |recorded - reference| = 0.001 N m > tolerance 1e-06 at " \
+           't = 0.500000 s (sample 500)' in out
+
+
+def test_dropped_sample_fails_naming_it(demo, tmp_path, capsys):
+    _, mcap_file = demo
+    bad = tmp_path / 'dropped.mcap'
+    assert doctor(mcap_file, bad, drop=777) == {'drop': 777}
+    assert compare_run.main([str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert 'FAIL: 1 sample(s) missing, first: sample 777 (t = 0.777000 s)' in out
+    assert '1150 of 1151 samples recorded, 1 missing' in out
+
+
+def test_both_doctored_report_both(demo, tmp_path, capsys):
+    _, mcap_file = demo
+    bad = tmp_path / 'both.mcap'
+    doctor(mcap_file, bad, change=100, drop=101)
+    assert compare_run.main([str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert 'sample 101' in out and 'sample 100' in out
+
+
+def test_unreadable_file_exits_2(tmp_path, capsys):
+    junk = tmp_path / 'junk.mcap'
+    junk.write_bytes(b'not an mcap file')
+    assert compare_run.main([str(junk)]) == 2
+    assert 'junk.mcap' in capsys.readouterr().err
+
+
+def test_general_engine_reference_for_another_robot():
+    """Not the paper's robot: the reference is the engine on eq. (14)-(15) from the plan."""
+    model = planar_chain().model()
+    q0 = np.array([0.3, 0.6, 0.4])
+    x0 = tip_pose(model, q0)[0]
+    plan = plan_line(model, q0, x0, x0 + np.array([-0.05, 0.04, 0.0]), 0.5)
+    t_ns = 10 ** 18 + np.round(plan.t * 1e9).astype(np.int64)
+    run = RecordedRun('planar', model, 1000.0, t_ns, plan.x, plan.R, t_ns, t_ns, plan.q,
+                      plan.dq, plan.terms.Q)
+    ref = reference(run)
+    assert ref.kind.startswith('general engine')
+    np.testing.assert_allclose(ref.Q, plan.terms.Q, atol=1e-9)
+    facts, joints = compare(run, ref)
+    ok, reason = verdict(facts, joints, 1e-6)
+    assert ok, reason
+    doctored = RecordedRun('planar', model, 1000.0, t_ns, plan.x, plan.R, t_ns[:-1],
+                           t_ns[:-1], plan.q[:-1], plan.dq[:-1], plan.terms.Q[:-1])
+    ok, reason = verdict(*compare(doctored, reference(doctored)), 1e-6)
+    assert not ok and 'sample 500' in reason
