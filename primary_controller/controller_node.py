@@ -4,6 +4,7 @@ Thin shell over the pure core (urdf_model, planner): it turns messages into arra
 owns parameters, timing and I/O. Interfaces: docs/interfaces.md and the README.
 """
 import math
+import struct
 import sys
 import threading
 import time
@@ -204,14 +205,25 @@ def _matrix_to_quat(R):
 
 
 class Stream:
-    """What the tick loop publishes: serialized samples on the grid anchor + k / rate."""
+    """What the tick loop publishes: serialized samples on the grid anchor + k / rate.
 
-    def __init__(self, joint_rows, dyn_rows, anchor_ns, q_end, end_ns=None):
+    A plan stream holds one pre-built bytes object per sample and the hold stream that follows
+    it; an idle (hold) stream holds one row whose stamp is written per tick.
+    """
+
+    def __init__(self, joint_rows, dyn_rows, anchor_ns, q_end, end_ns=None, hold=None):
         self.joint_rows = joint_rows   # (K, L) uint8
         self.dyn_rows = dyn_rows
         self.anchor_ns = anchor_ns
         self.q_end = q_end
         self.end_ns = end_ns           # None for an idle (hold) stream
+        self.hold = hold               # plan streams: the hold stream after the last sample
+        self.joint_bytes = self.dyn_bytes = None
+
+    def freeze(self):
+        """Turn the rows into bytes objects, once, so that a tick only indexes a list."""
+        self.joint_bytes = [row.tobytes() for row in self.joint_rows]
+        self.dyn_bytes = [row.tobytes() for row in self.dyn_rows]
 
 
 class PrimaryController(Node):
@@ -273,6 +285,7 @@ class PrimaryController(Node):
 
         self.lock = threading.Lock()
         self.period_ns = 1e9 / self.rate_hz
+        self.tick_costs_us = np.zeros(8192)    # ring buffer of the last ticks' own cost
         self.stats = {'ticks': 0, 'late_ticks': 0, 'max_lateness_us': 0.0, 'accepted': 0,
                       'rejected': 0}
         self.q = self.config.initial_positions.copy()
@@ -282,6 +295,7 @@ class PrimaryController(Node):
         self.pending = None
         self.running = True
         self.create_service(GetPlan, '~/plan_trajectory', self.on_plan)
+        self.create_service(GetPlan, '~/check_trajectory', self.on_check)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_timer(1.0, self.publish_status)
         self.thread = threading.Thread(target=self._tick_loop, name='tick_loop', daemon=True)
@@ -299,63 +313,75 @@ class PrimaryController(Node):
         jvals = np.concatenate([q, np.zeros(n), G])[None]
         dvals = np.concatenate([q, np.zeros(2 * n), G, np.zeros(3 * n), G])[None]
         zero = np.zeros((1, 2), dtype=np.int64)
-        return Stream(self.joint_layout.encode(jvals, zero[:, :1]),
-                      self.dyn_layout.encode(dvals, zero), anchor_ns, q.copy())
+        stream = Stream(self.joint_layout.encode(jvals, zero[:, :1]),
+                        self.dyn_layout.encode(dvals, zero), anchor_ns, q.copy())
+        stream.freeze()
+        return stream
 
     def _tick_ns(self, stream, k):
         return stream.anchor_ns + int(round(k * self.period_ns))
 
     def _tick_loop(self):
-        """Publish one sample per tick against absolute deadlines (no drift, no skipped sample)."""
+        """Publish one sample per tick against absolute deadlines (no drift, no skipped sample).
+
+        Per tick: index a pre-built bytes object (or write the stamp into the hold row), publish
+        it, update counters; the tick's own cost (wake-up to published) goes to a ring buffer.
+        """
         joint_pub, dyn_pub = self.pub_joints, self.pub_dyn
+        joint_stamp = self.joint_layout.time_offsets[0]
+        dyn_stamp = self.dyn_layout.time_offsets[0]
+        pack = struct.pack_into
+        clock = time.time_ns
+        perf = time.perf_counter_ns
+        costs = self.tick_costs_us
+        n_costs = len(costs)
         while self.running:
             with self.lock:
                 stream, k, pending = self.stream, self.k, self.pending
-                deadline = self._tick_ns(stream, k)
+                deadline = stream.anchor_ns + int(round(k * self.period_ns))
                 if pending is not None and stream.end_ns is None and pending.anchor_ns <= deadline:
                     # Idle and the plan's first sample is due before the next hold tick.
                     stream, k, deadline = pending, 0, pending.anchor_ns
                     self.stream, self.k, self.pending = pending, 0, None
-            wait = deadline - time.time_ns()
+            wait = deadline - clock()
             if wait > 0:
                 time.sleep(wait * 1e-9)
-            lateness = time.time_ns() - deadline
+            woke = perf()
+            lateness = clock() - deadline
             if stream.end_ns is None:
-                jrow, drow = stream.joint_rows[0].copy(), stream.dyn_rows[0].copy()
-                self._restamp(jrow, drow, deadline)
+                sec, nsec = divmod(deadline, 1_000_000_000)
+                jbuf = bytearray(stream.joint_bytes[0])
+                dbuf = bytearray(stream.dyn_bytes[0])
+                for buf, (so, no) in ((jbuf, joint_stamp), (dbuf, dyn_stamp)):
+                    for off in so:
+                        pack('<i', buf, off, sec)
+                    for off in no:
+                        pack('<I', buf, off, nsec)
+                jmsg, dmsg = bytes(jbuf), bytes(dbuf)
             else:
-                jrow, drow = stream.joint_rows[k], stream.dyn_rows[k]
+                jmsg, dmsg = stream.joint_bytes[k], stream.dyn_bytes[k]
             try:
-                joint_pub.publish(jrow.tobytes())
-                dyn_pub.publish(drow.tobytes())
+                joint_pub.publish(jmsg)
+                dyn_pub.publish(dmsg)
             except Exception:   # the context was shut down under us (Ctrl-C): stop quietly
                 if self.context.ok():
                     raise
                 return
+            cost_us = (perf() - woke) * 1e-3
             with self.lock:
-                self.stats['ticks'] += 1
+                ticks = self.stats['ticks']
+                costs[ticks % n_costs] = cost_us
+                self.stats['ticks'] = ticks + 1
                 if lateness > self.period_ns:
                     self.stats['late_ticks'] += 1
-                self.stats['max_lateness_us'] = max(self.stats['max_lateness_us'],
-                                                    lateness * 1e-3)
+                if lateness > self.stats['max_lateness_us'] * 1e3:
+                    self.stats['max_lateness_us'] = lateness * 1e-3
                 if self.stream is stream:
                     self.k = k + 1
-                    if stream.end_ns is not None and k + 1 >= len(stream.joint_rows):
+                    if stream.end_ns is not None and k + 1 >= len(stream.joint_bytes):
                         # Last planned sample sent: hold the final configuration on the grid.
-                        self.q = stream.q_end.copy()
-                        self.stream = self._hold_stream(self.q, stream.end_ns
-                                                        + int(round(self.period_ns)))
-                        self.k = 0
-
-    def _restamp(self, jrow, drow, stamp_ns):
-        sec = np.array([stamp_ns // 10 ** 9], '<i4').view(np.uint8)
-        nsec = np.array([stamp_ns % 10 ** 9], '<u4').view(np.uint8)
-        for layout, row in ((self.joint_layout, jrow), (self.dyn_layout, drow)):
-            so, no = layout.time_offsets[0]
-            for off in so:
-                row[off:off + 4] = sec
-            for off in no:
-                row[off:off + 4] = nsec
+                        self.q = stream.q_end
+                        self.stream, self.k = stream.hold, 0
 
     # ---------------------------------------------------------------- service
     def on_plan(self, request, response):
@@ -381,6 +407,21 @@ class PrimaryController(Node):
             + ''.join(f'; {note}' for note in plan.notes))
         return response
 
+    def on_check(self, request, response):
+        """Handle ~/check_trajectory: plan and check as ~/plan_trajectory, never execute."""
+        try:
+            plan, requested_start = self._plan(request)
+            self._prepare_stream(plan)     # the same work as an accepted plan, then dropped
+        except PlanRejected as exc:
+            self._reject(str(exc), 'check_trajectory')
+            response.plan = Path()
+            return response
+        t_start = requested_start or self.get_clock().now().nanoseconds
+        response.plan = self._path_message(plan, t_start + self._offsets_ns(len(plan.t)))
+        self.get_logger().info(f'check passed: {len(plan.t)} samples, {plan.duration:.6g} s'
+                               + ''.join(f'; {note}' for note in plan.notes))
+        return response
+
     def _offsets_ns(self, n):
         return np.round(np.arange(n) * self.period_ns).astype(np.int64)
 
@@ -393,7 +434,7 @@ class PrimaryController(Node):
                                 T.centrifugal, T.gravity], axis=1)
         return Stream(self.joint_layout.encode(jvals, rel[:, None]),
                       self.dyn_layout.encode(dvals, np.stack([rel, rel], axis=1)),
-                      0, plan.q[-1].copy(), int(rel[-1]))
+                      0, plan.q[-1].copy(), int(rel[-1]), self._hold_stream(plan.q[-1], 0))
 
     def _hand_over(self, stream, requested_start):
         """Stamp the stream at its start time and queue it for the tick loop (lock held)."""
@@ -418,6 +459,8 @@ class PrimaryController(Node):
         self.dyn_layout.set_times(stream.dyn_rows, stamps, 0)
         stream.anchor_ns = t_start
         stream.end_ns = int(stamps[-1])
+        stream.hold.anchor_ns = stream.end_ns + int(round(self.period_ns))
+        stream.freeze()
         self.pending = stream
         self.stats['accepted'] += 1
         return t_start
@@ -488,12 +531,12 @@ class PrimaryController(Node):
         msg.poses = poses
         return msg
 
-    def _reject(self, reason):
-        self.get_logger().error(f'rejected: {reason}')
+    def _reject(self, reason, service='plan_trajectory'):
+        self.get_logger().error(f'{service} rejected: {reason}')
         with self.lock:
             self.stats['rejected'] += 1
         status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
-                                  name=f'{NODE_NAME}: plan_trajectory', message=reason,
+                                  name=f'{NODE_NAME}: {service}', message=reason,
                                   hardware_id=self.model.name)
         self.pub_diag.publish(DiagnosticArray(header=self._header_now(), status=[status]))
 
@@ -527,10 +570,15 @@ class PrimaryController(Node):
             moving = self.stream.end_ns is not None or self.pending is not None
             active = self.pending or self.stream
             q = self.stream.q_end
+            costs = self.tick_costs_us[:min(stats['ticks'], len(self.tick_costs_us))].copy()
         if moving:
             message = f'moving until {_fmt_time(active.end_ns)} s'
         else:
             message = 'idle, holding ' + ', '.join(f'{v:.6g}' for v in q)
+        if costs.size:
+            p50, p99 = np.percentile(costs, [50, 99])
+            stats.update(tick_cost_p50_us=float(p50), tick_cost_p99_us=float(p99),
+                         tick_cost_max_us=float(costs.max()))
         values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
                   for k, v in stats.items()]
         values.append(KeyValue(key='rate_hz', value=f'{self.rate_hz:g}'))

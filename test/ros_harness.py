@@ -123,7 +123,8 @@ class Listener:
 
     def rejection_reasons(self):
         with self.lock:
-            return [s.message for s in self.diag if s.name.endswith('plan_trajectory')]
+            return [s.message for s in self.diag
+                    if s.name.endswith(('plan_trajectory', 'check_trajectory'))]
 
     def call(self, client, request, timeout=20.0):
         assert client.wait_for_service(timeout_sec=timeout), 'service not available'

@@ -208,6 +208,24 @@ def test_rejections(paper_node, case):
     assert len(js) == 21
 
 
+def test_check_trajectory_plans_without_moving(paper_node):
+    node, listener = paper_node
+    from nav_msgs.srv import GetPlan
+    from primary_controller.plan_client import build_request
+    client = listener.node.create_client(GetPlan, '/primary_controller/check_trajectory')
+    first = listener.count()
+    ok = listener.call(client, build_request(START, GOAL, 1.15))
+    assert len(ok.plan.poses) == 1151
+    before = len(listener.rejection_reasons())
+    bad = listener.call(client, build_request(START, GOAL, 0.1))
+    assert list(bad.plan.poses) == []
+    assert 'velocity limit' in listener.wait_reason(before)
+    listener.wait_for_stream(n=100)
+    # Nothing moved: the stream kept holding the start.
+    positions = np.array([m.position for m in listener.joint_states(first)])
+    np.testing.assert_array_equal(positions, [[0.0, math.pi / 2]] * len(positions))
+
+
 def test_reject_start_in_the_past(paper_node):
     node, listener = paper_node
     before = len(listener.rejection_reasons())

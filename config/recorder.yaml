@@ -1,0 +1,36 @@
+# Parameters of the MCAP recorder (executable recorder_node, node mcap_recorder).
+# One key per parameter declared in primary_controller/recorder_node.py (PARAMETERS); all are
+# read-only: set them here or with --ros-args -p NAME:=VALUE at start-up. See docs/recorder.md.
+mcap_recorder:
+  ros__parameters:
+    # Directory receiving one rosbag2 bag directory (NAME/NAME_0.mcap + metadata.yaml) per
+    # file; created if missing. Relative paths are relative to the working directory.
+    output_dir: out/recordings
+    # Topics to record. Relative names resolve against the recorder's namespace (root:
+    # joint_states -> /joint_states); * matches within one name level, ** across levels.
+    # Topics are discovered periodically and subscribed to when a publisher appears.
+    topics:
+      - joint_states
+      - robot_description
+      - /primary_controller/*
+      - /diagnostics
+    # per_run: one bag per accepted trajectory, from the reception of a new plan_topic message
+    # to its last pose stamp (t_end) + run_tail_s; continuous: one bag for the whole session.
+    split: per_run
+    # Chunk compression: zstd, lz4 or none.
+    compression: zstd
+    # Bytes of uncompressed data after which a chunk is closed (1024 .. 2^30; 786432 as rosbag2).
+    chunk_size: 786432
+    # Bound on the age of data not yet on disk (s, 0.01 .. 60): the open chunk is written,
+    # flushed and fsynced before its oldest message gets older than this. A SIGKILL or a power
+    # loss loses at most this much.
+    max_unflushed_s: 0.5
+    # per_run: seconds recorded after t_end before the bag is closed (0 .. 60).
+    run_tail_s: 0.5
+    # nav_msgs/Path topic whose new messages start a run (header.stamp = t_start, last pose
+    # stamp = t_end); a latched plan whose t_end is already past does not start one.
+    plan_topic: /primary_controller/planned_path
+    # Subscription history depth in messages (1 .. 1000000); 10000 = 10 s at 1 kHz.
+    queue_depth: 10000
+    # Period of the topic discovery (s, 0.01 .. 10).
+    discovery_period_s: 0.2

@@ -1,0 +1,276 @@
+"""Helpers of the recorder tests: a fake controller publishing at 1 kHz, a recorder subprocess."""
+import math
+import os
+import random
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+RECORDER = Path(sys.prefix) / 'bin' / 'recorder_node'
+RECOVER = Path(sys.prefix) / 'bin' / 'recover'
+RATE_HZ = 1000
+PERIOD_NS = 1_000_000_000 // RATE_HZ
+JOINTS = ['joint_1', 'joint_2']
+SPECIAL = [0.0, -0.0, 5e-324, -2.2250738585072014e-308, 1.7976931348623157e308, math.pi,
+           1.0 / 3.0, -1e-300]
+
+
+def bits(values):
+    """The IEEE-754 bit patterns of a float sequence (for bit-exact comparisons)."""
+    return struct.pack(f'<{len(values)}d', *values)
+
+
+def sample_values(k, salt=0):
+    """Known, deterministic (position, velocity, effort) of sample k: odd bit patterns included."""
+    rng = random.Random(k * 7919 + salt)
+
+    def finite():
+        while True:
+            value = struct.unpack('<d', rng.getrandbits(64).to_bytes(8, 'little'))[0]
+            if math.isfinite(value):
+                return value
+    position = [k * 1e-3 + 1.0 / 3.0, SPECIAL[k % len(SPECIAL)]]
+    velocity = [finite(), -k * 1e-7]
+    effort = [finite(), finite()]
+    return position, velocity, effort
+
+
+def env(domain_id=None):
+    """Environment for a recorder subprocess: localhost DDS, our domain, the repo importable."""
+    out = dict(os.environ)
+    out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if domain_id is not None:
+        out['ROS_DOMAIN_ID'] = str(domain_id)
+    out['PYTHONPATH'] = os.pathsep.join([str(REPO)] + [
+        p for p in out.get('PYTHONPATH', '').split(os.pathsep) if p])
+    out['PYTHONUNBUFFERED'] = '1'
+    out.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+    return out
+
+
+class Recorder:
+    """`recorder_node` as a subprocess; stdout+stderr collected in a thread."""
+
+    def __init__(self, output_dir, *params, preexec_fn=None):
+        args = [str(RECORDER), '--ros-args', '-p', f'output_dir:={output_dir}']
+        for param in params:
+            args += ['-p', param]
+        self.proc = subprocess.Popen(args, env=env(), stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True,
+                                     preexec_fn=preexec_fn)
+        self.lines = []
+        self._cond = threading.Condition()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            with self._cond:
+                self.lines.append(line.rstrip('\n'))
+                self._cond.notify_all()
+
+    @property
+    def output(self):
+        """Everything the recorder printed so far."""
+        with self._cond:
+            return '\n'.join(self.lines)
+
+    def wait_for_line(self, text, timeout=10.0, count=1):
+        """Wait until `count` lines contain text; return those lines."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                found = [line for line in self.lines if text in line]
+                if len(found) >= count:
+                    return found
+                left = deadline - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None and not self._reader.is_alive():
+                    raise AssertionError(f'no {count}x {text!r} in recorder output:\n'
+                                         + '\n'.join(self.lines))
+                self._cond.wait(min(left, 0.1))
+
+    def stop(self, sig=signal.SIGINT, timeout=15.0):
+        """Send a signal and wait; returns the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            code = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            raise AssertionError('recorder did not stop:\n' + self.output)
+        self._reader.join(5.0)
+        return code
+
+    def kill(self):
+        """Stop for good (clean-up)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self._reader.join(5.0)
+
+
+class FakeController:
+    """The controller's topics with its QoS; 1 kHz joint states and dynamics in a thread."""
+
+    def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Path as PathMsg
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+        from trajectory_msgs.msg import JointTrajectory
+        self.node = node
+        volatile = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.joint_pub = node.create_publisher(JointState, '/joint_states', volatile)
+        self.dyn_pub = node.create_publisher(JointTrajectory, '/primary_controller/dynamics',
+                                             volatile)
+        self.urdf_pub = node.create_publisher(String, '/robot_description', latched)
+        self.plan_pub = node.create_publisher(PathMsg, '/primary_controller/planned_path',
+                                              latched)
+        self.diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics',
+                                              QoSProfile(depth=100))
+        self.published = []          # (stamp_ns, JointState, run sample k or None)
+        self.published_wall = []     # time.time_ns() just before each joint state publish
+        self._lock = threading.Lock()
+        self._thread = None
+        self._stop = threading.Event()
+        self._run = None             # (t_start_ns, n_samples)
+        self._next_k = 0
+
+    def now_ns(self):
+        """ROS time of the test node (system time)."""
+        return self.node.get_clock().now().nanoseconds
+
+    def publish_description(self, text='<robot name="fake"/>'):
+        """Latched robot description."""
+        from std_msgs.msg import String
+        self.urdf_pub.publish(String(data=text))
+
+    def publish_plan(self, t_start_ns, n_samples):
+        """Latched plan: header.stamp = t_start, pose k stamped t_start + k / rate."""
+        from nav_msgs.msg import Path as PathMsg
+        plan = PathMsg()
+        plan.header.frame_id = 'base_link'
+        plan.header.stamp = _stamp(t_start_ns)
+        for k in range(0, n_samples, 10):
+            plan.poses.append(self._pose(t_start_ns + k * PERIOD_NS, k))
+        plan.poses.append(self._pose(t_start_ns + (n_samples - 1) * PERIOD_NS, n_samples - 1))
+        self.plan_pub.publish(plan)
+        return plan
+
+    @staticmethod
+    def _pose(t_ns, k):
+        from geometry_msgs.msg import PoseStamped
+        pose = PoseStamped()
+        pose.header.frame_id = 'base_link'
+        pose.header.stamp = _stamp(t_ns)
+        pose.pose.position.x = k * 1e-3
+        return pose
+
+    def publish_diagnostics(self):
+        """One status array."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        array = DiagnosticArray()
+        array.header.stamp = _stamp(self.now_ns())
+        array.status.append(DiagnosticStatus(level=DiagnosticStatus.OK,
+                                             name='primary_controller: controller',
+                                             message='ok',
+                                             values=[KeyValue(key='rate_hz', value='1000')]))
+        self.diag_pub.publish(array)
+
+    def start(self):
+        """Start the 1 kHz stream (idle samples until a run is scheduled)."""
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def schedule_run(self, t_start_ns, n_samples):
+        """Publish samples stamped t_start + k / rate, k < n_samples, from t_start on."""
+        with self._lock:
+            self._run, self._next_k = (t_start_ns, n_samples), 0
+
+    def stop(self):
+        """Stop the stream thread."""
+        self._stop.set()
+        if self._thread:
+            self._thread.join(5.0)
+
+    def wait_subscribed(self, timeout=10.0):
+        """Wait until the recorder subscribed to every stream we publish."""
+        pubs = [self.joint_pub, self.dyn_pub, self.urdf_pub, self.plan_pub, self.diag_pub]
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in pubs):
+                time.sleep(0.3)   # let the recorder's side of the matching settle too
+                return
+            time.sleep(0.02)
+        raise AssertionError('recorder did not subscribe to all fake controller topics')
+
+    def _loop(self):
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Header
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+        next_ns = time.monotonic_ns()
+        idle_k = 0
+        while not self._stop.is_set():
+            now = self.now_ns()
+            with self._lock:
+                run, k = self._run, self._next_k
+                if run is not None and now >= run[0] and k >= run[1]:
+                    self._run = run = None
+                if run is not None and now >= run[0]:
+                    self._next_k += 1
+                else:
+                    k = None
+            if k is not None:
+                stamp, values = run[0] + k * PERIOD_NS, sample_values(k)
+                while self.now_ns() < stamp:   # like the controller: never ahead of time
+                    time.sleep(max(0.0, (stamp - self.now_ns()) / 1e9))
+            else:
+                idle_k += 1
+                stamp, values = now, sample_values(-idle_k, salt=1)
+            msg = JointState(name=JOINTS, position=values[0], velocity=values[1],
+                             effort=values[2])
+            msg.header.stamp = _stamp(stamp)
+            dyn = JointTrajectory(header=Header(stamp=_stamp(stamp), frame_id='base_link'),
+                                  joint_names=JOINTS)
+            dyn.points = [JointTrajectoryPoint(positions=values[0], effort=values[2])
+                          for _ in range(5)]
+            self.published_wall.append(time.time_ns())
+            self.joint_pub.publish(msg)
+            self.dyn_pub.publish(dyn)
+            self.published.append((stamp, msg, k))
+            next_ns += PERIOD_NS
+            delay = next_ns - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay / 1e9)
+            elif delay < -50 * PERIOD_NS:
+                next_ns = time.monotonic_ns()  # fell far behind: do not burst
+
+
+def _stamp(t_ns):
+    from builtin_interfaces.msg import Time
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def read_mcap(path, topic=None):
+    """(schema, channel, message, decoded) of every message, CRCs checked, mcap_ros2 decoder."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        header = reader.get_header()
+        items = list(reader.iter_decoded_messages(topics=[topic] if topic else None,
+                                                  log_time_order=False))
+        metadata = list(reader.iter_metadata())
+    return header, summary, items, metadata
