@@ -27,6 +27,9 @@ mcap_recorder:
     max_unflushed_s: 0.5
     # per_run: seconds recorded after t_end before the bag is closed (0 .. 60).
     run_tail_s: 0.5
+    # per_run: messages received up to this long before a run opens (samples that overtook the
+    # plan message) are written into it (s, 0 .. 10; 0 disables).
+    pre_roll_s: 0.5
     # nav_msgs/Path topic whose new messages start a run (header.stamp = t_start, last pose
     # stamp = t_end); a latched plan whose t_end is already past does not start one.
     plan_topic: /primary_controller/planned_path

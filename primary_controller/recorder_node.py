@@ -5,6 +5,7 @@ subscribes with ``raw=True`` and QoS matched to the publishers (as rosbag2's
 ``Rosbag2QoS::adapt_request_to_offers`` in ``rosbag2_storage/src/rosbag2_storage/qos.cpp``),
 and hands the serialized CDR bytes unchanged to the bag writer. See docs/recorder.md.
 """
+import collections
 import importlib
 import os
 import re
@@ -76,6 +77,10 @@ PARAMETERS = (
     ParamSpec('run_tail_s', 0.5,
               'per_run: seconds recorded after the last planned sample (t_end)',
               low=0.0, high=60.0),
+    ParamSpec('pre_roll_s', 0.5,
+              'per_run: messages received up to this long before a run opens are written '
+              'into it (samples that overtook the plan message); 0 disables (s)',
+              low=0.0, high=10.0),
     ParamSpec('plan_topic', '/primary_controller/planned_path',
               'nav_msgs/Path topic whose new messages start a run (header.stamp = t_start, '
               'last pose stamp = t_end)'),
@@ -107,6 +112,7 @@ class RecorderConfig:
     chunk_size: int
     max_unflushed_s: float
     run_tail_s: float
+    pre_roll_s: float
     plan_topic: str
     queue_depth: int
     discovery_period_s: float
@@ -293,6 +299,7 @@ class RecorderNode(Node):
         self._bag = None
         self._run = None
         self._last_run_key = None
+        self._pre_roll = collections.deque()   # (state, log_time, publish_time, data) between runs
         self.failure = None
         self.closed_files = []
         closed_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -405,6 +412,11 @@ class RecorderNode(Node):
         if state.name == self._plan_topic and self.config.split == 'per_run':
             if self._maybe_start_run(data, log_time):
                 return   # the new bag already holds this message (written with the latched ones)
+        if self._bag is None and self.config.pre_roll_s > 0.0 and not state.transient_local:
+            self._pre_roll.append((state, log_time, publish_time, data))
+            horizon = log_time - int(self.config.pre_roll_s * 1e9)
+            while self._pre_roll and self._pre_roll[0][1] < horizon:
+                self._pre_roll.popleft()
         if self._bag is not None:
             self._guard(self._write, state, log_time, publish_time, data)
             if self._run is not None and state.name == self._stamp_topic:
@@ -444,6 +456,16 @@ class RecorderNode(Node):
             if state.transient_local and state.latest is not None:
                 cached, _, publish_time = state.latest
                 self._guard(self._write, state, log_time, publish_time, cached)
+        # Samples that arrived shortly before the plan message (the stream may start first).
+        horizon = log_time - int(self.config.pre_roll_s * 1e9)
+        for state, t_log, t_pub, data in self._pre_roll:
+            if t_log >= horizon:
+                self._guard(self._write, state, t_log, t_pub, data)
+                if state.name == self._stamp_topic:
+                    stamp = header_stamp_ns(data)
+                    if stamp is not None:
+                        self._run.last_stamp = max(self._run.last_stamp, stamp)
+        self._pre_roll.clear()
         return True
 
     # -- files ---------------------------------------------------------------------------------

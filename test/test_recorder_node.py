@@ -429,3 +429,32 @@ def spin_for(executor, seconds):
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.01)
+
+
+@pytest.mark.parametrize('pre_roll', ['0.5', '0.0'])
+def test_samples_that_overtake_the_plan_are_kept_by_the_pre_roll(node, tmp_path, pre_roll):
+    """The stream may start before the plan message arrives: pre_roll_s keeps those samples
+    (with pre_roll_s = 0 they are lost, which shows the check can fail)."""
+    fc = FakeController(node)
+    fc.publish_description(URDF)
+    rec = Recorder(tmp_path, 'run_tail_s:=0.2', f'pre_roll_s:={pre_roll}')
+    try:
+        fc.wait_subscribed()
+        fc.start()
+        t_start, n = fc.now_ns() + 50_000_000, 600
+        fc.schedule_run(t_start, n)
+        time.sleep(0.25)                   # ~200 samples are out before the plan
+        fc.publish_plan(t_start, n)
+        (line,) = rec.wait_for_line('closed run file', timeout=10)
+        path = re.search(r'closed run file (\S+) ', line).group(1)
+        fc.stop()
+    finally:
+        assert rec.stop() == 0
+    _, _, items, _ = read_mcap(path)
+    stamps = [d.header.stamp.sec * 10**9 + d.header.stamp.nanosec
+              for _, c, _, d in items if c.topic == '/joint_states']
+    in_run = [s for s in stamps if t_start <= s <= t_start + (n - 1) * PERIOD_NS]
+    if pre_roll == '0.0':
+        assert len(in_run) < n - 100
+    else:
+        check_run_samples(items, t_start, n)
