@@ -5,7 +5,8 @@ primary_controller:
   ros__parameters:
     # URDF text of the robot; when non-empty it wins over robot_description_file. (read-only)
     robot_description: ''
-    # Path of a URDF file; '' means the installed share/primary_controller/config/paper_2dof.urdf.
+    # Path of a URDF file, or package://PKG/PATH (in PKG's share directory); '' means the
+    # installed share/primary_controller/config/paper_2dof.urdf. (read-only)
     robot_description_file: ''
     # First and last link of the serial chain in the URDF. (read-only)
     base_link: base_link

@@ -4,6 +4,7 @@ Thin shell over the pure core (urdf_model, planner): it turns messages into arra
 owns parameters, timing and I/O. Interfaces: docs/interfaces.md and the README.
 """
 import math
+import os
 import struct
 import sys
 import threading
@@ -30,7 +31,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .cdr_stream import FixedLayout
 from .inverse_geometry import structural_rank, task_dim
 from .model import ModelError
-from .paths import config_file
+from .paths import config_file, share_directory
 from .planner import holding_torque, plan_line, PlannerSettings, PlanRejected, tip_pose
 from .urdf_model import load_chain
 
@@ -48,7 +49,8 @@ PARAMETERS = {
         description='URDF text of the robot; wins over robot_description_file when non-empty',
         read_only=True),
     'robot_description_file': ParameterDescriptor(
-        description="URDF file path; '' = the installed config/paper_2dof.urdf", read_only=True),
+        description="URDF file path or package://pkg/path; '' = the installed "
+        'config/paper_2dof.urdf', read_only=True),
     'base_link': ParameterDescriptor(description='first link of the chain', read_only=True),
     'tip_link': ParameterDescriptor(description='end-effector link of the chain',
                                     read_only=True),
@@ -113,7 +115,8 @@ def load_config(get):
     urdf = get('robot_description')
     source = 'robot_description'
     if not urdf:
-        path = get('robot_description_file') or str(config_file('paper_2dof.urdf'))
+        path = resolve_package_url(get('robot_description_file')
+                                   or str(config_file('paper_2dof.urdf')))
         source = f'robot_description_file={path!r}'
         try:
             with open(path, encoding='utf-8') as f:
@@ -153,6 +156,21 @@ def load_config(get):
         if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise ConfigError(f'parameter {key}={value!r}: must be a finite number >= 0')
     return Config(model, rate, q0, urdf)
+
+
+def resolve_package_url(path):
+    """Return path with a ROS 'package://pkg/rel' prefix resolved to share/pkg/rel."""
+    if not path.startswith('package://'):
+        return path
+    package, _, rel = path[len('package://'):].partition('/')
+    if package == 'primary_controller':
+        return str(share_directory() / rel)
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return os.path.join(get_package_share_directory(package), rel)
+    except Exception as exc:   # PackageNotFoundError, or no AMENT_PREFIX_PATH
+        raise ConfigError(f'parameter robot_description_file={path!r}: package {package!r} '
+                          f'not found ({exc})') from None
 
 
 def model_parameters_yaml(model, rate_hz):
@@ -300,6 +318,8 @@ class PrimaryController(Node):
         self.create_timer(1.0, self.publish_status)
         self.thread = threading.Thread(target=self._tick_loop, name='tick_loop', daemon=True)
         self.thread.start()
+        for note in self.model.notes:
+            self.get_logger().warning(f'robot description: {note}')
         x, _ = tip_pose(self.model, self.q)
         self.get_logger().info(
             f'{self.model.name}: {n} joints {names}, {base} -> {self.model.tip_link}, '

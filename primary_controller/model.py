@@ -52,6 +52,7 @@ class ChainModel:
     velocity: np.ndarray
     effort: np.ndarray
     description: str = ''
+    notes: tuple = ()       # remarks on the description that are not errors
     ancestor_mask: np.ndarray = field(init=False, repr=False)
     strict_ancestor_mask: np.ndarray = field(init=False, repr=False)
 
@@ -132,7 +133,8 @@ class ChainModel:
 
 
 def check_inertia(where, inertia, definite=False):
-    """Raise ModelError unless inertia (3, 3) is a physical inertia tensor (definite: PD)."""
+    """Raise ModelError unless inertia (3, 3) is symmetric positive semi-definite (definite:
+    positive definite); return notes (a list of strings) on other non-physical features."""
     inertia = np.asarray(inertia, dtype=float)
     if not np.all(np.isfinite(inertia)):
         raise ModelError(f'{where}: inertia has non-finite values {inertia.tolist()}')
@@ -147,7 +149,9 @@ def check_inertia(where, inertia, definite=False):
         raise ModelError(f'{where}: inertia {inertia.tolist()} is not positive definite, '
                          f'eigenvalues {eig.tolist()}')
     # Triangle inequality of principal moments: a physical body satisfies I_a <= I_b + I_c.
+    # Published data sometimes violates it (PUMA 560 link 3): a note, not an error, since the
+    # dynamics stay well defined (A stays positive definite).
     if eig[2] > eig[0] + eig[1] + 1e-9 * scale:
-        raise ModelError(f'{where}: inertia {inertia.tolist()} has principal moments '
-                         f'{eig.tolist()} that violate the triangle inequality '
-                         'I_max <= I_a + I_b of a physical body')
+        return [f'{where}: inertia {inertia.tolist()} has principal moments {eig.tolist()} '
+                'that violate the triangle inequality I_max <= I_a + I_b of a physical body']
+    return []

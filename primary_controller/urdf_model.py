@@ -78,7 +78,7 @@ class _Inertial:
         return _Inertial(m, c, inertia)
 
 
-def _link_inertial(link):
+def _link_inertial(link, notes):
     name = link.get('name')
     inertial = link.find('inertial')
     if inertial is None:
@@ -98,10 +98,7 @@ def _link_inertial(link):
     inertia = np.array([[v['ixx'], v['ixy'], v['ixz']],
                         [v['ixy'], v['iyy'], v['iyz']],
                         [v['ixz'], v['iyz'], v['izz']]])
-    if mass > 0.0:
-        check_inertia(f'{where} <inertia>', inertia, definite=True)
-    else:
-        check_inertia(f'{where} <inertia>', inertia)
+    notes.extend(check_inertia(f'{where} <inertia>', inertia, definite=mass > 0.0))
     T = _origin(inertial, where)
     return _Inertial(mass, T[:3, 3], T[:3, :3] @ inertia @ T[:3, :3].T)
 
@@ -174,14 +171,14 @@ def _chain_path(links, joints, base_link, tip_link):
     return path[::-1]
 
 
-def _fixed_subtree(link_name, links, children, exclude):
+def _fixed_subtree(link_name, links, children, exclude, notes):
     """Return the inertial of link_name plus every link hanging from it on fixed joints."""
-    body = _link_inertial(links[link_name])
+    body = _link_inertial(links[link_name], notes)
     for joint in children.get(link_name, []):
         child = joint.find('child').get('link')
         if joint.get('type') != 'fixed' or child in exclude:
             continue
-        sub = _fixed_subtree(child, links, children, exclude)
+        sub = _fixed_subtree(child, links, children, exclude, notes)
         body = body.plus(sub.moved(_origin(joint, f'joint {joint.get("name")!r}')))
     return body
 
@@ -252,6 +249,7 @@ def load_chain(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.0
     # Inertia of moving link i: its own link and every link rigidly attached to it (fixed joints
     # on and off the path, the payload included), in the frame of link i.
     link_names = []
+    notes = []
     k = -1
     for joint in path:
         child = joint.find('child').get('link')
@@ -264,7 +262,7 @@ def load_chain(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.0
             continue   # links fixed to the base do not move
         else:
             frame_from_link = frame_from_link @ _origin(joint, f'joint {joint.get("name")!r}')
-        body = _fixed_subtree(child, links, children, on_path)
+        body = _fixed_subtree(child, links, children, on_path, notes)
         bodies[k] = bodies[k].plus(body.moved(frame_from_link))
     masses = [b.mass for b in bodies]
     coms = [b.com for b in bodies]
@@ -287,4 +285,5 @@ def load_chain(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.0
         joint_origins=np.array(origins), axes=np.array(axes), sigma=np.array(sigma),
         masses=np.array(masses), coms=np.array(coms), inertias=np.array(inertias),
         tip_offset=pending, motor_inertias=motor_inertias, gravity=gravity,
-        lower=lower, upper=upper, velocity=velocity, effort=effort, description=urdf_text)
+        lower=lower, upper=upper, velocity=velocity, effort=effort, description=urdf_text,
+        notes=tuple(notes))

@@ -97,10 +97,15 @@ def test_non_positive_definite_inertia(inertia, value):
     assert 'positive' in message
 
 
-def test_inertia_violating_triangle_inequality():
-    """Principal moments 1e-4, 1e-4, 1e-2: PD but not a physical body."""
-    rejected(edited(INERTIA2, 'ixx="0.0001" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.01"'),
-             "link 'link2'", 'triangle', '0.0001', '0.01')
+def test_inertia_violating_triangle_inequality_is_noted():
+    """Principal moments 1e-4, 1e-4, 1e-2: PD but not a physical body. Published data has such
+    tensors (PUMA 560 link 3), so it is a note on the model, naming link and values."""
+    urdf = edited(INERTIA2, 'ixx="0.0001" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.01"')
+    model = load_chain(urdf, 'base_link', 'payload', [1.8e-2, 4.7605e-2])
+    (note,) = model.notes
+    for part in ("link 'link2'", 'triangle', '0.0001', '0.01'):
+        assert part in note
+    assert paper_model().notes == ()
 
 
 def test_missing_mass_element():
