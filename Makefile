@@ -33,7 +33,7 @@ demo: $(STAMP)
 	$(PY) -m primary_controller.demo_run --out out
 
 bench: $(STAMP)
-	$(PY) scripts/bench.py
+	$(PY) scripts/bench.py --out out
 
 clean:
 	rm -rf build install log out .pytest_cache

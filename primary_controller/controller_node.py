@@ -303,7 +303,7 @@ class PrimaryController(Node):
 
         self.lock = threading.Lock()
         self.period_ns = 1e9 / self.rate_hz
-        self.tick_costs_us = np.zeros(8192)    # ring buffer of the last ticks' own cost
+        self.tick_costs_us = np.zeros(65536)    # ring buffer of the last ticks' own cost
         self.stats = {'ticks': 0, 'late_ticks': 0, 'max_lateness_us': 0.0, 'accepted': 0,
                       'rejected': 0}
         self.q = self.config.initial_positions.copy()

@@ -1,0 +1,394 @@
+"""make bench: every performance figure of the project, side by side with its rival, in one run.
+
+1. torque throughput of the engine vs pin.rnea per sample (scripts/bench_core.py)
+2. plan latency: ~/plan_trajectory (paper request) and ~/check_trajectory (10 s PUMA line)
+3. stream quality at 1 kHz for --seconds with the recorder running, vs a plain create_timer
+4. recorder CPU share, bytes per JointState, messages lost
+5. per-tick cost of the controller loop
+
+Writes out/bench.json and out/bench.md (the table the README carries). Timing figures are
+measured here, never asserted in the test suite. DDS stays on localhost, in a domain of its own.
+"""
+import argparse
+import json
+import os
+import platform
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))
+if sys.prefix not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
+        p for p in (sys.prefix, os.environ.get('AMENT_PREFIX_PATH', '')) if p)
+
+import numpy as np  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+BIN = Path(sys.executable).parent
+sys.path.insert(0, str(HERE))
+
+
+def percentiles(values, ps=(50, 99)):
+    values = np.asarray(values, dtype=float)
+    if values.size == 0:
+        return {f'p{p}': float('nan') for p in ps} | {'max': float('nan')}
+    out = {f'p{p}': float(np.percentile(values, p)) for p in ps}
+    out['max'] = float(values.max())
+    return out
+
+
+def cpu_seconds(pid):
+    """Return utime + stime of a process, s (from /proc)."""
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def start(args, log):
+    return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ))
+
+
+def stop(proc, timeout=20.0):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+class Client:
+    """A bench-side rclpy node: plan calls, diagnostics, graph waits."""
+
+    def __init__(self):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.srv import GetPlan
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self.rclpy = rclpy
+        rclpy.init()
+        self.node = rclpy.create_node('bench_client')
+        self.plan = self.node.create_client(GetPlan, '/primary_controller/plan_trajectory')
+        self.check = self.node.create_client(GetPlan, '/primary_controller/check_trajectory')
+        self.status = {}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
+                                      QoSProfile(depth=100,
+                                                 reliability=ReliabilityPolicy.RELIABLE))
+
+    def _on_diag(self, msg):
+        for s in msg.status:
+            if s.name.endswith('controller'):
+                self.status = {kv.key: kv.value for kv in s.values}
+
+    def spin_for(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            left = max(0.0, deadline - time.monotonic())
+            self.rclpy.spin_once(self.node, timeout_sec=min(0.05, left))
+
+    def call(self, client, request, timeout=30.0):
+        t0 = time.perf_counter()
+        future = client.call_async(request)
+        self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
+        dt = time.perf_counter() - t0
+        if not future.done():
+            raise RuntimeError('no response')
+        return future.result(), dt
+
+    def wait_service(self, client, timeout=30.0):
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError(f'service {client.srv_name} not available')
+
+    def wait_subscribers(self, topic, n, timeout=30.0):
+        deadline = time.monotonic() + timeout
+        while self.node.count_subscribers(topic) < n:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'{topic}: fewer than {n} subscribers')
+            self.spin_for(0.1)
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def stream_figures(npz, rate, t_from=None, t_to=None, grid=True):
+    """Return stream quality from a listener file: counts, missing/duplicates, period error."""
+    d = np.load(npz)
+    stamps, received = d['stamps'], d['received']
+    if t_from is not None:
+        keep = (stamps >= t_from) & (stamps <= t_to)
+        stamps, received = stamps[keep], received[keep]
+    period_ns = 1e9 / rate
+    out = {'received': int(len(stamps))}
+    if grid and len(stamps):
+        k = np.round((stamps - stamps.min()) / period_ns).astype(np.int64)
+        counts = np.bincount(k)
+        out['missing'] = int(np.count_nonzero(counts == 0))
+        out['duplicated'] = int(np.sum(counts[counts > 1] - 1))
+        out['expected_from_stamps'] = int(k.max() + 1)
+    order = np.argsort(received, kind='stable')
+    err_us = np.abs(np.diff(received[order]) - period_ns) * 1e-3
+    out['period_error_us'] = percentiles(err_us)
+    out['latency_us'] = percentiles((received - stamps) * 1e-3) if grid else None
+    return out
+
+
+def bench_stream_and_latency(out, seconds, plan_calls):
+    """Controller + recorder + independent listener for `seconds`, paper plans back and forth."""
+    from primary_controller.plan_client import build_request
+    logs = out / 'bench_logs'
+    logs.mkdir(parents=True, exist_ok=True)
+    rec_dir = out / 'bench_recordings'
+    if rec_dir.exists():
+        import shutil
+        shutil.rmtree(rec_dir)
+    ctrl = start([str(BIN / 'controller_node')], open(logs / 'controller.log', 'w'))
+    rec = start([str(BIN / 'recorder_node'), '--ros-args', '-p', f'output_dir:={rec_dir}',
+                 '-p', 'split:=continuous'], open(logs / 'recorder.log', 'w'))
+    lst = start([sys.executable, str(HERE / 'bench_listener.py'), '--out',
+                 str(out / 'bench_stream.npz')], open(logs / 'listener.log', 'w'))
+    client = Client()
+    result = {}
+    try:
+        client.wait_service(client.plan)
+        client.wait_subscribers('/joint_states', 2)
+        client.spin_for(2.0)
+        cpu0, wall0 = cpu_seconds(rec.pid), time.monotonic()
+        ticks0 = None
+        while ticks0 is None:
+            client.spin_for(0.2)
+            ticks0 = int(client.status['ticks']) if 'ticks' in client.status else None
+        latencies, accepted = [], 0
+        t_end_wall = time.monotonic() + seconds
+        forward = True
+        while time.monotonic() < t_end_wall:
+            if accepted < plan_calls:
+                a, b = ((0.5, 0.3), (0.5, 0.5)) if forward else ((0.5, 0.5), (0.5, 0.3))
+                response, dt = client.call(client.plan, build_request(a, b, 1.15))
+                if response.plan.poses:
+                    latencies.append(dt)
+                    accepted += 1
+                    forward = not forward
+                    client.spin_for(1.15 + 0.15)
+                    continue
+            client.spin_for(0.5)
+        client.spin_for(1.2)   # the last diagnostics of the window
+        ticks1 = int(client.status['ticks'])
+        wall = time.monotonic() - wall0
+        cpu = cpu_seconds(rec.pid) - cpu0
+        result['plan_latency_paper_ms'] = percentiles(np.array(latencies) * 1e3)
+        result['plan_latency_paper_ms']['calls'] = len(latencies)
+        result['tick_cost_us'] = {k: float(client.status.get(f'tick_cost_{k}_us', 'nan'))
+                                  for k in ('p50', 'p99', 'max')}
+        result['tick_cost_us']['window'] = 'last 65536 ticks (diagnostics ring buffer)'
+        result['controller_late_ticks'] = int(client.status.get('late_ticks', -1))
+        result['published_in_window'] = ticks1 - ticks0
+        result['recorder_cpu_share'] = cpu / wall
+        result['window_s'] = wall
+    finally:
+        client.close()
+        stop(lst)
+        rc_rec = stop(rec)
+        stop(ctrl)
+    result['recorder_exit'] = rc_rec
+    d = np.load(out / 'bench_stream.npz')
+    heard = np.unique(d['stamps'])
+    files = sorted(rec_dir.glob('*/*.mcap'))
+    recorded = np.zeros(0, dtype=np.int64)
+    if files:
+        import struct
+        from mcap.reader import make_reader
+        with open(files[0], 'rb') as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            stamps = [struct.unpack_from('<iI', m.data, 4)
+                      for _, _, m in reader.iter_messages(topics=['/joint_states'])]
+            recorded = np.array([sec * 1_000_000_000 + nsec for sec, nsec in stamps],
+                                dtype=np.int64)
+        size = files[0].stat().st_size
+        total = summary.statistics.message_count
+        result['recorder'] = {'file': str(files[0]), 'file_bytes': size, 'messages': int(total),
+                              'bytes_per_message_on_disk': size / max(total, 1),
+                              'joint_state_cdr_bytes': 116}
+    # Compare over the stamps both the listener and the recorder cover.
+    lo = max(heard.min(), recorded.min()) if recorded.size else heard.min()
+    hi = min(heard.max(), recorded.max()) if recorded.size else heard.max()
+    stream = stream_figures(out / 'bench_stream.npz', 1000.0, lo, hi)
+    rec_in = np.unique(recorded[(recorded >= lo) & (recorded <= hi)])
+    heard_in = heard[(heard >= lo) & (heard <= hi)]
+    stream['expected'] = int(round((hi - lo) / 1e6)) + 1
+    stream['recorded'] = int(rec_in.size)
+    stream['recorder_lost'] = int(np.setdiff1d(heard_in, rec_in).size)
+    stream['listener_lost_but_recorded'] = int(np.setdiff1d(rec_in, heard_in).size)
+    result['stream'] = stream
+    return result
+
+
+def bench_plain_timer(out, seconds):
+    """The rival: a plain create_timer publisher of the same message, same listener."""
+    logs = out / 'bench_logs'
+    pub = start([sys.executable, str(HERE / 'bench_timer_pub.py')],
+                open(logs / 'timer_pub.log', 'w'))
+    lst = start([sys.executable, str(HERE / 'bench_listener.py'), '--out',
+                 str(out / 'bench_timer.npz')], open(logs / 'listener_timer.log', 'w'))
+    client = Client()
+    try:
+        client.wait_subscribers('/joint_states', 1)
+        client.spin_for(seconds)
+    finally:
+        client.close()
+        stop(lst)
+        stop(pub)
+    fig = stream_figures(out / 'bench_timer.npz', 1000.0, grid=False)
+    fig['expected'] = int(seconds * 1000)
+    return fig
+
+
+def bench_check_latency_puma(out, calls):
+    """~/check_trajectory on the PUMA 560: a 10 s line at 1 kHz (10001 samples)."""
+    from primary_controller.plan_client import build_request
+    logs = out / 'bench_logs'
+    ctrl = start([str(BIN / 'controller_node'), '--ros-args', '--params-file',
+                  str(REPO / 'config' / 'puma560.yaml')], open(logs / 'controller_puma.log', 'w'))
+    client = Client()
+    times = []
+    try:
+        client.wait_service(client.check)
+        import yaml
+        from primary_controller.planner import tip_pose
+        from primary_controller.urdf_model import load_chain
+        params = yaml.safe_load((REPO / 'config/puma560.yaml').read_text())
+        params = params['primary_controller']['ros__parameters']
+        model = load_chain((REPO / 'config/puma560.urdf').read_text(), 'base_link', 'link6',
+                           params['motor_inertias'], params['gravity'])
+        x0, R0 = tip_pose(model, np.array(params['initial_positions']))
+        request = build_request(x0, x0 + np.array([0.1, 0.1, -0.1]), 10.0)
+        w, x, y, z = _quat(R0)
+        for pose in (request.start.pose, request.goal.pose):
+            pose.orientation.w, pose.orientation.x = w, x
+            pose.orientation.y, pose.orientation.z = y, z
+        for _ in range(calls):
+            response, dt = client.call(client.check, request, timeout=120.0)
+            if not response.plan.poses:
+                raise RuntimeError('the PUMA check request was rejected: see '
+                                   f'{logs / "controller_puma.log"}')
+            times.append(dt)
+    finally:
+        client.close()
+        stop(ctrl)
+    fig = percentiles(np.array(times) * 1e3)
+    fig['calls'] = len(times)
+    fig['samples'] = 10001
+    return fig
+
+
+def _quat(R):
+    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
+    return (w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
+            (R[1, 0] - R[0, 1]) / (4 * w))
+
+
+def markdown(res):
+    """Return the Markdown table of the results."""
+    m = res['machine']
+    rows = [f'Measured {res["date"]} on {m["cpu"]} ({m["cores"]} cores), Python {m["python"]}, '
+            f'numpy {m["numpy"]}, Pinocchio {m.get("pinocchio", "?")}.', '',
+            '| figure | ours | rival | ratio / target |', '|---|---|---|---|']
+    for r in res.get('throughput', []):
+        rows.append(f'| torque throughput, {r["robot"]}, {r["samples"]} samples | '
+                    f'{r["ours_ns"]:.0f} ns/sample | pin.rnea {r["pin_ns"]:.0f} ns/sample | '
+                    f'{r["ratio"]:.2f}× (target ≥ {r["target"]}×) |')
+        if r.get('closed_form_ns'):
+            rows.append(f'| closed form eq. (20)-(24), {r["robot"]} | '
+                        f'{r["closed_form_ns"]:.0f} ns/sample | | |')
+    s = res['stream_run']
+    lat = s['plan_latency_paper_ms']
+    rows.append(f'| plan latency, paper request (1151 samples), ~/plan_trajectory | p50 '
+                f'{lat["p50"]:.1f} ms, p99 {lat["p99"]:.1f} ms ({lat["calls"]} calls) | | '
+                f'target p50 ≤ 5 ms |')
+    pl = res['puma_check_ms']
+    rows.append(f'| plan latency, PUMA 560 10 s line (10001 samples), ~/check_trajectory | p50 '
+                f'{pl["p50"]:.0f} ms, p99 {pl["p99"]:.0f} ms ({pl["calls"]} calls) | | |')
+    st, tm = s['stream'], res['plain_timer']
+    rows.append(f'| stream at 1 kHz with the recorder, {st["expected"]} samples expected: '
+                f'received by a listener / recorded | {st["received"]} / {st["recorded"]} | '
+                f'plain timer: received {tm["received"]} of {tm["expected"]} | |')
+    rows.append(f'| stream missing / duplicated samples (listener) | {st["missing"]} / '
+                f'{st["duplicated"]} | | target 0 / 0 |')
+    pe, pt = st['period_error_us'], tm['period_error_us']
+    rows.append(f'| period error at the subscriber (receive times) p50 / p99 / max | '
+                f'{pe["p50"]:.0f} / {pe["p99"]:.0f} / {pe["max"]:.0f} µs | '
+                f'{pt["p50"]:.0f} / {pt["p99"]:.0f} / {pt["max"]:.0f} µs | p99 ratio '
+                f'{pe["p99"] / pt["p99"]:.2f} (target ≤ 0.5) |')
+    rec = s.get('recorder', {})
+    rows.append(f'| recorder CPU share of one core | {100 * s["recorder_cpu_share"]:.0f} % | | |')
+    if rec:
+        rows.append(f'| recorder bytes per message on disk (zstd); JointState CDR size | '
+                    f'{rec["bytes_per_message_on_disk"]:.1f} B; {rec["joint_state_cdr_bytes"]} '
+                    f'B | | |')
+    rows.append(f'| recorder: JointStates the listener got but the file lacks | '
+                f'{st["recorder_lost"]} | | target 0 |')
+    tc = s['tick_cost_us']
+    rows.append(f'| controller per-tick cost p50 / p99 / max | {tc["p50"]:.0f} / '
+                f'{tc["p99"]:.0f} / {tc["max"]:.0f} µs | | of a 1000 µs period |')
+    return '\n'.join(rows) + '\n'
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--out', default=str(REPO / 'out'))
+    p.add_argument('--seconds', type=float, default=60.0, help='stream window, s (default 60)')
+    p.add_argument('--plan-calls', type=int, default=50)
+    p.add_argument('--check-calls', type=int, default=50)
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    import numpy
+    res = {'date': time.strftime('%Y-%m-%d'), 'machine': {
+        'cpu': _cpu_name(), 'cores': os.cpu_count(), 'python': platform.python_version(),
+        'numpy': numpy.__version__}}
+    try:
+        import pinocchio
+        res['machine']['pinocchio'] = pinocchio.__version__
+    except ImportError:
+        pass
+    print('1/5 torque throughput ...', flush=True)
+    try:
+        import bench_core
+        res['throughput'] = bench_core.throughput_rows()
+    except (ImportError, AttributeError) as exc:
+        print(f'  skipped: {exc}')
+    print(f'2-5/5 stream {args.seconds:g} s with recorder and {args.plan_calls} paper plans ...',
+          flush=True)
+    res['stream_run'] = bench_stream_and_latency(out, args.seconds, args.plan_calls)
+    print(f'3/5 plain create_timer rival {args.seconds:g} s ...', flush=True)
+    res['plain_timer'] = bench_plain_timer(out, args.seconds)
+    print(f'2/5 PUMA 560 check latency, {args.check_calls} calls ...', flush=True)
+    res['puma_check_ms'] = bench_check_latency_puma(out, args.check_calls)
+    (out / 'bench.json').write_text(json.dumps(res, indent=2), encoding='utf-8')
+    table = markdown(res)
+    (out / 'bench.md').write_text(table, encoding='utf-8')
+    print(table)
+    print(f'wrote {out / "bench.json"} and {out / "bench.md"}')
+    return 0
+
+
+def _cpu_name():
+    try:
+        for line in open('/proc/cpuinfo'):
+            if line.startswith('model name'):
+                return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or 'unknown CPU'
+
+
+if __name__ == '__main__':
+    sys.exit(main())
