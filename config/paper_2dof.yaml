@@ -27,6 +27,10 @@ primary_controller:
     max_duration: 600.0
     # Smallest singular value of the task Jacobian allowed along a path (m/rad).
     singularity_threshold: 0.001
+    # The tick thread sleeps until this long before each deadline, then spins (us): sharper
+    # ticks (time.sleep overshoots by ~0.1 ms) for up to this share of one core; 0 = sleep only.
+    # (read-only)
+    spin_margin_us: 200.0
     # Earliest start of a "start now" request after its plan is computed, s: time to publish
     # the plan (~/planned_path) and answer the caller before the first sample.
     start_delay: 0.1

@@ -72,6 +72,10 @@ PARAMETERS = {
     'singularity_threshold': ParameterDescriptor(
         description='smallest singular value of the task Jacobian allowed on a path',
         floating_point_range=_range(0.0, 1.0)),
+    'spin_margin_us': ParameterDescriptor(
+        description='the tick thread sleeps until this long before a deadline, then spins: '
+        'sharper ticks for up to this share of one core (0 = sleep only)',
+        floating_point_range=_range(0.0, 1000.0), read_only=True),
     'start_delay': ParameterDescriptor(
         description='lead time of a "start now" motion after its plan is computed, s',
         floating_point_range=_range(0.0, 10.0)),
@@ -151,11 +155,21 @@ def load_config(get):
         raise ConfigError(f'parameter initial_positions={q0.tolist()!r}: joint '
                           f'{model.joint_names[j]!r} = {q0[j]:.6g} is outside its limits '
                           f'[{model.lower[j]:.6g}, {model.upper[j]:.6g}]')
-    for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay'):
+    for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay',
+                'spin_margin_us'):
         value = get(key)
         if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise ConfigError(f'parameter {key}={value!r}: must be a finite number >= 0')
     return Config(model, rate, q0, urdf)
+
+
+def _reduce_timer_slack():
+    """Ask Linux for 1 ns timer slack on this thread (default 50 us), best effort."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).prctl(29, 1, 0, 0, 0)   # PR_SET_TIMERSLACK
+    except (OSError, AttributeError):
+        pass
 
 
 def resolve_package_url(path):
@@ -355,6 +369,8 @@ class PrimaryController(Node):
         perf = time.perf_counter_ns
         costs = self.tick_costs_us
         n_costs = len(costs)
+        margin = int(self.get_parameter('spin_margin_us').value * 1e3)
+        _reduce_timer_slack()
         while self.running:
             with self.lock:
                 stream, k, pending = self.stream, self.k, self.pending
@@ -363,9 +379,11 @@ class PrimaryController(Node):
                     # Idle and the plan's first sample is due before the next hold tick.
                     stream, k, deadline = pending, 0, pending.anchor_ns
                     self.stream, self.k, self.pending = pending, 0, None
-            wait = deadline - clock()
+            wait = deadline - margin - clock()
             if wait > 0:
                 time.sleep(wait * 1e-9)
+            while clock() < deadline:   # the last spin_margin_us: sleep() overshoots ~0.1 ms
+                pass
             woke = perf()
             lateness = clock() - deadline
             if stream.end_ns is None:
