@@ -210,6 +210,10 @@ def _time_msg(ns):
     return Time(sec=int(ns // 10 ** 9), nanosec=int(ns % 10 ** 9))
 
 
+def _zero_quat(q):
+    return q.x == 0.0 and q.y == 0.0 and q.z == 0.0 and q.w == 0.0
+
+
 def _quat_to_matrix(q):
     x, y, z, w = q.x, q.y, q.z, q.w
     norm = math.sqrt(x * x + y * y + z * z + w * w)
@@ -532,8 +536,10 @@ class PrimaryController(Node):
             raise PlanRejected(busy)
         R0 = R1 = None
         if self.six:
-            R0 = _quat_to_matrix(request.start.pose.orientation)
-            R1 = _quat_to_matrix(request.goal.pose.orientation)
+            # An all-zero quaternion means: the current orientation (start), the start's (goal).
+            o0, o1 = request.start.pose.orientation, request.goal.pose.orientation
+            R0 = tip_pose(self.model, q_now)[1] if _zero_quat(o0) else _quat_to_matrix(o0)
+            R1 = R0 if _zero_quat(o1) else _quat_to_matrix(o1)
         p = self.get_parameter
         settings = PlannerSettings(
             rate_hz=self.rate_hz, start_tolerance=p('start_tolerance').value,

@@ -18,14 +18,16 @@ SERVICE = '/primary_controller/plan_trajectory'
 def build_request(start, goal, duration, frame_id='', start_ns=0):
     """Return the GetPlan request for a line start -> goal (m) in duration (s).
 
-    start_ns = 0 means "start now"; otherwise the start time (ROS time, ns).
+    start_ns = 0 means "start now"; otherwise the start time (ROS time, ns). Orientations are
+    left all-zero: for chains with 6+ joints that means "the current one, kept to the goal".
     """
     request = GetPlan.Request()
     for pose, xyz in ((request.start, start), (request.goal, goal)):
         xyz = list(xyz) + [0.0] * (3 - len(xyz))
         pose.header.frame_id = frame_id
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, xyz)
-        pose.pose.orientation.w = 1.0
+        o = pose.pose.orientation
+        o.x = o.y = o.z = o.w = 0.0
     goal_ns = start_ns + int(round(duration * 1e9))
     request.start.header.stamp.sec, request.start.header.stamp.nanosec = divmod(start_ns, 10 ** 9)
     request.goal.header.stamp.sec, request.goal.header.stamp.nanosec = divmod(goal_ns, 10 ** 9)
