@@ -306,3 +306,37 @@ def test_parameters_mirror_the_config_file():
 
 def test_rclpy_is_initialised_per_harness_only():
     assert not rclpy.ok()
+
+
+def test_six_joint_robot_tracks_orientation():
+    """PUMA 560 (config/puma560.yaml, package:// URDF path): a zero quaternion means the
+    current orientation, kept to the goal; another start orientation is rejected."""
+    import yaml
+    from primary_controller.planner import tip_pose
+    with open(config_file('puma560.yaml')) as f:
+        values = yaml.safe_load(f)['primary_controller']['ros__parameters']
+    harness = Harness()
+    try:
+        node = harness.add(PrimaryController(
+            context=harness.context, namespace='puma',
+            parameter_overrides=[Parameter(k, value=v) for k, v in values.items()]))
+        assert node.model.n == 6 and node.six
+        listener = Listener(harness, ns='/puma')
+        listener.wait_for_stream()
+        q0 = np.array(values['initial_positions'])
+        x0, R0 = tip_pose(node.model, q0)
+        response, js, _ = run_and_collect(listener, x0, x0 + [0.02, 0.0, -0.02], 0.5)
+        assert len(js) == 501
+        q_end = np.array(js[-1].position)
+        x1, R1 = tip_pose(node.model, q_end)
+        np.testing.assert_allclose(x1, x0 + [0.02, 0.0, -0.02], atol=1e-9)
+        np.testing.assert_allclose(R1, R0, atol=1e-9)
+        from primary_controller.plan_client import build_request
+        request = build_request(x1, x0, 0.5)
+        request.start.pose.orientation.w = 1.0      # identity: not the current orientation
+        before = len(listener.rejection_reasons())
+        bad = listener.call(listener.plan_client, request)
+        assert list(bad.plan.poses) == []
+        assert 'start orientation differs from the current one' in listener.wait_reason(before)
+    finally:
+        harness.close()
