@@ -84,3 +84,93 @@ def _all_offsets(blob, needle):
             return out
         out.append(i)
         start = i + 1
+
+
+class PathLayout:
+    """Serialized nav_msgs/Path of N stamped poses, written with numpy (no Python objects).
+
+    From element 1 on, every PoseStamped starts 8-byte aligned and has the same stride; element
+    0 may differ in padding. Both layouts are learnt from rclpy's serialization of 0-3 pose
+    templates with sentinel values, and checked by deserializing an encoded 5-pose path.
+    """
+
+    def __init__(self, frame_id):
+        from nav_msgs.msg import Path
+        self._make = lambda n, vals, times: _path_message(Path, frame_id, n, vals, times)
+        count = 3
+        sentinels = np.array([1.0e300 * (1.0 + (k + 1) * 2.0 ** -20) for k in range(7 * count)])
+        marks = [(_SEC + k, _NSEC + k) for k in range(count + 1)]   # [0]: the path header
+        blobs = [serialize_message(self._make(n, sentinels, marks)) for n in range(4)]
+        if not (len(blobs[2]) - len(blobs[1]) == len(blobs[3]) - len(blobs[2])):
+            raise RuntimeError('Path layout is not periodic')
+        t3 = blobs[3]
+        self.count_offset = len(blobs[0]) - 4
+        self.e1 = len(blobs[1])
+        self.stride = len(t3) - len(blobs[2])
+        template = np.frombuffer(t3, dtype=np.uint8).copy()
+        again = np.frombuffer(serialize_message(self._make(3, sentinels, marks)), np.uint8)
+        template[again != template] = 0            # unzeroed padding
+        self.template = template
+        self.values = [[t3.index(np.float64(sentinels[7 * k + i]).tobytes()) for i in range(7)]
+                       for k in range(2)]
+        self.times = [(_all_offsets(t3, np.uint32(s).tobytes()),
+                       _all_offsets(t3, np.uint32(ns).tobytes())) for s, ns in marks[:3]]
+        probe = np.arange(35, dtype=float).reshape(5, 7) * 0.5 + 0.125
+        times = np.array([10 ** 9 * 7 + 11 * k for k in range(5)], dtype=np.int64)
+        got = self.encode(probe[:, :3], probe[:, 3:], times, 5 * 10 ** 9 + 3)
+        marks = [(5, 3)] + [divmod(int(t), 10 ** 9) for t in times]
+        expected = self._make(5, probe.ravel(), marks)
+        if deserialize_message(got, Path) != expected:
+            raise RuntimeError('Path layout check failed')
+
+    def encode(self, x, quat, stamps_ns, header_ns):
+        """Return the serialized Path: positions x (N, 3), quaternions (N, 4) x y z w, stamps."""
+        N = len(x)
+        values = np.ascontiguousarray(np.concatenate([x, quat], axis=1), dtype='<f8')
+        buf = np.empty(self.e1 + (N - 1) * self.stride, dtype=np.uint8)
+        buf[:self.e1] = self.template[:self.e1]
+        rest = buf[self.e1:].reshape(N - 1, self.stride)
+        rest[:] = self.template[self.e1:self.e1 + self.stride]
+        buf[self.count_offset:self.count_offset + 4] = np.frombuffer(
+            np.uint32(N).tobytes(), np.uint8)
+        vb = values.view(np.uint8).reshape(N, 7, 8)
+        for i, off in enumerate(self.values[0]):
+            buf[off:off + 8] = vb[0, i]
+        for i, off in enumerate(self.values[1]):
+            rest[:, off - self.e1:off - self.e1 + 8] = vb[1:, i]
+        stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+        sec = (stamps_ns // 10 ** 9).astype('<i4').view(np.uint8).reshape(N, 4)
+        nsec = (stamps_ns % 10 ** 9).astype('<u4').view(np.uint8).reshape(N, 4)
+        hs, hn = divmod(int(header_ns), 10 ** 9)
+        for off in self.times[0][0]:
+            buf[off:off + 4] = np.frombuffer(np.int32(hs).tobytes(), np.uint8)
+        for off in self.times[0][1]:
+            buf[off:off + 4] = np.frombuffer(np.uint32(hn).tobytes(), np.uint8)
+        for off in self.times[1][0]:
+            buf[off:off + 4] = sec[0]
+        for off in self.times[1][1]:
+            buf[off:off + 4] = nsec[0]
+        for off in self.times[2][0]:
+            rest[:, off - self.e1:off - self.e1 + 4] = sec[1:]
+        for off in self.times[2][1]:
+            rest[:, off - self.e1:off - self.e1 + 4] = nsec[1:]
+        return buf.tobytes()
+
+
+def _path_message(Path, frame_id, n, vals, times):
+    from geometry_msgs.msg import PoseStamped
+    from builtin_interfaces.msg import Time
+    msg = Path()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = Time(sec=int(times[0][0]), nanosec=int(times[0][1]))
+    poses = []
+    for k in range(n):
+        ps = PoseStamped()
+        ps.header.frame_id = frame_id
+        ps.header.stamp = Time(sec=int(times[k + 1][0]), nanosec=int(times[k + 1][1]))
+        v = [float(c) for c in vals[7 * k:7 * k + 7]]
+        p, o = ps.pose.position, ps.pose.orientation
+        p.x, p.y, p.z, o.x, o.y, o.z, o.w = v
+        poses.append(ps)
+    msg.poses = poses
+    return msg
