@@ -9,18 +9,15 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from chains import planar_chain
-from primary_controller import compare_run, demo_run
+from primary_controller import compare_run
 from primary_controller.comparison import compare, RecordedRun, reference, verdict
 from primary_controller.planner import plan_line, tip_pose
 
 
 @pytest.fixture(scope='module')
-def demo(tmp_path_factory):
-    """The demo end to end: both nodes as processes, the client, the recorder, compare_run."""
-    out = tmp_path_factory.mktemp('demo')
-    assert demo_run.run_demo(out, timeout=60.0) == 0
-    (mcap_file,) = sorted((out / 'runs').glob('*/*.mcap'))
-    return out, mcap_file
+def demo(demo_run_dir):
+    """The demo end to end (conftest.demo_run_dir: the demo's own code path)."""
+    return demo_run_dir
 
 
 def test_demo_outputs(demo):
