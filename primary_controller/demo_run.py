@@ -41,7 +41,8 @@ def _start(name, args, log_path):
                             env=dict(os.environ)), log
 
 
-def _stop(proc, name, timeout=15.0):
+def interrupt(proc, timeout=15.0):
+    """Stop a node as Ctrl-C does; kill it after timeout s. Return (exit code, killed)."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
         try:
@@ -49,7 +50,13 @@ def _stop(proc, name, timeout=15.0):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-            raise StepFailed(f'stop {name}: did not exit within {timeout:g} s of SIGINT')
+            return proc.returncode, True
+    return proc.returncode, False
+
+
+def _stop(proc, name, timeout=15.0):
+    if interrupt(proc, timeout)[1]:
+        raise StepFailed(f'stop {name}: did not exit within {timeout:g} s of SIGINT')
     if proc.returncode != 0:
         raise StepFailed(f'stop {name}: exit code {proc.returncode}')
 

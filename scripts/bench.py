@@ -13,7 +13,6 @@ import argparse
 import json
 import os
 import platform
-import signal
 import subprocess
 import sys
 import time
@@ -26,6 +25,8 @@ if sys.prefix not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         p for p in (sys.prefix, os.environ.get('AMENT_PREFIX_PATH', '')) if p)
 
 import numpy as np  # noqa: E402
+
+from primary_controller.demo_run import interrupt  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -54,14 +55,7 @@ def start(args, log):
 
 
 def stop(proc, timeout=20.0):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
+    return interrupt(proc, timeout)[0]
 
 
 class Client:
