@@ -69,7 +69,9 @@ class _Inertial:
         """Return the composite of two bodies in one frame (parallel-axis theorem)."""
         m = self.mass + other.mass
         if m == 0.0:
-            return _Inertial()
+            # Massless bodies can still carry rotational inertia (PUMA 560 link 1: m = 0,
+            # I_yy = 0.35): no centre of mass, no parallel-axis term, the tensors add.
+            return _Inertial(0.0, (0.0, 0.0, 0.0), self.inertia + other.inertia)
         c = (self.mass * self.com + other.mass * other.com) / m
         inertia = np.zeros((3, 3))
         for body in (self, other):

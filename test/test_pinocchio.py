@@ -139,3 +139,25 @@ def test_energies_equal_pinocchio(name):
     _close(E, E_ref)
     # Bodies fixed to the base add a constant: compare V up to it.
     _close(V - V[0], V_ref - V_ref[0])
+
+
+def test_puma560_published_data_matches_pinocchio():
+    """The shipped PUMA 560 (Armstrong et al. data, gravity, DH frames through fixed joints, a
+    massless link 1 that still has I_yy = 0.35 and a link 3 tensor outside the triangle
+    inequality): Q and A agree with rnea and crba on random states."""
+    from conftest import REPO
+    from primary_controller.urdf_model import load_chain
+    urdf = (REPO / 'config' / 'puma560.urdf').read_text()
+    ours = load_chain(urdf, 'base_link', 'link6', None, (0.0, 0.0, -9.81))
+    pm = pin.buildModelFromXML(urdf)
+    pm.gravity.linear = np.array([0.0, 0.0, -9.81])
+    pd = pm.createData()
+    rng = np.random.default_rng(560)
+    q, dq, ddq = rng.uniform(-2.0, 2.0, size=(3, 20, 6))
+    Q = dyn.generalized_forces(ours, q, dq, ddq).Q
+    A = dyn.inertia_matrix(ours, q)
+    for k in range(20):
+        _close(Q[k], pin.rnea(pm, pd, q[k], dq[k], ddq[k]))
+        M = pin.crba(pm, pd, q[k])
+        _close(A[k], np.triu(M) + np.triu(M, 1).T)
+    assert ours.masses[0] == 0.0 and ours.inertias[0][2, 2] == pytest.approx(0.35)  # about u_1
