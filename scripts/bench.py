@@ -289,6 +289,38 @@ def _quat(R):
             (R[1, 0] - R[0, 1]) / (4 * w))
 
 
+def throughput_rows():
+    """Torque throughput on whole trajectories: the paper's 2-DOF arm and the PUMA 560."""
+    import yaml
+    import bench_core
+    from primary_controller import paper_2dof
+    from primary_controller.planner import plan_line, tip_pose
+    from primary_controller.urdf_model import load_chain
+    rows = []
+    paper, paper_urdf = bench_core.paper_model()
+    for rate in (1000.0, 10000.0):
+        t, q, dq, ddq, _ = paper_2dof.paper_case(rate)
+        r = bench_core.torque_throughput(paper, paper_urdf, q, dq, ddq)
+        closed = bench_core._best(lambda: paper_2dof.motor_torques(q, dq, ddq), 20) / len(q)
+        rows.append({'robot': 'paper 2-DOF', 'samples': len(q),
+                     'ours_ns': r['ours_ns_per_sample'], 'pin_ns': r['pin_ns_per_sample'],
+                     'ratio': r['ratio'], 'target': 10, 'closed_form_ns': closed * 1e9,
+                     'max_abs_diff_vs_pin': r['max_abs_diff_vs_pin']})
+    params = yaml.safe_load((REPO / 'config/puma560.yaml').read_text())
+    params = params['primary_controller']['ros__parameters']
+    urdf = (REPO / 'config/puma560.urdf').read_text()
+    puma = load_chain(urdf, 'base_link', 'link6', params['motor_inertias'], params['gravity'])
+    q0 = np.array(params['initial_positions'])
+    x0, R0 = tip_pose(puma, q0)
+    plan = plan_line(puma, q0, x0, x0 + np.array([0.1, 0.1, -0.1]), 10.0, start_R=R0, goal_R=R0)
+    r = bench_core.torque_throughput(puma, urdf, plan.q, plan.dq, plan.ddq)
+    rows.append({'robot': 'PUMA 560 (6R)', 'samples': len(plan.q),
+                 'ours_ns': r['ours_ns_per_sample'], 'pin_ns': r['pin_ns_per_sample'],
+                 'ratio': r['ratio'], 'target': 1,
+                 'max_abs_diff_vs_pin': r['max_abs_diff_vs_pin']})
+    return rows
+
+
 def markdown(res):
     """Return the Markdown table of the results."""
     m = res['machine']
@@ -354,11 +386,7 @@ def main(argv=None):
     except ImportError:
         pass
     print('1/5 torque throughput ...', flush=True)
-    try:
-        import bench_core
-        res['throughput'] = bench_core.throughput_rows()
-    except (ImportError, AttributeError) as exc:
-        print(f'  skipped: {exc}')
+    res['throughput'] = throughput_rows()
     print(f'2-5/5 stream {args.seconds:g} s with recorder and {args.plan_calls} paper plans ...',
           flush=True)
     res['stream_run'] = bench_stream_and_latency(out, args.seconds, args.plan_calls)
