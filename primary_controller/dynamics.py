@@ -11,6 +11,8 @@ import numpy as np
 
 from .kinematics import angular_jacobian_columns, joint_axes_and_origins, link_frames
 from .kinematics import point_jacobian_columns
+from .kinematics import _cross, _dot, _mm, _motion_cross, _mtv, _mv, _trace_inputs, _trig_of
+from .kinematics import _vadd, _vscale, _vsub, _compile, aligned_chain, chain_poses
 
 
 @dataclass(frozen=True)
@@ -146,19 +148,24 @@ class TorqueTerms:
 
 
 def generalized_forces(model, q, dq, ddq):
-    """Return the `TorqueTerms` of Q = A q'' + B P + C R + G, eq. (7)-(13), for (N, n) inputs."""
+    """Return the `TorqueTerms` of Q = A q'' + B P + C R + G, eq. (7)-(13), for (N, n) inputs.
+
+    Each term is computed without forming A, B, C (see `torque_kernel`); it equals
+    A(q) q'', B(q) P, C(q) R and G(q) of `inertia_matrix`, `coriolis_matrix_B`,
+    `centrifugal_matrix_C` and `gravity_vector_G` to rounding.
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     dq = np.atleast_2d(np.asarray(dq, dtype=float))
     ddq = np.atleast_2d(np.asarray(ddq, dtype=float))
-    s = link_state(model, q)
-    A = inertia_matrix(model, q, s)
-    inertial = np.einsum('nij,nj->ni', A, ddq)
-    dA = inertia_matrix_derivatives(model, q, s)
-    coriolis = np.einsum('nip,np->ni', coriolis_matrix_B(dA), velocity_products_P(dq))
-    centrifugal = np.einsum('nij,nj->ni', centrifugal_matrix_C(dA), velocity_squares_R(dq))
-    gravity = gravity_vector_G(model, q, s)
-    Q = inertial + coriolis + centrifugal + gravity
-    return TorqueTerms(Q, inertial, coriolis, centrifugal, gravity)
+    n = model.n
+    N = max(len(q), len(dq), len(ddq))
+    rows = np.empty((3 * n, N))
+    rows[:n] = q.T
+    rows[n:2 * n] = dq.T
+    rows[2 * n:] = ddq.T
+    out = np.empty((5, N, n))
+    torque_kernel(model)(rows, [out[k, :, i] for k in range(5) for i in range(n)])
+    return TorqueTerms(*out)
 
 
 def kinetic_energy(model, q, dq):
@@ -171,3 +178,116 @@ def potential_energy(model, q):
     """Return the potential energy V(q) = -sum_l m_l g . C_l of eq. (13): (N,) J."""
     s = link_state(model, q)
     return -np.einsum('l,nla,a->n', model.masses, s.c, model.gravity)
+
+
+# ------------------------------------------------------------- the torque terms as one kernel
+#
+# All four terms in the frame F of link 0 (its z-aligned frame after joint 0 moved): A, B, C do
+# not depend on q_0 there, and gravity enters as g_F = R_F(q_0)^T g. Every term is a sum over
+# links of the Jacobian transpose times a link wrench (force f, moment mu about the origin of F):
+# Q_i = S_i . sum_{l >= i} (mu_l, f_l), S_i = (u_i, O_i x u_i) for a rotation joint and (0, u_i)
+# for a translation joint, with
+#   inertial:    the accelerations due to the joint accelerations alone, f = m a_C and
+#                mu = C x f + Ic alpha;
+#   B P + C R:   the velocity-product accelerations (q'' = 0) and the gyroscopic moment
+#                (Newton-Euler with q'' = 0, g = 0);
+#   C R:         = sum_j (B P + C R)(q' = q'_j e_j), one joint moving at a time (eq. (11): the
+#                squares q'_j^2 only). A rotation about u_j through O_j gives C_l the acceleration
+#                u_j x (u_j x (C_l - O_j)) q'_j^2 and the moment u_j x (Ic_l u_j) q'_j^2; summed
+#                over j <= l these are prefix sums (O(n), see below);
+#   G:           f = -m g.
+# B P is the difference of the two velocity terms.
+
+
+def _link_inertia(R, inertia):
+    """Return R I R^T (3x3 nested list) for a link rotation R and a constant inertia I."""
+    Y = _mm(R, inertia)
+    Ic = [[None] * 3 for _ in range(3)]
+    for a in range(3):
+        for b in range(a, 3):
+            Ic[a][b] = Ic[b][a] = Y[a][0] * R[b][0] + Y[a][1] * R[b][1] + Y[a][2] * R[b][2]
+    return Ic
+
+
+def _torque_build(model, q, dq, ddq, trig):
+    """Return the rows [Q (n), inertial (n), coriolis B P (n), centrifugal C R (n),
+    gravity (n)]."""
+    n = model.n
+    ac = aligned_chain(model)
+    eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    zero = [0.0, 0.0, 0.0]
+    Rs, os, us = chain_poses(model, q, trig, first=1)
+    Rs, os, us = [eye] + Rs, [zero] + os, [[0.0, 0.0, 1.0]] + us
+    # Gravity in F: R_F = R_origin_0 Rz(q_0) (R_origin_0 alone for a translation joint).
+    g = _mtv(ac['R'][0], model.gravity.tolist())
+    if not ac['prismatic'][0]:
+        c0, s0 = trig(0)
+        g = [c0 * g[0] + s0 * g[1], c0 * g[1] - s0 * g[0], g[2]]
+    wrenches = {'h': [], 'C': [], 'd': [], 'g': []}
+    V = A = Ad = (zero, zero)
+    # C R prefix sums over rotation joints j <= l: U = sum q'_j^2 (u_j u_j^T - 1) (symmetric)
+    # and Y = sum q'_j^2 (O_j - u_j (u_j . O_j)), so that sum_j q'_j^2 u_j x (u_j x (C - O_j))
+    # = U C + Y and, Ic being symmetric, sum_j q'_j^2 u_j x (Ic u_j) = axial(U Ic).
+    U = [[0.0] * 3 for _ in range(3)]
+    Y = zero
+    S = []
+    for i in range(n):
+        m = float(model.masses[i])
+        u, o = us[i], os[i]
+        c = _vadd(o, _mv(Rs[i], ac['com'][i]))
+        Ic = _link_inertia(Rs[i], ac['inertia'][i])
+        prismatic = ac['prismatic'][i]
+        S.append((zero, u) if prismatic else (u, _cross(o, u)))
+        sw, sv = S[i]
+        # Velocity-product spatial acceleration (alpha, a0) and spatial velocity (w, v0).
+        wx, vx = _motion_cross(V, S[i])
+        A = (_vadd(A[0], _vscale(dq[i], wx)), _vadd(A[1], _vscale(dq[i], vx)))
+        V = (_vadd(V[0], _vscale(dq[i], sw)), _vadd(V[1], _vscale(dq[i], sv)))
+        (w, v0), (al, a0) = V, A
+        a_c = _vadd(_vadd(a0, _cross(al, c)), _cross(w, _vadd(v0, _cross(w, c))))
+        f = _vscale(m, a_c)
+        nm = _vadd(_mv(Ic, al), _cross(w, _mv(Ic, w)))
+        wrenches['h'].append((_vadd(_cross(c, f), nm), f))
+        # Joint accelerations alone.
+        Ad = (_vadd(Ad[0], _vscale(ddq[i], sw)), _vadd(Ad[1], _vscale(ddq[i], sv)))
+        f = _vscale(m, _vadd(Ad[1], _cross(Ad[0], c)))
+        wrenches['d'].append((_vadd(_cross(c, f), _mv(Ic, Ad[0])), f))
+        # One joint at a time (rotation joints only; a translation alone accelerates nothing).
+        if not prismatic:
+            wj = dq[i] * dq[i]
+            wu = _vscale(wj, u)
+            for a in range(3):
+                for b in range(a, 3):
+                    U[a][b] = U[a][b] + (wu[a] * u[b] - wj if a == b else wu[a] * u[b])
+                    U[b][a] = U[a][b]
+            Y = _vadd(Y, _vscale(wj, _vsub(o, _vscale(_dot(u, o), u))))
+        f = _vscale(m, _vadd(_mv(U, c), Y))
+        UI = _mm(U, Ic)
+        nm = [UI[1][2] - UI[2][1], UI[2][0] - UI[0][2], UI[0][1] - UI[1][0]]
+        wrenches['C'].append((_vadd(_cross(c, f), nm), f))
+        f = _vscale(-m, g)
+        wrenches['g'].append((_cross(c, f), f))
+    terms = {}
+    for key, links in wrenches.items():
+        tau = [None] * n
+        mu, f = zero, zero
+        for i in range(n - 1, -1, -1):
+            mu, f = _vadd(mu, links[i][0]), _vadd(f, links[i][1])
+            tau[i] = _dot(S[i][0], mu) + _dot(S[i][1], f)
+        terms[key] = tau
+    inertial = [terms['d'][i] + float(model.motor_inertias[i]) * ddq[i] for i in range(n)]
+    coriolis = [terms['h'][i] - terms['C'][i] for i in range(n)]
+    Q = [inertial[i] + coriolis[i] + terms['C'][i] + terms['g'][i] for i in range(n)]
+    return Q + inertial + coriolis + terms['C'] + terms['g']
+
+
+def torque_kernel(model):
+    """Return the `Kernel` rows [q, q', q''] (3 n) -> rows [Q, A q'', B P, C R, G] (5 n), Q the
+    sum of the four terms in this order."""
+    kernel = model.kernel_cache.get('torques')
+    if kernel is None:
+        n = model.n
+        tape, rows = _trace_inputs(3 * n)
+        out = _torque_build(model, rows[:n], rows[n:2 * n], rows[2 * n:], _trig_of(tape, rows))
+        kernel = model.kernel_cache['torques'] = _compile(tape, 3 * n, out, 'torque_kernel')
+    return kernel

@@ -5,10 +5,15 @@ pose (position + orientation, 6 rows) for 6 or more. Joint velocities and accele
 the Cartesian ones through the Jacobian, never from differencing samples:
 q' = J+ x', q'' = J+ (x'' - J' q') + (1 - J+ J) J'^T J+^T q', the exact time derivative of the
 minimum-norm velocity (the last term vanishes unless the chain is redundant).
+
+Tip pose, Jacobian and J' q' come from the model's compiled kernels (`kinematics.tip_kernel`);
+one target at a time (the continuation along a path) is solved on Python floats with the same
+arithmetic as a batch.
 """
 import numpy as np
 
-from .kinematics import geometric_jacobian, geometric_jacobian_dot, tip_frame
+from .kinematics import _compile, _tip_build, _trace_inputs, _trig_of
+from .kinematics import geometric_jacobian, geometric_jacobian_dot, tip_kernel
 from .trajectory import rotation_log
 
 
@@ -26,9 +31,43 @@ def task_dim(model):
     return 6 if model.n >= 6 else 3
 
 
+def _tip(model, q, rotation=False, jacobian=0):
+    """Return the tip position (N, 3), rotation (N, 3, 3) or None and the first `jacobian` rows
+    of the geometric Jacobian (N, jacobian, n) or None, at q (N, n)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    out = tip_kernel(model, rotation, jacobian)(np.ascontiguousarray(q.T))
+    R = out[3:12].T.reshape(-1, 3, 3) if rotation else None
+    k = 12 if rotation else 3
+    J = out[k:].reshape(jacobian, model.n, -1).transpose(2, 0, 1) if jacobian else None
+    return out[:3].T, R, J
+
+
 def task_jacobian(model, q):
     """Return the task Jacobian (N, m, n): geometric Jacobian rows of the task, base frame."""
-    return geometric_jacobian(model, q)[:, :task_dim(model)]
+    return np.ascontiguousarray(_tip(model, q, jacobian=task_dim(model))[2])
+
+
+def singular_values(J):
+    """Return the singular values of J (N, m, n), (N, min(m, n)) in descending order.
+
+    Closed forms where J has one column (its norm) or two columns of 3 rows: s_1^2 the largest
+    eigenvalue of J^T J (no cancellation), s_2 = |j_1 x j_2| / s_1 (the product s_1 s_2 is the
+    area spanned by the columns); np.linalg.svd otherwise.
+    """
+    J = np.asarray(J, dtype=float)
+    m, n = J.shape[1:]
+    if n == 1:
+        return np.sqrt(np.einsum('nr,nr->n', J[:, :, 0], J[:, :, 0]))[:, None]
+    if n != 2 or m != 3:
+        return np.linalg.svd(J, compute_uv=False)
+    (a0, b0), (a1, b1), (a2, b2) = (np.ascontiguousarray(r.T) for r in np.moveaxis(J, 1, 0))
+    aa = a0 * a0 + a1 * a1 + a2 * a2
+    bb = b0 * b0 + b1 * b1 + b2 * b2
+    ab = a0 * b0 + a1 * b1 + a2 * b2
+    s1 = np.sqrt(0.5 * (aa + bb + np.sqrt((aa - bb) ** 2 + 4.0 * ab * ab)))
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    area = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    return np.stack([s1, area / np.where(s1 > 0.0, s1, 1.0)], axis=1)
 
 
 def structural_rank(model, samples=8, seed=0):
@@ -41,21 +80,122 @@ def structural_rank(model, samples=8, seed=0):
     return int(np.max(np.sum(s > 1e-9 * np.max(s, axis=1, keepdims=True), axis=1)))
 
 
+def _error(model, x, p, Rq, R):
+    """Return the task error (N, m) from the tip pose p (N, 3), Rq (N, 3, 3) at the targets."""
+    e = x - p
+    if task_dim(model) == 3:
+        return e
+    if R is None:
+        return np.concatenate([e, np.zeros_like(e)], axis=1)
+    return np.concatenate([e, rotation_log(R @ np.swapaxes(Rq, 1, 2))], axis=1)
+
+
 def task_error(model, q, x, R=None):
     """Return the task error (N, m): x - p(q) and, for 6-D tasks, log(R R(q)^T) (rad)."""
-    T = tip_frame(model, q)
-    e = np.asarray(x, dtype=float) - T[:, :3, 3]
-    if task_dim(model) == 3 or R is None:
-        return e if task_dim(model) == 3 else np.concatenate([e, np.zeros_like(e)], axis=1)
-    rot = rotation_log(np.broadcast_to(R, T[:, :3, :3].shape) @ np.swapaxes(T[:, :3, :3], 1, 2))
-    return np.concatenate([e, rot], axis=1)
+    six = task_dim(model) == 6 and R is not None
+    p, Rq, _ = _tip(model, q, rotation=six)
+    x = np.asarray(x, dtype=float)
+    return _error(model, x, p, Rq, None if not six else np.broadcast_to(R, Rq.shape))
 
 
-def _dls_step(J, e, damping):
-    JJt = J @ np.swapaxes(J, 1, 2)
-    m = J.shape[1]
-    y = np.linalg.solve(JJt + damping ** 2 * np.eye(m), e[..., None])
-    return (np.swapaxes(J, 1, 2) @ y)[..., 0]
+def _ik_layout(model, rotation):
+    """Return (m, k, offsets) of `ik_kernel`: task rows m, DLS system size k = min(m, n) and
+    the first row of each output block."""
+    layout = model.kernel_cache.get(('ik_layout', rotation))
+    if layout is None:
+        layout = model.kernel_cache[('ik_layout', rotation)] = _layout(model, rotation)
+    return layout
+
+
+def _layout(model, rotation):
+    m, n = task_dim(model), model.n
+    k = min(m, n)
+    at = {'e': 0, 'R': 3}
+    at['J'] = 12 if rotation else 3
+    at['G'] = at['J'] + m * n
+    at['r'] = at['G'] + k * (k + 1) // 2
+    at['err2'] = at['r'] + (n if n < m else 0)
+    at['end'] = at['err2'] + (0 if rotation else 1)
+    at['p'] = at['end']
+    return m, k, at
+
+
+def ik_kernel(model, rotation=False):
+    """Return the `Kernel` of one damped least-squares iteration: rows q (n), x (3) -> rows of
+    e = x - p (3) [, tip rotation (9, row-major) if rotation], the task Jacobian J (m n,
+    row-major), the upper triangle (row-major) of G = J^T J (n < m) or J J^T (n >= m), unless
+    rotation (the orientation error is not polynomial, it is added outside) J^T e (n, for
+    n < m) and |e|^2 (1), and last the tip position p (3). See `_ik_layout`."""
+    key = ('ik', rotation)
+    kernel = model.kernel_cache.get(key)
+    if kernel is None:
+        n = model.n
+        m, k, _ = _ik_layout(model, rotation)
+        tape, rows = _trace_inputs(n + 3)
+        q, x = rows[:n], rows[n:]
+        tip = _tip_build(model, q, None, _trig_of(tape, q), rotation, m, 0)
+        p, J = tip[:3], tip[12 if rotation else 3:]
+        e = [x[a] - p[a] for a in range(3)]
+        out = e + tip[3:12 if rotation else 3] + J
+        J = [J[r * n:(r + 1) * n] for r in range(m)]
+        if n < m:
+            cols = [[J[r][a] for r in range(m)] for a in range(n)]
+        else:
+            cols = J
+        for a in range(k):
+            for b in range(a, k):
+                out.append(sum(u * v for u, v in zip(cols[a], cols[b])))
+        if not rotation:
+            e = e + [0.0] * (m - 3)
+            if n < m:
+                out += [sum(u * v for u, v in zip(cols[a], e)) for a in range(n)]
+            out.append(sum(v * v for v in e))
+        out += p
+        kernel = model.kernel_cache[key] = _compile(tape, n + 3, out, 'ik_kernel')
+    return kernel
+
+
+def _solve(Gu, r, damping):
+    """Return s with (G + damping^2 1) s = r for G given by its upper triangle rows Gu
+    (k(k+1)/2, N) and r (k, N) -> (k, N); closed forms for k <= 2, LU otherwise."""
+    k = len(r)
+    d2 = damping ** 2
+    if k == 1:
+        return r / (Gu[0] + d2)
+    if k == 2:
+        a, b, d = Gu[0] + d2, Gu[1], Gu[2] + d2
+        det = a * d - b * b
+        if not np.all(det):
+            raise np.linalg.LinAlgError('Singular matrix')
+        out = np.empty_like(r)
+        np.subtract(d * r[0], b * r[1], out=out[0])
+        np.subtract(a * r[1], b * r[0], out=out[1])
+        out /= det
+        return out
+    G = np.empty((Gu.shape[1], k, k))
+    i, j = np.triu_indices(k)
+    G[:, i, j] = Gu.T
+    G[:, j, i] = Gu.T
+    G[:, np.arange(k), np.arange(k)] += d2
+    return np.linalg.solve(G, r.T[..., None])[..., 0].T
+
+
+def _dls_step(J, Gu, r, e, damping):
+    """Return the damped least-squares step J^T (J J^T + d^2 1)^-1 e, (n, N), rows layout:
+    J (m, n, N), Gu the upper triangle of J^T J if n < m else of J J^T, r = J^T e (n < m).
+
+    For n < m the same step is (J^T J + d^2 1)^-1 J^T e (push-through identity): the smaller
+    system is solved.
+    """
+    m, n = J.shape[:2]
+    if n < m:
+        return _solve(Gu, r, damping)
+    return (J * _solve(Gu, e, damping)[:, None]).sum(axis=0)
+
+
+def _unreachable(x, k, err):
+    return Unreachable(f'target {np.round(x, 9).tolist()} m is not reachable: the closest '
+                       f'configuration found leaves a task error of {err:.3g}', k, err)
 
 
 def inverse_geometry(model, x, q_seed, R=None, tol=1e-12, max_iter=200, damping=1e-6,
@@ -69,35 +209,213 @@ def inverse_geometry(model, x, q_seed, R=None, tol=1e-12, max_iter=200, damping=
     """
     x = np.atleast_2d(np.asarray(x, dtype=float))
     N = len(x)
-    q = np.array(np.broadcast_to(np.atleast_2d(q_seed), (N, model.n)), dtype=float)
+    n = model.n
+    if N == 1:
+        q, _ = _solve_one(model, x[0], np.broadcast_to(np.ravel(q_seed), (n,)),
+                          None if R is None else np.reshape(R, (3, 3)), tol, max_iter, damping,
+                          max_step)
+        return q[None]
+    # Rows layout inside: q (n, N), e (m, N), J (m, n, N), as the kernel produces them.
+    q = np.array(np.broadcast_to(np.atleast_2d(q_seed), (N, n)).T, dtype=float, order='C')
     Rb = None if R is None else np.broadcast_to(R, (N, 3, 3))
-    e = task_error(model, q, x, Rb)
-    err = np.linalg.norm(e, axis=1)
+    m = task_dim(model)
+    six = m == 6 and Rb is not None
+    kernel = ik_kernel(model, six)
+    _, _, at = _ik_layout(model, six)
+    xt = np.ascontiguousarray(x.T)
+    everything = np.arange(N)
+
+    def evaluate(qr, idx):
+        """Return e (m, K), err (K,) and the rows of J, G, r (see ik_kernel) at q (n, K)."""
+        K = qr.shape[1]
+        out = kernel(np.concatenate([qr, xt if K == N else np.take(xt, idx, axis=1)]))
+        if six:
+            e = np.empty((6, K))
+            e[:3] = out[:3]
+            Rq = out[3:12].T.reshape(K, 3, 3)
+            e[3:] = rotation_log(Rb[idx] @ np.swapaxes(Rq, 1, 2)).T
+            err = np.sqrt(np.add.reduce(e * e, axis=0))
+        else:
+            e = out[:3] if m == 3 else np.concatenate([out[:3], np.zeros((3, K))])
+            err = np.sqrt(out[at['err2']])
+        return e, err, out[at['J']:at['end']]
+
+    def step_of(e, block):
+        J = block[:m * n].reshape(m, n, -1)
+        Gu = block[m * n:at['r'] - at['J']]
+        r = block[at['r'] - at['J']:at['err2'] - at['J']]
+        return _dls_step(J, Gu, r, e, damping)
+
+    e, err, J = evaluate(q, everything)
     alpha = np.ones(N)
     for _ in range(max_iter):
-        idx = np.flatnonzero((err > tol) & (alpha > 1e-6))
-        if idx.size == 0:
+        active = (err > tol) & (alpha > 1e-6)
+        count = np.count_nonzero(active)
+        if count == 0:
             break
-        J = task_jacobian(model, q[idx])
-        step = _dls_step(J, e[idx], damping)
-        norm = np.linalg.norm(step, axis=1)
-        step *= (np.minimum(1.0, max_step / np.maximum(norm, 1e-300)) * alpha[idx])[:, None]
-        trial = q[idx] + step
-        e_trial = task_error(model, trial, x[idx], None if Rb is None else Rb[idx])
-        err_trial = np.linalg.norm(e_trial, axis=1)
+        # Mostly active: step every column (contiguous rows) and keep the inactive ones as
+        # they are; otherwise gather the active columns. Per target the arithmetic is the same.
+        idx = everything if 2 * count > N else np.flatnonzero(active)
+        full = idx.size == N
+        step = step_of(e if full else np.take(e, idx, axis=1),
+                       J if full else np.take(J, idx, axis=1))
+        norm = np.sqrt(np.add.reduce(step * step, axis=0))
+        step *= np.minimum(1.0, max_step / np.maximum(norm, 1e-300)) * alpha[idx]
+        trial = (q if full else np.take(q, idx, axis=1)) + step
+        e_trial, err_trial, J_trial = evaluate(trial, idx)
         better = err_trial < err[idx]
+        if full:
+            better &= active
+            worse = active & ~better
+            if better.all():
+                q, e, err, J = trial, e_trial, err_trial, J_trial
+            else:
+                for old, new in ((q, trial), (e, e_trial), (err, err_trial), (J, J_trial)):
+                    np.copyto(old, new, where=better)
+            alpha[better] = 1.0
+            alpha[worse] *= 0.5
+            continue
         good = idx[better]
-        q[good] = trial[better]
-        e[good] = e_trial[better]
+        q[:, good] = trial[:, better]
+        e[:, good] = e_trial[:, better]
         err[good] = err_trial[better]
+        J[:, good] = J_trial[:, better]
         alpha[good] = 1.0
         alpha[idx[~better]] *= 0.5
     bad = err > max(tol, 1e-9)
     if np.any(bad):
         k = int(np.argmax(bad))
-        raise Unreachable(f'target {np.round(x[k], 9).tolist()} m is not reachable: the closest '
-                          f'configuration found leaves a task error of {err[k]:.3g}', k, err[k])
-    return q
+        raise _unreachable(x[k], k, err[k])
+    return np.ascontiguousarray(q.T)
+
+
+# ----------------------------------------------------------- one target on Python floats
+#
+# The same iteration as `inverse_geometry` for one target, without numpy's per-call overhead
+# (the sequential continuation along a path solves one target after the other).
+
+
+def _rotation_log_one(M):
+    """Return rotation_log of a 3x3 nested list as a list (the formulas of trajectory's)."""
+    c = min(1.0, max(-1.0, (M[0][0] + M[1][1] + M[2][2] - 1.0) / 2.0))
+    theta = float(np.arccos(c))
+    v = [M[2][1] - M[1][2], M[0][2] - M[2][0], M[1][0] - M[0][1]]
+    if theta < 1e-6:
+        scale = 0.5 + theta ** 2 / 12.0
+    else:
+        scale = theta / (2.0 * float(np.sin(theta)))
+    if not np.pi - theta < 1e-4:
+        return [scale * v[0], scale * v[1], scale * v[2]]
+    return rotation_log(np.array(M)).tolist()
+
+
+def _solve_small(Gu, b, d2):
+    """Return x with (G + d2 1) x = b, G = J^T J or J J^T given by its upper triangle
+    (row-major list): the formulas of `_solve` for k <= 2, Cholesky otherwise (the system is
+    symmetric positive definite for d2 > 0)."""
+    k = len(b)
+    if k == 1:
+        return [b[0] / (Gu[0] + d2)]
+    if k == 2:
+        a, c, d = Gu[0] + d2, Gu[1], Gu[2] + d2
+        det = a * d - c * c
+        if det == 0.0:
+            raise np.linalg.LinAlgError('Singular matrix')
+        return [(d * b[0] - c * b[1]) / det, (a * b[1] - c * b[0]) / det]
+    A = [[0.0] * k for _ in range(k)]
+    it = iter(Gu)
+    for i in range(k):
+        for j in range(i, k):
+            A[j][i] = next(it)                  # lower triangle
+        A[i][i] += d2
+    L = [[0.0] * k for _ in range(k)]
+    for i in range(k):
+        Li, Ai = L[i], A[i]
+        for j in range(i + 1):
+            Lj = L[j]
+            s = Ai[j] - sum([Li[t] * Lj[t] for t in range(j)])
+            if i == j:
+                if not s > 0.0:
+                    raise np.linalg.LinAlgError('Matrix is not positive definite')
+                Li[i] = s ** 0.5
+            else:
+                Li[j] = s / Lj[j]
+    y = [0.0] * k
+    for i in range(k):
+        y[i] = (b[i] - sum([L[i][t] * y[t] for t in range(i)])) / L[i][i]
+    x = [0.0] * k
+    for i in range(k - 1, -1, -1):
+        x[i] = (y[i] - sum([L[t][i] * x[t] for t in range(i + 1, k)])) / L[i][i]
+    return x
+
+
+def _solve_one(model, x, q, R, tol, max_iter, damping, max_step, warm=None):
+    """Return (q, state) for one target x (3,) [R (3, 3)] from the seed q (n,): the iteration
+    of `inverse_geometry` on Python floats. state is the kernel's output at q; passed back as
+    `warm` with the seed q it was computed at, it replaces the first kernel evaluation (only
+    the target-dependent outputs are recomputed, with the kernel's own formulas)."""
+    n = model.n
+    m = task_dim(model)
+    six = m == 6 and R is not None
+    one = ik_kernel(model, six).one
+    _, _, at = _ik_layout(model, six)
+    jg, gr, re, e2, ip = at['J'], at['G'], at['r'], at['err2'], at['p']
+    x = [float(v) for v in x]
+    Rt = None if not six else np.asarray(R, dtype=float).tolist()
+    d2 = damping ** 2
+    pad = [0.0] * (m - 3)
+    sqrt = np.sqrt
+
+    def retarget(out):
+        """Return out with e = x - p, J^T e and |e|^2 for this target x."""
+        p = out[ip:ip + 3]
+        e = [x[0] - p[0], x[1] - p[1], x[2] - p[2]]
+        out = list(out)
+        out[:3] = e
+        if not six:
+            e = e + pad
+            if n < m:
+                out[re:e2] = [sum([out[jg + r * n + a] * e[r] for r in range(m)])
+                              for a in range(n)]
+            out[e2] = sum([v * v for v in e])
+        return out
+
+    def evaluate(qv, out=None):
+        out = one(qv + x) if out is None else retarget(out)
+        e = list(out[:3])
+        if six:
+            Rq = [out[3:6], out[6:9], out[9:12]]
+            e += _rotation_log_one([[Rt[a][0] * Rq[b][0] + Rt[a][1] * Rq[b][1]
+                                     + Rt[a][2] * Rq[b][2] for b in range(3)]
+                                    for a in range(3)])
+            err = float(sqrt(sum([v * v for v in e])))
+        else:
+            e += pad
+            err = float(sqrt(out[e2]))
+        return e, err, out
+
+    q = [float(v) for v in q]
+    e, err, out = evaluate(q, warm)
+    alpha = 1.0
+    for _ in range(max_iter):
+        if not (err > tol and alpha > 1e-6):
+            break
+        if n < m:
+            step = _solve_small(out[gr:re], out[re:e2], d2)
+        else:
+            y = _solve_small(out[gr:re], e, d2)
+            step = [sum([out[jg + r * n + a] * y[r] for r in range(m)]) for a in range(n)]
+        norm = float(sqrt(sum([v * v for v in step])))
+        scale = min(1.0, max_step / max(norm, 1e-300)) * alpha
+        trial = [q[a] + step[a] * scale for a in range(n)]
+        e_trial, err_trial, out_trial = evaluate(trial)
+        if err_trial < err:
+            q, e, err, out, alpha = trial, e_trial, err_trial, out_trial, 1.0
+        else:
+            alpha *= 0.5
+    if err > max(tol, 1e-9):
+        raise _unreachable(np.array(x), 0, err)
+    return np.array(q), out
 
 
 def pseudo_inverse(J, rcond=1e-10):
@@ -105,8 +423,55 @@ def pseudo_inverse(J, rcond=1e-10):
     return np.linalg.pinv(J, rcond=rcond)
 
 
-def joint_rates(model, q, xdot, xddot):
-    """Return q' = J+ x' and q'' = d/dt(J+ x'), (N, n) each, for task rates (N, m)."""
+def rates_kernel(model, stage):
+    """Return the `Kernel` of the normal equations of q' = J+ x', q'' = J+ (x'' - J' q') for
+    n < m (J of full column rank): stage 1, rows q (n), x' (m) -> the upper triangle
+    (row-major) of J^T J and J^T x'; stage 2, rows q (n), q' (n), x'' (m) -> J^T (x'' - J' q').
+    """
+    key = ('rates', stage)
+    kernel = model.kernel_cache.get(key)
+    if kernel is None:
+        n, m = model.n, task_dim(model)
+        tape, rows = _trace_inputs(n + m if stage == 1 else 2 * n + m)
+        q = rows[:n]
+        dq = rows[n:2 * n] if stage == 2 else None
+        out = _tip_build(model, q, dq, _trig_of(tape, q), False, m, m if stage == 2 else 0)
+        cols = [[out[3 + r * n + a] for r in range(m)] for a in range(n)]
+        if stage == 1:
+            v = rows[n:]
+            res = [sum(u * w for u, w in zip(cols[a], cols[b]))
+                   for a in range(n) for b in range(a, n)]
+        else:
+            bias = out[3 + m * n:]
+            v = [a - b for a, b in zip(rows[2 * n:], bias)]
+            res = []
+        res += [sum(u * w for u, w in zip(cols[a], v)) for a in range(n)]
+        kernel = model.kernel_cache[key] = _compile(tape, len(rows), res, 'rates_kernel')
+    return kernel
+
+
+def _inverse(J, max_cond=1e4):
+    """Return J^-1 (N, n, n) of square J (LU) and the mask of the samples where the 1-norm
+    condition number |J|_1 |J^-1|_1 <= max_cond: there pinv's cut-off (1e-10 s_max) is far
+    and both agree to ~eps * max_cond; elsewhere J+ must come from the SVD."""
+    try:
+        inv = np.linalg.inv(J)
+    except np.linalg.LinAlgError:
+        return None, np.zeros(len(J), dtype=bool)
+    cond = np.abs(J).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
+    return inv, cond <= max_cond
+
+
+def _gram_solve(Gu, r, ok):
+    """Return G^-1 r (n, N) for G (n <= 2) given by its upper triangle rows Gu (1 at ok)."""
+    if len(r) == 1:
+        return r / np.where(ok, Gu[0], 1.0)
+    a, b, d = Gu
+    det = np.where(ok, a * d - b * b, 1.0)
+    return np.stack([d * r[0] - b * r[1], a * r[1] - b * r[0]]) / det
+
+
+def _joint_rates_pinv(model, q, xdot, xddot):
     m = task_dim(model)
     J = geometric_jacobian(model, q)[:, :m]
     Jp = pseudo_inverse(J)
@@ -117,6 +482,45 @@ def joint_rates(model, q, xdot, xddot):
     null = np.eye(model.n) - Jp @ J
     y = np.einsum('nji,nj->ni', Jp, dq)                    # J+^T q'
     ddq += np.einsum('nij,nj->ni', null, np.einsum('nji,nj->ni', Jd, y))
+    return dq, ddq
+
+
+def joint_rates(model, q, xdot, xddot):
+    """Return q' = J+ x' and q'' = d/dt(J+ x'), (N, n) each, for task rates (N, m).
+
+    Where J has full column rank and is well conditioned, J+ J = 1 and the null-space term is
+    zero: J+ = J^-1 for a square J (`_inverse`), or the normal equations J^T J q' = J^T x' for
+    n < m (1 or 2 joints, position task; where cond(J^T J) <= tr^n / det <= 1e4, so they lose
+    ~1e4 eps at most).
+    Elsewhere J+ comes from the SVD (numpy's pinv) and the null-space term is added.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    xdot = np.atleast_2d(np.asarray(xdot, dtype=float))
+    xddot = np.atleast_2d(np.asarray(xddot, dtype=float))
+    m, n = task_dim(model), model.n
+    if n > m or len(q) == 0:
+        return _joint_rates_pinv(model, q, xdot, xddot)
+    if n == m:
+        _, _, J = _tip(model, q, jacobian=m)
+        Jp, ok = _inverse(J)
+        if not np.any(ok):
+            return _joint_rates_pinv(model, q, xdot, xddot)
+        dq = (Jp @ xdot[..., None])[..., 0]
+        rows = np.ascontiguousarray(np.concatenate([q.T, dq.T]))
+        bias = tip_kernel(model, jacobian=0, bias=m)(rows)[3:].T
+        ddq = (Jp @ (xddot - bias)[..., None])[..., 0]
+    else:
+        out = rates_kernel(model, 1)(np.ascontiguousarray(np.concatenate([q.T, xdot.T])))
+        Gu, r = out[:-n], out[-n:]
+        det = Gu[0] if n == 1 else Gu[0] * Gu[2] - Gu[1] * Gu[1]
+        tr = Gu[0] if n == 1 else Gu[0] + Gu[2]
+        ok = det * 1e4 > tr ** n
+        dq_rows = _gram_solve(Gu, r, ok)
+        rows = np.ascontiguousarray(np.concatenate([q.T, dq_rows, xddot.T]))
+        r = rates_kernel(model, 2)(rows)
+        dq, ddq = dq_rows.T.copy(), _gram_solve(Gu, r, ok).T.copy()
+    if not np.all(ok):
+        dq[~ok], ddq[~ok] = _joint_rates_pinv(model, q[~ok], xdot[~ok], xddot[~ok])
     return dq, ddq
 
 
@@ -168,11 +572,13 @@ def _continuation(model, path, q0, R, spacing=64):
     while True:
         coarse = np.unique(np.r_[np.arange(0, N, spacing), N - 1])
         seeds = np.empty((len(coarse), model.n))
-        seed = q0
+        seed, state = q0, None
         for i, k in enumerate(coarse):
             try:
-                seed = inverse_geometry(model, path.x[k:k + 1], seed,
-                                        None if R is None else R[k:k + 1])[0]
+                # = inverse_geometry(model, path.x[k:k + 1], seed, R[k:k + 1])[0] (defaults),
+                # its first evaluation re-targeted from the last one at the seed.
+                seed, state = _solve_one(model, path.x[k], seed, None if R is None else R[k],
+                                         1e-12, 200, 1e-6, 0.5, state)
             except Unreachable as exc:
                 raise Unreachable(str(exc), int(k), exc.residual) from None
             seeds[i] = seed

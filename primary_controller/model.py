@@ -55,6 +55,8 @@ class ChainModel:
     notes: tuple = ()       # remarks on the description that are not errors
     ancestor_mask: np.ndarray = field(init=False, repr=False)
     strict_ancestor_mask: np.ndarray = field(init=False, repr=False)
+    # Derived, filled on first use: compiled numpy kernels and constants of this (frozen) model.
+    kernel_cache: dict = field(init=False, repr=False)
 
     def __post_init__(self):
         n = len(self.joint_names)
@@ -72,7 +74,12 @@ class ChainModel:
         # ancestor_mask[l, j] = 1 when joint j moves link l (j <= l in a serial chain).
         object.__setattr__(self, 'ancestor_mask', _frozen(np.tril(np.ones((n, n)))))
         object.__setattr__(self, 'strict_ancestor_mask', _frozen(np.tril(np.ones((n, n)), -1)))
+        object.__setattr__(self, 'kernel_cache', {})
         self._validate()
+
+    def __getstate__(self):
+        # The kernel cache holds generated functions (not picklable): copies start empty.
+        return dict(self.__dict__, kernel_cache={})
 
     @property
     def n(self):

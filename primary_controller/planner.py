@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import generalized_forces, TorqueTerms
-from .inverse_geometry import (inverse_geometry, joint_motion, structural_rank, task_dim,
-                               task_jacobian, Unreachable)
+from .inverse_geometry import (inverse_geometry, joint_motion, singular_values, structural_rank,
+                               task_dim, task_jacobian, Unreachable)
 from .kinematics import tip_frame
 from .trajectory import rotation_log, sample_times, straight_line
 
@@ -202,7 +202,7 @@ def _first_unreachable(model, path, q_now, k_fail, six):
 
 
 def _check_singularity(model, path, q, rank, threshold):
-    s = np.linalg.svd(task_jacobian(model, q), compute_uv=False)[:, rank - 1]
+    s = singular_values(task_jacobian(model, q))[:, rank - 1]
     k = int(np.argmin(s))
     if s[k] < threshold:
         raise PlanRejected(f'path passes a singular configuration: at t = {path.t[k]:.4g} s, '

@@ -1,0 +1,222 @@
+#!/usr/bin/env python3
+"""Benchmark of the math core: torque throughput against Pinocchio, and plan latency.
+
+Figures (each function returns a dict, `main` prints them):
+- `torque_throughput`: ns per sample of `dynamics.generalized_forces` on a whole trajectory
+  (N samples in one call) and of `pin.rnea` called once per sample from Python; their ratio.
+- `plan_latency`: ms of `planner.plan_line` over repeated calls (p50, p99, min).
+- `paper_figures`: both on the paper's 2-DOF arm (config/paper_2dof.urdf, tip `payload`, motor
+  inertias [1.8e-2, 4.7605e-2]), the plan being the paper's request (1151 samples).
+- `six_r_figures`: both on the 6R chain of test/chains.py, the plan being a 10 s line at 1 kHz
+  (10001 samples) with a turning orientation; `puma560_figures` the same on config/puma560.urdf.
+
+Timings take the minimum over repeats for throughput (the machine is shared) and percentiles
+over calls for latency. The first call of a model compiles its kernels; it is reported apart.
+
+Usage: scripts/bench_core.py [--calls 50] [--repeats 20] [--json]
+"""
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+for _path in (REPO, REPO / 'test'):
+    if str(_path) not in sys.path:
+        sys.path.insert(0, str(_path))
+
+from primary_controller import dynamics, planner  # noqa: E402
+from primary_controller.kinematics import rotation_about_axis, tip_frame  # noqa: E402
+from primary_controller.urdf_model import load_chain  # noqa: E402
+
+PAPER_URDF = REPO / 'config' / 'paper_2dof.urdf'
+PAPER_MOTOR_INERTIAS = (1.8e-2, 4.7605e-2)
+PAPER_REQUEST = dict(q_now=[0.0, np.pi / 2], start=[0.5, 0.3, 0.0], goal=[0.5, 0.5, 0.0],
+                     duration=1.15, rank=2)
+
+
+def paper_model():
+    """Return the paper's ChainModel and its URDF text."""
+    urdf = PAPER_URDF.read_text()
+    return load_chain(urdf, 'base_link', 'payload', motor_inertias=PAPER_MOTOR_INERTIAS), urdf
+
+
+def six_r_model():
+    """Return the 6R ChainModel of test/chains.py (gravity on) and its URDF text."""
+    from chains import six_r_chain
+    chain = six_r_chain()
+    return chain.model(), chain.urdf
+
+
+def six_r_request(model, duration=10.0):
+    """Return plan_line keyword arguments of a line of `duration` s at 1 kHz on the 6R: 5-7 cm
+    and a 0.4 rad turn of the tool, from a generic configuration."""
+    q0 = np.array([0.3, -0.4, 0.8, 0.2, -0.5, 0.6])
+    T0 = tip_frame(model, q0[None])[0]
+    turn = rotation_about_axis(np.array([0.0, 0.6, 0.8]), np.array([0.4]))[0]
+    return dict(q_now=q0, start=T0[:3, 3], goal=T0[:3, 3] + [0.05, -0.04, 0.03],
+                duration=duration, start_R=T0[:3, :3], goal_R=T0[:3, :3] @ turn, rank=6)
+
+
+def _plan(model, request):
+    request = dict(request)
+    return planner.plan_line(model, request.pop('q_now'), request.pop('start'),
+                             request.pop('goal'), request.pop('duration'), **request)
+
+
+def _best(fn, repeats, min_time=2e-3):
+    """Return the smallest mean time (s) of fn over `repeats` batches of >= min_time each."""
+    t0 = time.perf_counter()
+    fn()
+    number = max(1, int(min_time / max(time.perf_counter() - t0, 1e-9)))
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def torque_throughput(model, urdf, q, dq, ddq, repeats=20):
+    """Return ns/sample of generalized_forces on (N, n) arrays in one call and of pin.rnea
+    called once per sample from Python (None without pinocchio), two ways: `pin_ns_per_sample`
+    indexing the samples in the loop (pin.rnea(m, d, q[k], dq[k], ddq[k]), as the tests do) and
+    `pin_call_ns_per_sample` on rows sliced beforehand (the call alone); the ratios pin / ours,
+    and the largest |Q - I_m q'' - rnea| (N m)."""
+    N = len(q)
+    ours = _best(lambda: dynamics.generalized_forces(model, q, dq, ddq), repeats) / N * 1e9
+    out = {'samples': N, 'joints': model.n, 'ours_ns_per_sample': ours}
+    try:
+        import pinocchio as pin
+    except ImportError:                                   # pragma: no cover
+        return dict(out, pin_ns_per_sample=None, pin_call_ns_per_sample=None, ratio=None,
+                    ratio_call=None, max_abs_diff_vs_pin=None)
+    pm = pin.buildModelFromXML(urdf)
+    pm.gravity.linear = np.asarray(model.gravity, dtype=float)
+    pd = pm.createData()
+    rows = list(zip(q, dq, ddq))
+
+    def indexed():
+        for k in range(N):
+            pin.rnea(pm, pd, q[k], dq[k], ddq[k])
+
+    def sliced():
+        for a, b, c in rows:
+            pin.rnea(pm, pd, a, b, c)
+
+    pin_ns = _best(indexed, max(3, repeats // 4)) / N * 1e9
+    pin_call_ns = _best(sliced, max(3, repeats // 4)) / N * 1e9
+    ref = np.array([pin.rnea(pm, pd, a, b, c) for a, b, c in rows])
+    Q = dynamics.generalized_forces(model, q, dq, ddq).Q - model.motor_inertias * ddq
+    return dict(out, pin_ns_per_sample=pin_ns, pin_call_ns_per_sample=pin_call_ns,
+                ratio=pin_ns / ours, ratio_call=pin_call_ns / ours,
+                max_abs_diff_vs_pin=float(np.max(np.abs(Q - ref))))
+
+
+def plan_latency(model, request, calls=50):
+    """Return the plan_line latency in ms over `calls` calls (after one warm-up call, whose time
+    is reported as first_call_ms: it compiles the model's kernels on a fresh model)."""
+    t0 = time.perf_counter()
+    plan = _plan(model, request)
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        _plan(model, request)
+        times.append(time.perf_counter() - t0)
+    times = np.array(times) * 1e3
+    return {'samples': len(plan.t), 'calls': calls, 'p50_ms': float(np.percentile(times, 50)),
+            'p99_ms': float(np.percentile(times, 99)), 'min_ms': float(np.min(times)),
+            'first_call_ms': first * 1e3}
+
+
+def paper_figures(calls=50, repeats=20):
+    """Return {'torques': ..., 'plan': ...} for the paper's arm (torques on its planned
+    trajectory, 1151 samples)."""
+    model, urdf = paper_model()
+    plan_stats = plan_latency(model, PAPER_REQUEST, calls)
+    plan = _plan(model, PAPER_REQUEST)
+    torques = torque_throughput(model, urdf, plan.q, plan.dq, plan.ddq, repeats)
+    return {'torques': torques, 'plan': plan_stats}
+
+
+def six_r_figures(calls=50, repeats=10, duration=10.0):
+    """Return {'torques': ..., 'torques_1151': ..., 'plan': ...} for the 6R chain: torques on
+    the planned 10 s trajectory (10001 samples) and on its first 1151 samples."""
+    model, urdf = six_r_model()
+    request = six_r_request(model, duration)
+    plan_stats = plan_latency(model, request, calls)
+    plan = _plan(model, request)
+    torques = torque_throughput(model, urdf, plan.q, plan.dq, plan.ddq, repeats)
+    short = torque_throughput(model, urdf, plan.q[:1151], plan.dq[:1151], plan.ddq[:1151],
+                              repeats)
+    return {'torques': torques, 'torques_1151': short, 'plan': plan_stats}
+
+
+def puma560_figures(calls=50, repeats=10, duration=10.0):
+    """Return the figures of `six_r_figures` for config/puma560.urdf (a DH-built 6R arm, with
+    the motor inertias, gravity and initial positions of config/puma560.yaml), or None when
+    those files are absent. The line: 10 cm along each axis at constant orientation."""
+    urdf_path, yaml_path = REPO / 'config' / 'puma560.urdf', REPO / 'config' / 'puma560.yaml'
+    if not urdf_path.exists() or not yaml_path.exists():
+        return None
+    import yaml
+    params = yaml.safe_load(yaml_path.read_text())['primary_controller']['ros__parameters']
+    urdf = urdf_path.read_text()
+    model = load_chain(urdf, 'base_link', 'link6', params['motor_inertias'], params['gravity'])
+    q0 = np.array(params['initial_positions'], dtype=float)
+    T0 = tip_frame(model, q0[None])[0]
+    request = dict(q_now=q0, start=T0[:3, 3], goal=T0[:3, 3] + [0.1, 0.1, -0.1],
+                   duration=duration, start_R=T0[:3, :3], goal_R=T0[:3, :3], rank=6)
+    plan_stats = plan_latency(model, request, calls)
+    plan = _plan(model, request)
+    torques = torque_throughput(model, urdf, plan.q, plan.dq, plan.ddq, repeats)
+    short = torque_throughput(model, urdf, plan.q[:1151], plan.dq[:1151], plan.ddq[:1151],
+                              repeats)
+    return {'torques': torques, 'torques_1151': short, 'plan': plan_stats}
+
+
+def _print_torques(name, t):
+    pin = t['pin_ns_per_sample']
+    line = f'{name:<24s} N={t["samples"]:<6d} ours {t["ours_ns_per_sample"]:7.1f} ns/sample'
+    if pin is not None:
+        line += (f' | pin.rnea loop {pin:6.1f} ns/sample: {t["ratio"]:5.2f}x'
+                 f' | pin.rnea call alone {t["pin_call_ns_per_sample"]:6.1f}: '
+                 f'{t["ratio_call"]:5.2f}x | max|Q - rnea| {t["max_abs_diff_vs_pin"]:.0e} N m')
+    print(line)
+
+
+def _print_plan(name, p):
+    print(f'{name:<24s} N={p["samples"]:<6d} plan p50 {p["p50_ms"]:8.2f} ms   p99 '
+          f'{p["p99_ms"]:8.2f} ms   min {p["min_ms"]:8.2f} ms   ({p["calls"]} calls; first '
+          f'call {p["first_call_ms"]:.1f} ms)')
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--calls', type=int, default=50, help='plan_line calls per robot')
+    parser.add_argument('--repeats', type=int, default=40, help='throughput repeats')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    args = parser.parse_args(argv)
+    results = {'paper_2dof': paper_figures(args.calls, args.repeats),
+               'six_r': six_r_figures(args.calls, max(3, args.repeats // 2)),
+               'puma560': puma560_figures(args.calls, max(3, args.repeats // 2))}
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return results
+    _print_torques('paper 2-DOF torques', results['paper_2dof']['torques'])
+    _print_plan('paper 2-DOF plan', results['paper_2dof']['plan'])
+    for key, name in (('six_r', '6R (chains.py)'), ('puma560', 'PUMA 560')):
+        if results[key] is not None:
+            _print_torques(f'{name} torques', results[key]['torques'])
+            _print_torques(f'{name} torques', results[key]['torques_1151'])
+            _print_plan(f'{name} 10 s line', results[key]['plan'])
+    return results
+
+
+if __name__ == '__main__':
+    main()
