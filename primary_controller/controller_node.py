@@ -338,12 +338,23 @@ class PrimaryController(Node):
         self.create_timer(1.0, self.publish_status)
         self.thread = threading.Thread(target=self._tick_loop, name='tick_loop', daemon=True)
         self.thread.start()
+        self._warm_up()
         for note in self.model.notes:
             self.get_logger().warning(f'robot description: {note}')
         x, _ = tip_pose(self.model, self.q)
         self.get_logger().info(
             f'{self.model.name}: {n} joints {names}, {base} -> {self.model.tip_link}, '
             f'{self.rate_hz:g} Hz; end effector at ({x[0]:.6g}, {x[1]:.6g}, {x[2]:.6g}) m')
+
+    def _warm_up(self):
+        """Plan a zero-length line once, so that the first request does not pay for compiling
+        the model's kernels (a few ms for 2 joints, ~0.1 s for 6)."""
+        x, R = tip_pose(self.model, self.q)
+        try:
+            plan_line(self.model, self.q, x, x, 10.0 / self.rate_hz,
+                      PlannerSettings(rate_hz=self.rate_hz), R, R, self.rank)
+        except PlanRejected as exc:   # e.g. initial_positions at a singularity: say so
+            self.get_logger().warning(f'warm-up plan at initial_positions rejected: {exc}')
 
     # ---------------------------------------------------------------- streaming
     def _hold_stream(self, q, anchor_ns):
