@@ -30,7 +30,7 @@ primary_controller:
     # The tick thread sleeps until this long before each deadline, then spins (us): sharper
     # ticks (time.sleep overshoots by ~0.1 ms) for up to this share of one core; 0 = sleep only.
     # (read-only)
-    spin_margin_us: 200.0
+    spin_margin_us: 0.0
     # Earliest start of a "start now" request after its plan is computed, s: time to publish
     # the plan (~/planned_path) and answer the caller before the first sample.
     start_delay: 0.1

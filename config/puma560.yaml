@@ -14,5 +14,5 @@ primary_controller:
     start_tolerance: 0.001
     max_duration: 600.0
     singularity_threshold: 0.001
-    spin_margin_us: 200.0
+    spin_margin_us: 0.0
     start_delay: 0.1

@@ -441,8 +441,10 @@ class PrimaryController(Node):
     # ---------------------------------------------------------------- service
     def on_plan(self, request, response):
         """Handle ~/plan_trajectory (nav_msgs/srv/GetPlan); see the README for the contract."""
+        t0 = time.perf_counter()
         try:
             plan, requested_start = self._plan(request)
+            t1 = time.perf_counter()
             stream = self._prepare_stream(plan)
             with self.lock:
                 t_start = self._hand_over(stream, requested_start)
@@ -458,7 +460,9 @@ class PrimaryController(Node):
             f'accepted: {len(plan.t)} samples at {self.rate_hz:g} Hz, {plan.duration:.6g} s from '
             f't_start = {_fmt_time(t_start)} s (ROS time); peak |Q| = '
             + ', '.join(f'{name} {p:.6g}' for name, p in zip(self.model.joint_names, peak))
-            + ''.join(f'; {note}' for note in plan.notes))
+            + ''.join(f'; {note}' for note in plan.notes)
+            + f'; planned in {(t1 - t0) * 1e3:.1f} ms, answered after '
+            f'{(time.perf_counter() - t0) * 1e3:.1f} ms')
         return response
 
     def on_check(self, request, response):

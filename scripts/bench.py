@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import time
@@ -32,6 +33,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 BIN = Path(sys.executable).parent
 sys.path.insert(0, str(HERE))
+CONTROLLER_ARGS = []     # --controller-arg NAME:=VALUE adds -p NAME:=VALUE
 
 
 def percentiles(values, ps=(50, 99)):
@@ -134,20 +136,23 @@ def stream_figures(npz, rate, t_from=None, t_to=None, grid=True):
     return out
 
 
-def bench_stream_and_latency(out, seconds, plan_calls):
-    """Controller + recorder + independent listener for `seconds`, paper plans back and forth."""
+def bench_stream_and_latency(out, seconds, plan_calls, tag=''):
+    """Controller + recorder + independent listener for `seconds` (longer if the plan_calls
+    paper plans, back and forth, need it)."""
     from primary_controller.plan_client import build_request
     logs = out / 'bench_logs'
     logs.mkdir(parents=True, exist_ok=True)
-    rec_dir = out / 'bench_recordings'
+    rec_dir = out / f'bench_recordings{tag}'
     if rec_dir.exists():
         import shutil
         shutil.rmtree(rec_dir)
-    ctrl = start([str(BIN / 'controller_node')], open(logs / 'controller.log', 'w'))
+    ctrl_log = logs / f'controller{tag}.log'
+    ctrl = start([str(BIN / 'controller_node')] + CONTROLLER_ARGS, open(ctrl_log, 'w'))
     rec = start([str(BIN / 'recorder_node'), '--ros-args', '-p', f'output_dir:={rec_dir}',
                  '-p', 'split:=continuous'], open(logs / 'recorder.log', 'w'))
-    lst = start([sys.executable, str(HERE / 'bench_listener.py'), '--out',
-                 str(out / 'bench_stream.npz')], open(logs / 'listener.log', 'w'))
+    npz = out / f'bench_stream{tag}.npz'
+    lst = start([sys.executable, str(HERE / 'bench_listener.py'), '--out', str(npz)],
+                open(logs / f'listener{tag}.log', 'w'))
     client = Client()
     result = {}
     try:
@@ -160,7 +165,7 @@ def bench_stream_and_latency(out, seconds, plan_calls):
             client.spin_for(0.2)
             ticks0 = int(client.status['ticks']) if 'ticks' in client.status else None
         latencies, accepted = [], 0
-        t_end_wall = time.monotonic() + seconds
+        t_end_wall = time.monotonic() + max(seconds, plan_calls * 1.45 + 1.0)
         forward = True
         while time.monotonic() < t_end_wall:
             if accepted < plan_calls:
@@ -192,7 +197,9 @@ def bench_stream_and_latency(out, seconds, plan_calls):
         rc_rec = stop(rec)
         stop(ctrl)
     result['recorder_exit'] = rc_rec
-    d = np.load(out / 'bench_stream.npz')
+    answered = [float(v) for v in re.findall(r'answered after ([0-9.]+) ms', ctrl_log.read_text())]
+    result['plan_callback_ms'] = percentiles(answered)
+    d = np.load(npz)
     heard = np.unique(d['stamps'])
     files = sorted(rec_dir.glob('*/*.mcap'))
     recorded = np.zeros(0, dtype=np.int64)
@@ -214,7 +221,7 @@ def bench_stream_and_latency(out, seconds, plan_calls):
     # Compare over the stamps both the listener and the recorder cover.
     lo = max(heard.min(), recorded.min()) if recorded.size else heard.min()
     hi = min(heard.max(), recorded.max()) if recorded.size else heard.max()
-    stream = stream_figures(out / 'bench_stream.npz', 1000.0, lo, hi)
+    stream = stream_figures(npz, 1000.0, lo, hi)
     rec_in = np.unique(recorded[(recorded >= lo) & (recorded <= hi)])
     heard_in = heard[(heard >= lo) & (heard <= hi)]
     stream['expected'] = int(round((hi - lo) / 1e6)) + 1
@@ -226,19 +233,24 @@ def bench_stream_and_latency(out, seconds, plan_calls):
 
 
 def bench_plain_timer(out, seconds):
-    """The rival: a plain create_timer publisher of the same message, same listener."""
+    """The rival: a plain create_timer publisher of the same message, with the same listener
+    and the recorder running, as for our stream."""
     logs = out / 'bench_logs'
+    rec_dir = out / 'bench_recordings_timer'
     pub = start([sys.executable, str(HERE / 'bench_timer_pub.py')],
                 open(logs / 'timer_pub.log', 'w'))
+    rec = start([str(BIN / 'recorder_node'), '--ros-args', '-p', f'output_dir:={rec_dir}',
+                 '-p', 'split:=continuous'], open(logs / 'recorder_timer.log', 'w'))
     lst = start([sys.executable, str(HERE / 'bench_listener.py'), '--out',
                  str(out / 'bench_timer.npz')], open(logs / 'listener_timer.log', 'w'))
     client = Client()
     try:
-        client.wait_subscribers('/joint_states', 1)
+        client.wait_subscribers('/joint_states', 2)
         client.spin_for(seconds)
     finally:
         client.close()
         stop(lst)
+        stop(rec)
         stop(pub)
     fig = stream_figures(out / 'bench_timer.npz', 1000.0, grid=False)
     fig['expected'] = int(seconds * 1000)
@@ -334,36 +346,41 @@ def markdown(res):
         if r.get('closed_form_ns'):
             rows.append(f'| closed form eq. (20)-(24), {r["robot"]} | '
                         f'{r["closed_form_ns"]:.0f} ns/sample | | |')
-    s = res['stream_run']
-    lat = s['plan_latency_paper_ms']
-    rows.append(f'| plan latency, paper request (1151 samples), ~/plan_trajectory | p50 '
-                f'{lat["p50"]:.1f} ms, p99 {lat["p99"]:.1f} ms ({lat["calls"]} calls) | | '
-                f'target p50 ≤ 5 ms |')
+    s, sp = res['stream_run'], res['plan_run']
+    lat, cb = sp['plan_latency_paper_ms'], sp['plan_callback_ms']
+    rows.append(f'| plan latency, paper request (1151 samples), ~/plan_trajectory, call to '
+                f'response (stream and recorder running) | p50 {lat["p50"]:.1f} ms, p99 '
+                f'{lat["p99"]:.1f} ms ({lat["calls"]} calls); inside the node p50 '
+                f'{cb["p50"]:.1f} ms | | target p50 ≤ 5 ms |')
     pl = res['puma_check_ms']
     rows.append(f'| plan latency, PUMA 560 10 s line (10001 samples), ~/check_trajectory | p50 '
                 f'{pl["p50"]:.0f} ms, p99 {pl["p99"]:.0f} ms ({pl["calls"]} calls) | | |')
-    st, tm = s['stream'], res['plain_timer']
-    rows.append(f'| stream at 1 kHz with the recorder, {st["expected"]} samples expected: '
-                f'received by a listener / recorded | {st["received"]} / {st["recorded"]} | '
-                f'plain timer: received {tm["received"]} of {tm["expected"]} | |')
-    rows.append(f'| stream missing / duplicated samples (listener) | {st["missing"]} / '
-                f'{st["duplicated"]} | | target 0 / 0 |')
-    pe, pt = st['period_error_us'], tm['period_error_us']
-    rows.append(f'| period error at the subscriber (receive times) p50 / p99 / max | '
-                f'{pe["p50"]:.0f} / {pe["p99"]:.0f} / {pe["max"]:.0f} µs | '
-                f'{pt["p50"]:.0f} / {pt["p99"]:.0f} / {pt["max"]:.0f} µs | p99 ratio '
-                f'{pe["p99"] / pt["p99"]:.2f} (target ≤ 0.5) |')
+    tm = res['plain_timer']
+    for label, run in (('idle', s), (f'during {lat["calls"]} plans', sp)):
+        st = run['stream']
+        rows.append(f'| stream at 1 kHz with the recorder, {label}: {st["expected"]} samples '
+                    f'expected, received by a listener / recorded | {st["received"]} / '
+                    f'{st["recorded"]} | plain timer: received {tm["received"]} of '
+                    f'{tm["expected"]} | |')
+        rows.append(f'| stream missing / duplicated samples ({label}) | {st["missing"]} / '
+                    f'{st["duplicated"]} | | target 0 / 0 |')
+        pe, pt = st['period_error_us'], tm['period_error_us']
+        rows.append(f'| period error at the subscriber (receive times), {label}: p50 / p99 / max'
+                    f' | {pe["p50"]:.0f} / {pe["p99"]:.0f} / {pe["max"]:.0f} µs | '
+                    f'{pt["p50"]:.0f} / {pt["p99"]:.0f} / {pt["max"]:.0f} µs | p99 ratio '
+                    f'{pe["p99"] / pt["p99"]:.2f} (target ≤ 0.5) |')
+        rows.append(f'| recorder: JointStates the listener got but the file lacks ({label}) | '
+                    f'{st["recorder_lost"]} | | target 0 |')
+        tc = run['tick_cost_us']
+        rows.append(f'| controller per-tick cost ({label}) p50 / p99 / max | {tc["p50"]:.0f} / '
+                    f'{tc["p99"]:.0f} / {tc["max"]:.0f} µs | | of a 1000 µs period |')
     rec = s.get('recorder', {})
-    rows.append(f'| recorder CPU share of one core | {100 * s["recorder_cpu_share"]:.0f} % | | |')
+    rows.append(f'| recorder CPU share of one core (idle stream) | '
+                f'{100 * s["recorder_cpu_share"]:.0f} % | | |')
     if rec:
         rows.append(f'| recorder bytes per message on disk (zstd); JointState CDR size | '
                     f'{rec["bytes_per_message_on_disk"]:.1f} B; {rec["joint_state_cdr_bytes"]} '
                     f'B | | |')
-    rows.append(f'| recorder: JointStates the listener got but the file lacks | '
-                f'{st["recorder_lost"]} | | target 0 |')
-    tc = s['tick_cost_us']
-    rows.append(f'| controller per-tick cost p50 / p99 / max | {tc["p50"]:.0f} / '
-                f'{tc["p99"]:.0f} / {tc["max"]:.0f} µs | | of a 1000 µs period |')
     return '\n'.join(rows) + '\n'
 
 
@@ -373,7 +390,12 @@ def main(argv=None):
     p.add_argument('--seconds', type=float, default=60.0, help='stream window, s (default 60)')
     p.add_argument('--plan-calls', type=int, default=50)
     p.add_argument('--check-calls', type=int, default=50)
+    p.add_argument('--controller-arg', action='append', default=[], metavar='NAME:=VALUE',
+                   help='a controller_node parameter for the stream runs (repeatable)')
     args = p.parse_args(argv)
+    if args.controller_arg:
+        CONTROLLER_ARGS.extend(['--ros-args'] + [x for a in args.controller_arg
+                                                 for x in ('-p', a)])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     import numpy
@@ -387,9 +409,10 @@ def main(argv=None):
         pass
     print('1/5 torque throughput ...', flush=True)
     res['throughput'] = throughput_rows()
-    print(f'2-5/5 stream {args.seconds:g} s with recorder and {args.plan_calls} paper plans ...',
-          flush=True)
-    res['stream_run'] = bench_stream_and_latency(out, args.seconds, args.plan_calls)
+    print(f'3-5/5 stream {args.seconds:g} s with the recorder ...', flush=True)
+    res['stream_run'] = bench_stream_and_latency(out, args.seconds, 0, '_idle')
+    print(f'2/5 {args.plan_calls} paper plans, stream and recorder running ...', flush=True)
+    res['plan_run'] = bench_stream_and_latency(out, args.seconds, args.plan_calls, '_plans')
     print(f'3/5 plain create_timer rival {args.seconds:g} s ...', flush=True)
     res['plain_timer'] = bench_plain_timer(out, args.seconds)
     print(f'2/5 PUMA 560 check latency, {args.check_calls} calls ...', flush=True)
