@@ -4,12 +4,13 @@ SHELL := /bin/bash
 VENV := $(CURDIR)/.venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PYTHON312 ?= $(shell PYENV_VERSION=3.12.1 command -v python3.12 2>/dev/null || echo python3.12)
+# CPython 3.12 (the ROS 2 Jazzy wheels are 3.12-only): pyenv's build if present, else PATH.
+PYTHON312 ?= $(firstword $(wildcard $(HOME)/.pyenv/versions/3.12*/bin/python3.12) \
+	$(shell PYENV_VERSION=3.12.1 command -v python3.12 2>/dev/null) python3.12)
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export AMENT_PREFIX_PATH := $(VENV)$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH),)
-export PYENV_VERSION := 3.12.1
 export PYTHONDONTWRITEBYTECODE := 1
 
 .PHONY: setup test demo bench lint figures clean
@@ -18,6 +19,7 @@ setup: $(STAMP)
 
 $(STAMP): requirements.txt setup.py package.xml
 	@test -x $(PY) || $(PYTHON312) -m venv $(VENV)
+	@$(PY) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 12) else "the ROS 2 Jazzy wheels need CPython 3.12; .venv has " + sys.version + ": rm -rf .venv and set PYTHON312=/path/to/python3.12")'
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
