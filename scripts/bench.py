@@ -267,15 +267,10 @@ def bench_check_latency_puma(out, calls):
     times = []
     try:
         client.wait_service(client.check)
-        import yaml
-        from primary_controller.planner import tip_pose
-        from primary_controller.urdf_model import load_chain
-        params = yaml.safe_load((REPO / 'config/puma560.yaml').read_text())
-        params = params['primary_controller']['ros__parameters']
-        model = load_chain((REPO / 'config/puma560.urdf').read_text(), 'base_link', 'link6',
-                           params['motor_inertias'], params['gravity'])
-        x0, R0 = tip_pose(model, np.array(params['initial_positions']))
-        request = build_request(x0, x0 + np.array([0.1, 0.1, -0.1]), 10.0)
+        import bench_core
+        _, _, line = bench_core.puma560()
+        x0, R0 = line['start'], line['start_R']
+        request = build_request(x0, line['goal'], line['duration'])
         w, x, y, z = _quat(R0)
         for pose in (request.start.pose, request.goal.pose):
             pose.orientation.w, pose.orientation.x = w, x
@@ -303,11 +298,8 @@ def _quat(R):
 
 def throughput_rows():
     """Torque throughput on whole trajectories: the paper's 2-DOF arm and the PUMA 560."""
-    import yaml
     import bench_core
     from primary_controller import paper_2dof
-    from primary_controller.planner import plan_line, tip_pose
-    from primary_controller.urdf_model import load_chain
     rows = []
     paper, paper_urdf = bench_core.paper_model()
     for rate in (1000.0, 10000.0):
@@ -318,13 +310,8 @@ def throughput_rows():
                      'ours_ns': r['ours_ns_per_sample'], 'pin_ns': r['pin_ns_per_sample'],
                      'ratio': r['ratio'], 'target': 10, 'closed_form_ns': closed * 1e9,
                      'max_abs_diff_vs_pin': r['max_abs_diff_vs_pin']})
-    params = yaml.safe_load((REPO / 'config/puma560.yaml').read_text())
-    params = params['primary_controller']['ros__parameters']
-    urdf = (REPO / 'config/puma560.urdf').read_text()
-    puma = load_chain(urdf, 'base_link', 'link6', params['motor_inertias'], params['gravity'])
-    q0 = np.array(params['initial_positions'])
-    x0, R0 = tip_pose(puma, q0)
-    plan = plan_line(puma, q0, x0, x0 + np.array([0.1, 0.1, -0.1]), 10.0, start_R=R0, goal_R=R0)
+    puma, urdf, request = bench_core.puma560()
+    plan = bench_core._plan(puma, request)
     r = bench_core.torque_throughput(puma, urdf, plan.q, plan.dq, plan.ddq)
     rows.append({'robot': 'PUMA 560 (6R)', 'samples': len(plan.q),
                  'ours_ns': r['ours_ns_per_sample'], 'pin_ns': r['pin_ns_per_sample'],

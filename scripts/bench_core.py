@@ -144,11 +144,8 @@ def paper_figures(calls=50, repeats=20):
     return {'torques': torques, 'plan': plan_stats}
 
 
-def six_r_figures(calls=50, repeats=10, duration=10.0):
-    """Return {'torques': ..., 'torques_1151': ..., 'plan': ...} for the 6R chain: torques on
-    the planned 10 s trajectory (10001 samples) and on its first 1151 samples."""
-    model, urdf = six_r_model()
-    request = six_r_request(model, duration)
+def _figures(model, urdf, request, calls, repeats):
+    """Return plan latency and torque throughput (whole plan and its first 1151 samples)."""
     plan_stats = plan_latency(model, request, calls)
     plan = _plan(model, request)
     torques = torque_throughput(model, urdf, plan.q, plan.dq, plan.ddq, repeats)
@@ -157,10 +154,17 @@ def six_r_figures(calls=50, repeats=10, duration=10.0):
     return {'torques': torques, 'torques_1151': short, 'plan': plan_stats}
 
 
-def puma560_figures(calls=50, repeats=10, duration=10.0):
-    """Return the figures of `six_r_figures` for config/puma560.urdf (a DH-built 6R arm, with
-    the motor inertias, gravity and initial positions of config/puma560.yaml), or None when
-    those files are absent. The line: 10 cm along each axis at constant orientation."""
+def six_r_figures(calls=50, repeats=10, duration=10.0):
+    """Return {'torques': ..., 'torques_1151': ..., 'plan': ...} for the 6R chain: torques on
+    the planned 10 s trajectory (10001 samples) and on its first 1151 samples."""
+    model, urdf = six_r_model()
+    return _figures(model, urdf, six_r_request(model, duration), calls, repeats)
+
+
+def puma560(duration=10.0):
+    """Return (model, urdf, request) of config/puma560.urdf with the motor inertias, gravity and
+    initial positions of config/puma560.yaml, or None when those files are absent. The request:
+    10 cm along each axis at constant orientation, in `duration` s."""
     urdf_path, yaml_path = REPO / 'config' / 'puma560.urdf', REPO / 'config' / 'puma560.yaml'
     if not urdf_path.exists() or not yaml_path.exists():
         return None
@@ -172,12 +176,13 @@ def puma560_figures(calls=50, repeats=10, duration=10.0):
     T0 = tip_frame(model, q0[None])[0]
     request = dict(q_now=q0, start=T0[:3, 3], goal=T0[:3, 3] + [0.1, 0.1, -0.1],
                    duration=duration, start_R=T0[:3, :3], goal_R=T0[:3, :3], rank=6)
-    plan_stats = plan_latency(model, request, calls)
-    plan = _plan(model, request)
-    torques = torque_throughput(model, urdf, plan.q, plan.dq, plan.ddq, repeats)
-    short = torque_throughput(model, urdf, plan.q[:1151], plan.dq[:1151], plan.ddq[:1151],
-                              repeats)
-    return {'torques': torques, 'torques_1151': short, 'plan': plan_stats}
+    return model, urdf, request
+
+
+def puma560_figures(calls=50, repeats=10, duration=10.0):
+    """Return the figures of `six_r_figures` for the PUMA 560 (see `puma560`), or None."""
+    found = puma560(duration)
+    return None if found is None else _figures(*found, calls, repeats)
 
 
 def _print_torques(name, t):
