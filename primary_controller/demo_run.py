@@ -26,6 +26,16 @@ BIN = Path(sys.executable).parent
 REQUEST = ['--start', '0.5', '0.3', '--goal', '0.5', '0.5', '--duration', '1.15']
 
 
+def model_digest():
+    """Return the SHA-256 of the paper model's files (URDF and parameters) the figures show."""
+    import hashlib
+    from .paths import config_file
+    digest = hashlib.sha256()
+    for name in ('paper_2dof.urdf', 'paper_2dof.yaml'):
+        digest.update(config_file(name).read_bytes())
+    return digest.hexdigest()
+
+
 class StepFailed(RuntimeError):
     """A demo step failed; str() names the step and the reason."""
 
@@ -162,7 +172,8 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
         docs.mkdir(parents=True, exist_ok=True)
         for name in ('fig3_M1m.png', 'fig4_M2m.png'):
             shutil.copy(figures / name, docs / name)
-        print(f'figures 3 and 4 copied to {docs}')
+        (docs / 'model.sha256').write_text(model_digest() + '\n', encoding='utf-8')
+        print(f'figures 3 and 4 copied to {docs} (model digest in model.sha256)')
     print(f'\nMCAP run file: {mcap_file}\nfigures:       {figures}/\n'
           f'table:         {table} (JSON: {out / "compare.json"})\n'
           f'node logs:     {out}/controller_node.log, {out}/recorder_node.log')

@@ -141,3 +141,12 @@ def test_general_engine_reference_for_another_robot():
                            t_ns[:-1], plan.q[:-1], plan.dq[:-1], plan.terms.Q[:-1])
     ok, reason = verdict(*compare(doctored, reference(doctored)), 1e-6)
     assert not ok and 'sample 500' in reason
+
+
+def test_readme_figures_show_the_current_model():
+    """docs/figures (figures 3 and 4 in the README) were made from the model as it is now;
+    `make figures` regenerates them and this digest when the URDF or the parameters change."""
+    from conftest import REPO
+    from primary_controller.demo_run import model_digest
+    stored = (REPO / 'docs' / 'figures' / 'model.sha256').read_text().strip()
+    assert stored == model_digest(), 'the paper model changed: run `make figures`'
