@@ -446,8 +446,7 @@ class PrimaryController(Node):
             plan, requested_start = self._plan(request)
             t1 = time.perf_counter()
             stream = self._prepare_stream(plan)
-            with self.lock:
-                t_start = self._hand_over(stream, requested_start)
+            t_start = self._hand_over(stream, requested_start, plan.q[0])
         except PlanRejected as exc:
             self._reject(str(exc))
             response.plan = Path()
@@ -494,24 +493,27 @@ class PrimaryController(Node):
                       self.dyn_layout.encode(dvals, np.stack([rel, rel], axis=1)),
                       0, plan.q[-1].copy(), int(rel[-1]), self._hold_stream(plan.q[-1], 0))
 
-    def _hand_over(self, stream, requested_start):
-        """Stamp the stream at its start time and queue it for the tick loop (lock held)."""
-        busy = self._busy_reason_locked()
-        if busy:
-            raise PlanRejected(busy)
-        now = self.get_clock().now().nanoseconds
-        if requested_start == 0:
-            # Start now: the first tick of the hold grid after the lead time.
-            lead = now + int(self.get_parameter('start_delay').value * 1e9)
-            k = self.k
-            while self._tick_ns(self.stream, k) < lead:
-                k += 1
-            t_start = self._tick_ns(self.stream, k)
-        elif requested_start <= now:
-            raise PlanRejected(f'start in the past: planning finished at {_fmt_time(now)} s, '
-                               f'after the requested start {_fmt_time(requested_start)} s')
-        else:
-            t_start = requested_start
+    def _hand_over(self, stream, requested_start, q_start):
+        """Stamp the stream at its start time and queue it for the tick loop.
+
+        The start is chosen under the lock, the (large) stream is stamped and frozen outside it,
+        and queued under the lock again if the controller is still where the plan starts.
+        """
+        with self.lock:
+            self._check_idle_at(q_start)
+            now = self.get_clock().now().nanoseconds
+            if requested_start == 0:
+                # Start now: the first tick of the hold grid after the lead time.
+                lead = now + int(self.get_parameter('start_delay').value * 1e9)
+                k = max(self.k, math.ceil((lead - self.stream.anchor_ns) / self.period_ns))
+                while self._tick_ns(self.stream, k) < lead:
+                    k += 1
+                t_start = self._tick_ns(self.stream, k)
+            elif requested_start <= now:
+                raise PlanRejected(f'start in the past: planning finished at {_fmt_time(now)} '
+                                   f's, after the requested start {_fmt_time(requested_start)} s')
+            else:
+                t_start = requested_start
         stamps = t_start + self._offsets_ns(len(stream.joint_rows))
         self.joint_layout.set_times(stream.joint_rows, stamps, 0)
         self.dyn_layout.set_times(stream.dyn_rows, stamps, 0)
@@ -519,9 +521,26 @@ class PrimaryController(Node):
         stream.end_ns = int(stamps[-1])
         stream.hold.anchor_ns = stream.end_ns + int(round(self.period_ns))
         stream.freeze()
-        self.pending = stream
-        self.stats['accepted'] += 1
+        with self.lock:
+            self._check_idle_at(q_start)
+            now = self.get_clock().now().nanoseconds
+            if t_start <= now:
+                raise PlanRejected(f'start in the past: the plan was ready at {_fmt_time(now)} '
+                                   f's, after its start {_fmt_time(t_start)} s (raise '
+                                   f'start_delay, now {self.get_parameter("start_delay").value}'
+                                   ' s)')
+            self.pending = stream
+            self.stats['accepted'] += 1
         return t_start
+
+    def _check_idle_at(self, q_start):
+        """Raise PlanRejected unless idle (lock held) and holding q_start (no reset meanwhile)."""
+        busy = self._busy_reason_locked()
+        if busy:
+            raise PlanRejected(busy)
+        if not np.allclose(self.stream.q_end, q_start, rtol=0.0, atol=1e-9):
+            raise PlanRejected('the controller moved (reset) while the request was planned: '
+                               'send it again from the new position')
 
     def _plan(self, request):
         base = self.model.base_link
