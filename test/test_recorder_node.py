@@ -226,17 +226,23 @@ def wait_until(predicate, timeout=5.0):
         time.sleep(0.02)
 
 
+def begin_run(fc, rec, n=5000, lead_ns=200_000_000):
+    """Start the fake stream and a run of n samples lead_ns from now; wait for its file."""
+    fc.wait_subscribed()
+    fc.start()
+    t_start = fc.now_ns() + lead_ns
+    fc.publish_plan(t_start, n)
+    fc.schedule_run(t_start, n)
+    rec.wait_for_line('opened run file')
+    return t_start
+
+
 def test_sigint_mid_run_leaves_a_complete_file(node, tmp_path):
     fc = FakeController(node)
     fc.publish_description(URDF)
     rec = Recorder(tmp_path)
     try:
-        fc.wait_subscribed()
-        fc.start()
-        t_start = fc.now_ns() + 200_000_000
-        fc.publish_plan(t_start, 5000)
-        fc.schedule_run(t_start, 5000)
-        rec.wait_for_line('opened run file')
+        begin_run(fc, rec)
         time.sleep(1.2)
         code = rec.stop(signal.SIGINT)
         fc.stop()
@@ -259,12 +265,7 @@ def test_sigkill_then_recover_loses_at_most_the_flush_bound(node, tmp_path):
     fc.publish_description(URDF)
     rec = Recorder(tmp_path, f'max_unflushed_s:={bound_s}', 'chunk_size:=268435456')  # by time
     try:
-        fc.wait_subscribed()
-        fc.start()
-        t_start = fc.now_ns() + 200_000_000
-        fc.publish_plan(t_start, 5000)
-        fc.schedule_run(t_start, 5000)
-        rec.wait_for_line('opened run file')
+        begin_run(fc, rec)
         time.sleep(1.5)
         kill_wall = time.time_ns()
         rec.proc.kill()
