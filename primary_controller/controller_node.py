@@ -330,7 +330,8 @@ class PrimaryController(Node):
         now = self.get_clock().now().nanoseconds
         self.stream = self._hold_stream(self.q, now + int(self.period_ns))
         self.k = 0
-        self.pending = None
+        self.pending = None         # an accepted plan, until the tick thread takes it
+        self.pending_hold = None    # a reset's hold stream, until the tick thread takes it
         self.running = True
         self.create_service(GetPlan, '~/plan_trajectory', self.on_plan)
         self.create_service(GetPlan, '~/check_trajectory', self.on_check)
@@ -390,17 +391,31 @@ class PrimaryController(Node):
         _reduce_timer_slack()
         while self.running:
             with self.lock:
+                if self.pending_hold is not None:
+                    # A reset: the new hold stream takes over from the next unpublished tick.
+                    hold, self.pending_hold = self.pending_hold, None
+                    hold.anchor_ns = self._tick_ns(self.stream, self.k)
+                    self.stream, self.k = hold, 0
                 stream, k, pending = self.stream, self.k, self.pending
-                deadline = stream.anchor_ns + int(round(k * self.period_ns))
-                if pending is not None and stream.end_ns is None and pending.anchor_ns <= deadline:
-                    # Idle and the plan's first sample is due before the next hold tick.
-                    stream, k, deadline = pending, 0, pending.anchor_ns
-                    self.stream, self.k, self.pending = pending, 0, None
+                deadline = self._tick_ns(stream, k)
+                if pending is not None and stream.end_ns is None:
+                    deadline = min(deadline, pending.anchor_ns)
             wait = deadline - margin - clock()
             if wait > 0:
                 time.sleep(wait * 1e-9)
             while clock() < deadline:   # the last spin_margin_us: sleep() overshoots ~0.1 ms
                 pass
+            with self.lock:
+                # Only this thread switches streams; what arrived while it slept counts now.
+                if self.pending_hold is not None or self.stream is not stream:
+                    continue
+                pending = self.pending
+                if (pending is not None and stream.end_ns is None
+                        and pending.anchor_ns <= deadline):
+                    # The plan's first sample is due at or before this tick: it replaces the
+                    # hold sample (a start scheduled between two ticks goes out at the later).
+                    stream, k, deadline = pending, 0, pending.anchor_ns
+                    self.stream, self.k, self.pending = pending, 0, None
             woke = perf()
             lateness = clock() - deadline
             if stream.end_ns is None:
@@ -493,52 +508,64 @@ class PrimaryController(Node):
                       self.dyn_layout.encode(dvals, np.stack([rel, rel], axis=1)),
                       0, plan.q[-1].copy(), int(rel[-1]), self._hold_stream(plan.q[-1], 0))
 
-    def _hand_over(self, stream, requested_start, q_start):
+    def _hand_over(self, stream, requested_start, q_start, attempts=4):
         """Stamp the stream at its start time and queue it for the tick loop.
 
         The start is chosen under the lock, the (large) stream is stamped and frozen outside it,
-        and queued under the lock again if the controller is still where the plan starts.
+        and queued under the lock again if the controller is still where the plan starts. A
+        "start now" whose start passed meanwhile (a long plan) is stamped again, later.
         """
-        with self.lock:
-            self._check_idle_at(q_start)
-            now = self.get_clock().now().nanoseconds
-            if requested_start == 0:
-                # Start now: the first tick of the hold grid after the lead time.
-                lead = now + int(self.get_parameter('start_delay').value * 1e9)
-                k = max(self.k, math.ceil((lead - self.stream.anchor_ns) / self.period_ns))
-                while self._tick_ns(self.stream, k) < lead:
-                    k += 1
-                t_start = self._tick_ns(self.stream, k)
-            elif requested_start <= now:
-                raise PlanRejected(f'start in the past: planning finished at {_fmt_time(now)} '
-                                   f's, after the requested start {_fmt_time(requested_start)} s')
-            else:
-                t_start = requested_start
-        stamps = t_start + self._offsets_ns(len(stream.joint_rows))
-        self.joint_layout.set_times(stream.joint_rows, stamps, 0)
-        self.dyn_layout.set_times(stream.dyn_rows, stamps, 0)
-        stream.anchor_ns = t_start
-        stream.end_ns = int(stamps[-1])
-        stream.hold.anchor_ns = stream.end_ns + int(round(self.period_ns))
-        stream.freeze()
-        with self.lock:
-            self._check_idle_at(q_start)
-            now = self.get_clock().now().nanoseconds
-            if t_start <= now:
-                raise PlanRejected(f'start in the past: the plan was ready at {_fmt_time(now)} '
-                                   f's, after its start {_fmt_time(t_start)} s (raise '
-                                   f'start_delay, now {self.get_parameter("start_delay").value}'
-                                   ' s)')
-            self.pending = stream
-            self.stats['accepted'] += 1
-        return t_start
+        extra = 0
+        for _ in range(attempts):
+            with self.lock:
+                self._check_idle_at(q_start)
+                now = self.get_clock().now().nanoseconds
+                if requested_start == 0:
+                    # Start now: the first tick of the hold grid after the lead time.
+                    lead = now + int(self.get_parameter('start_delay').value * 1e9) + extra
+                    k = max(self.k, math.ceil((lead - self.stream.anchor_ns) / self.period_ns))
+                    while self._tick_ns(self.stream, k) < lead:
+                        k += 1
+                    t_start = self._tick_ns(self.stream, k)
+                elif requested_start <= now:
+                    raise PlanRejected(f'start in the past: planning finished at '
+                                       f'{_fmt_time(now)} s, after the requested start '
+                                       f'{_fmt_time(requested_start)} s')
+                else:
+                    t_start = requested_start
+            began = time.perf_counter_ns()
+            stamps = t_start + self._offsets_ns(len(stream.joint_rows))
+            self.joint_layout.set_times(stream.joint_rows, stamps, 0)
+            self.dyn_layout.set_times(stream.dyn_rows, stamps, 0)
+            stream.anchor_ns = t_start
+            stream.end_ns = int(stamps[-1])
+            stream.hold.anchor_ns = stream.end_ns + int(round(self.period_ns))
+            stream.freeze()
+            with self.lock:
+                self._check_idle_at(q_start)
+                now = self.get_clock().now().nanoseconds
+                if t_start > now:
+                    self.pending = stream
+                    self.stats['accepted'] += 1
+                    return t_start
+                if requested_start != 0:
+                    raise PlanRejected(f'start in the past: the plan was ready at '
+                                       f'{_fmt_time(now)} s, after the requested start '
+                                       f'{_fmt_time(t_start)} s')
+            extra = 2 * (time.perf_counter_ns() - began) + extra
+        raise PlanRejected(f'could not hand the plan over before its start in {attempts} '
+                           'attempts (the machine is overloaded?)')
+
+    def _holding_q_locked(self):
+        """Return the configuration the controller holds when idle (a pending reset's)."""
+        return (self.pending_hold or self.stream).q_end
 
     def _check_idle_at(self, q_start):
         """Raise PlanRejected unless idle (lock held) and holding q_start (no reset meanwhile)."""
         busy = self._busy_reason_locked()
         if busy:
             raise PlanRejected(busy)
-        if not np.allclose(self.stream.q_end, q_start, rtol=0.0, atol=1e-9):
+        if not np.allclose(self._holding_q_locked(), q_start, rtol=0.0, atol=1e-9):
             raise PlanRejected('the controller moved (reset) while the request was planned: '
                                'send it again from the new position')
 
@@ -566,7 +593,7 @@ class PrimaryController(Node):
         goal = np.array([p1.x, p1.y, p1.z])
         with self.lock:
             busy = self._busy_reason_locked()
-            q_now = self.stream.q_end.copy() if self.stream.end_ns is None else None
+            q_now = self._holding_q_locked().copy() if not busy else None
         if busy:
             raise PlanRejected(busy)
         R0 = R1 = None
@@ -643,10 +670,9 @@ class PrimaryController(Node):
         with self.lock:
             busy = self._busy_reason_locked()
             if not busy:
+                # The tick thread switches to it at its next tick (no stamp twice).
                 self.q = self.config.initial_positions.copy()
-                t = self._tick_ns(self.stream, self.k)
-                self.stream = self._hold_stream(self.q, t)
-                self.k = 0
+                self.pending_hold = self._hold_stream(self.q, 0)
         response.success = not busy
         response.message = busy or f'holding initial_positions {self.q.tolist()}'
         # rclpy ties a severity to a call site: one call per severity.

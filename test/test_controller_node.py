@@ -115,6 +115,9 @@ def test_paper_request_in_process(paper_node):
     assert list(last.velocity) == [0.0, 0.0] and list(last.effort) == [0.0, 0.0]
     assert listener.reset().success
     wait_for_position(listener, START)
+    # Across the run, the hold and the reset: one grid, no stamp twice.
+    listener.wait_for_stream(n=50)
+    assert_continuous_grid(listener.joint_states(first))
 
 
 def wait_for_position(listener, xy, timeout=5.0):
@@ -237,6 +240,7 @@ def test_reject_start_in_the_past(paper_node):
 
 def test_reject_busy_then_reset(paper_node):
     node, listener = paper_node
+    first_msg = listener.count()
     first = listener.plan(START, GOAL, 0.6)
     assert first.plan.poses
     t_end = stamp_ns(first.plan.poses[-1].header.stamp)
@@ -251,6 +255,29 @@ def test_reject_busy_then_reset(paper_node):
     assert current_xy(listener) == pytest.approx(GOAL, abs=1e-9)
     assert listener.reset().success
     wait_for_position(listener, START)
+    for _ in range(5):
+        assert listener.reset().success
+    listener.wait_for_stream(n=50)
+    assert_continuous_grid(listener.joint_states(first_msg))
+
+
+def test_start_now_without_delay_never_repeats_a_stamp():
+    """start_delay = 0: the plan may start on the tick the stream thread is waiting for; it
+    replaces that hold sample instead of repeating its stamp."""
+    harness = Harness()
+    try:
+        harness.add(PrimaryController(
+            context=harness.context, namespace='nodelay',
+            parameter_overrides=[Parameter('start_delay', value=0.0)]))
+        listener = Listener(harness, ns='/nodelay')
+        listener.wait_for_stream()
+        first = listener.count()
+        for a, b in ((START, (0.5, 0.301)), ((0.5, 0.301), START)) * 3:
+            run_and_collect(listener, a, b, 0.05)
+        listener.wait_for_stream(n=50)
+        assert_continuous_grid(listener.joint_states(first))
+    finally:
+        harness.close()
 
 
 def test_position_limits_with_own_urdf():
