@@ -12,7 +12,8 @@ primary_controller:
     base_link: base_link
     tip_link: payload
     # Rotor inertia of each joint's motor, kg m^2, one per moving joint (eq. (20), (22): motor i
-    # adds I_mi to A_ii). [] means zeros. Paper: I_m1 = 1.8e-2, I_m2 = 4.7605e-2. (read-only)
+    # adds I_mi to A_ii); write zeros for none. Paper: I_m1 = 1.8e-2, I_m2 = 4.7605e-2.
+    # (read-only)
     motor_inertias: [1.8e-2, 4.7605e-2]
     # Gravity in the base frame, m/s^2. The paper's arm moves in the horizontal plane: G = 0.
     gravity: [0.0, 0.0, 0.0]

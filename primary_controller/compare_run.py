@@ -152,14 +152,18 @@ def main(argv=None):
     args = p.parse_args(argv)
     try:
         run = load_run(args.run, args.run_index)
-        ref = reference(run)
-    except (OSError, RunFileError, ValueError) as exc:
+    except (OSError, RunFileError) as exc:
         print(f'compare_run: {exc}', file=sys.stderr)
         return 2
     except Exception as exc:  # a damaged file: mcap's errors, CRC mismatches
         print(f'compare_run: {args.run}: cannot read the run ({type(exc).__name__}: {exc})',
               file=sys.stderr)
         return 2
+    try:
+        ref = reference(run)
+    except ValueError as exc:   # an inconsistent run: plan vs rate, unreachable plan
+        print(f'FAIL: no reference for the recorded plan: {exc}')
+        return 1
     facts, joints = compare(run, ref)
     ok, reason = verdict(facts, joints, args.tolerance)
     print(format_report(facts, joints, ok, reason, args.tolerance))

@@ -55,7 +55,7 @@ PARAMETERS = {
     'tip_link': ParameterDescriptor(description='end-effector link of the chain',
                                     read_only=True),
     'motor_inertias': ParameterDescriptor(
-        description='rotor inertia per joint, kg m^2, added to A_ii (eq. (20), (22)); [] = 0',
+        description='rotor inertia per joint, kg m^2, added to A_ii (eq. (20), (22))',
         read_only=True),
     'gravity': ParameterDescriptor(description='gravity in the base frame, m/s^2 (3 values)',
                                    read_only=True),

@@ -27,12 +27,17 @@ REQUEST = ['--start', '0.5', '0.3', '--goal', '0.5', '0.5', '--duration', '1.15'
 
 
 def model_digest():
-    """Return the SHA-256 of the paper model's files (URDF and parameters) the figures show."""
+    """Return the SHA-256 of what the figures show: the paper URDF and the model parameters of
+    paper_2dof.yaml (chain, motor inertias, gravity, initial positions, rate), not comments."""
     import hashlib
+    import json
+    from .controller_node import default_parameters
     from .paths import config_file
-    digest = hashlib.sha256()
-    for name in ('paper_2dof.urdf', 'paper_2dof.yaml'):
-        digest.update(config_file(name).read_bytes())
+    params = default_parameters()
+    keys = ('base_link', 'tip_link', 'motor_inertias', 'gravity', 'initial_positions',
+            'rate_hz')
+    digest = hashlib.sha256(config_file('paper_2dof.urdf').read_bytes())
+    digest.update(json.dumps({k: params[k] for k in keys}, sort_keys=True).encode())
     return digest.hexdigest()
 
 
@@ -71,10 +76,14 @@ def _stop(proc, name, timeout=15.0):
         raise StepFailed(f'stop {name}: exit code {proc.returncode}')
 
 
-def _wait_ready(node, timeout):
+def _wait_ready(node, timeout, procs, out):
     """Wait until the plan service exists and the recorder listens to the stream and the plan."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        for proc, name in procs:
+            if proc.poll() is not None:
+                raise StepFailed(f'start {name}: exited with code {proc.returncode} '
+                                 f'(see {out / (name + ".log")})')
         names = dict(node.get_topic_names_and_types())
         ready = ('/joint_states' in names
                  and node.count_subscribers('/joint_states') >= 1
@@ -129,7 +138,7 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
         rclpy.init()
         probe = rclpy.create_node('demo_probe')
         try:
-            _wait_ready(probe, timeout)
+            _wait_ready(probe, timeout, procs, out)
         finally:
             probe.destroy_node()
             rclpy.try_shutdown()
@@ -138,8 +147,11 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
                 raise StepFailed(f'start {name}: exited with code {proc.returncode} '
                                  f'(see {out / (name + ".log")})')
         print('step 1/4: controller_node and recorder_node running')
-        call = subprocess.run(_exe('plan_trajectory') + REQUEST, capture_output=True, text=True,
-                              timeout=timeout)
+        try:
+            call = subprocess.run(_exe('plan_trajectory') + REQUEST, capture_output=True,
+                                  text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise StepFailed(f'plan_trajectory: no outcome within {timeout:g} s') from None
         print('  ' + (call.stdout.strip() or call.stderr.strip()))
         if call.returncode != 0:
             raise StepFailed(f'plan_trajectory: exit code {call.returncode}: '
@@ -160,9 +172,12 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
         raise StepFailed('; '.join(errors))
     print('step 4/4: nodes stopped cleanly; compare_run:')
     table = out / 'compare.txt'
-    cmp = subprocess.run(_exe('compare_run') + [str(mcap_file), '--plots', str(figures),
-                                                '--json', str(out / 'compare.json')],
-                         capture_output=True, text=True, timeout=timeout)
+    try:
+        cmp = subprocess.run(_exe('compare_run') + [str(mcap_file), '--plots', str(figures),
+                                                    '--json', str(out / 'compare.json')],
+                             capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise StepFailed(f'compare_run: not finished within {timeout:g} s') from None
     table.write_text(cmp.stdout, encoding='utf-8')
     print(cmp.stdout.rstrip())
     if cmp.returncode != 0:
@@ -191,7 +206,7 @@ def main(argv=None):
     started = time.monotonic()
     try:
         code = run_demo(args.out, args.timeout, args.update_docs)
-    except StepFailed as exc:
+    except (StepFailed, OSError) as exc:
         print(f'demo FAILED at step: {exc}', file=sys.stderr)
         return 1
     print(f'demo finished in {time.monotonic() - started:.1f} s')

@@ -5,7 +5,9 @@
 Prints 'accepted: N samples ...' or 'rejected: <reason>' and exits 0 / 1 (2: no service).
 """
 import argparse
+import math
 import sys
+import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -57,12 +59,18 @@ def main(argv=None):
             print(f'plan_trajectory: --{name} takes X Y [Z], got {getattr(args, name)}',
                   file=sys.stderr)
             return 2
+    if not (math.isfinite(args.duration) and 0.0 < args.duration < 2.0 ** 31):
+        print(f'plan_trajectory: --duration must be a number of seconds in (0, 2^31), got '
+              f'{args.duration}', file=sys.stderr)
+        return 2
     rclpy.init(args=['plan_trajectory'] + argv)
     node = rclpy.create_node('plan_trajectory_client')
     reasons = []
 
     def on_diagnostics(msg):
-        reasons.extend(s.message for s in msg.status if s.name.endswith('plan_trajectory'))
+        stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        reasons.extend((stamp, s.message) for s in msg.status
+                       if s.name.endswith('plan_trajectory'))
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
@@ -72,6 +80,12 @@ def main(argv=None):
             print(f'plan_trajectory: service {args.service} not available after '
                   f'{args.timeout:g} s', file=sys.stderr)
             return 2
+        # /diagnostics is volatile: be matched with its publisher before asking.
+        deadline = time.monotonic() + 2.0
+        while node.count_publishers('/diagnostics') < 1 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        rclpy.spin_once(node, timeout_sec=0.2)
+        asked = node.get_clock().now().nanoseconds
         future = client.call_async(build_request(args.start, args.goal, args.duration,
                                                  args.frame))
         rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
@@ -87,11 +101,13 @@ def main(argv=None):
                   f'{plan.header.frame_id!r}')
             return 0
         # The reason is on /diagnostics, published before the response.
-        for _ in range(20):
-            if reasons:
+        mine = []
+        for _ in range(40):
+            mine = [text for stamp, text in reasons if stamp >= asked]
+            if mine:
                 break
             rclpy.spin_once(node, timeout_sec=0.05)
-        print(f'rejected: {reasons[-1] if reasons else "(reason not received: see the node log)"}')
+        print(f'rejected: {mine[0] if mine else "(reason not received: see the node log)"}')
         return 1
     except KeyboardInterrupt:
         return 130

@@ -367,3 +367,20 @@ def test_six_joint_robot_tracks_orientation():
         assert 'start orientation differs from the current one' in listener.wait_reason(before)
     finally:
         harness.close()
+
+
+@pytest.mark.parametrize('duration', ['nan', 'inf', '3e9', '-1'])
+def test_cli_rejects_bad_durations_with_one_line(duration):
+    proc = start_process('plan_trajectory', '--start', '0.5', '0.3', '--goal', '0.5', '0.5',
+                         '--duration', duration)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2, (out, err)
+    assert 'Traceback' not in err and '--duration must be' in err
+
+
+def test_cli_prints_the_rejection_reason_and_exits_1(paper_node):
+    proc = start_process('plan_trajectory', '--start', '0.5', '0.3', '--goal', '0.9', '0.5',
+                         '--duration', '1')
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 1, (out, err)
+    assert out.startswith('rejected: goal (0.9, 0.5, 0) m is unreachable'), out
