@@ -32,6 +32,8 @@ primary_controller:
     # ticks (time.sleep overshoots by ~0.1 ms) for up to this share of one core; 0 = sleep only.
     # (read-only)
     spin_margin_us: 0.0
+    # Latest accepted scheduled start (a non-zero start stamp), s after the request.
+    max_start_delay: 60.0
     # Earliest start of a "start now" request after its plan is computed, s: time to publish
     # the plan (~/planned_path) and answer the caller before the first sample.
     start_delay: 0.1

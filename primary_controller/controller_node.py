@@ -76,6 +76,9 @@ PARAMETERS = {
         description='the tick thread sleeps until this long before a deadline, then spins: '
         'sharper ticks for up to this share of one core (0 = sleep only)',
         floating_point_range=_range(0.0, 1000.0), read_only=True),
+    'max_start_delay': ParameterDescriptor(
+        description='latest accepted scheduled start, s after the request',
+        floating_point_range=_range(0.0, 86400.0)),
     'start_delay': ParameterDescriptor(
         description='lead time of a "start now" motion after its plan is computed, s',
         floating_point_range=_range(0.0, 10.0)),
@@ -156,7 +159,7 @@ def load_config(get):
                           f'{model.joint_names[j]!r} = {q0[j]:.6g} is outside its limits '
                           f'[{model.lower[j]:.6g}, {model.upper[j]:.6g}]')
     for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay',
-                'spin_margin_us'):
+                'spin_margin_us', 'max_start_delay'):
         value = get(key)
         if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise ConfigError(f'parameter {key}={value!r}: must be a finite number >= 0')
@@ -270,6 +273,9 @@ class PrimaryController(Node):
         defaults = default_parameters()
         for name, descriptor in PARAMETERS.items():
             self.declare_parameter(name, defaults[name], descriptor)
+        if self.get_parameter('use_sim_time').value:
+            raise ConfigError('parameter use_sim_time=true: not supported (the stream is timed '
+                              'by the system clock)')
         self.config = load_config(lambda name: self.get_parameter(name).value)
         self.model = self.config.model
         self.rate_hz = self.config.rate_hz
@@ -584,6 +590,11 @@ class PrimaryController(Node):
             raise PlanRejected(f'start in the past: start.header.stamp = {_fmt_time(start_ns)} s '
                                f'is {(now - start_ns) / 1e9:.6g} s before now '
                                f'({_fmt_time(now)} s, ROS time)')
+        ahead = self.get_parameter('max_start_delay').value
+        if start_ns != 0 and start_ns - now > ahead * 1e9:
+            raise PlanRejected(f'start too far ahead: start.header.stamp = {_fmt_time(start_ns)} '
+                               f's is {(start_ns - now) / 1e9:.6g} s from now, more than '
+                               f'max_start_delay {ahead:g} s')
         if not duration > 0.0:
             raise PlanRejected(f'duration must be > 0 s: goal.header.stamp - start.header.stamp '
                                f'= {duration:.9g} s')

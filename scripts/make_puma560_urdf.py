@@ -92,6 +92,7 @@ primary_controller:
     max_duration: 600.0
     singularity_threshold: 0.001
     spin_margin_us: 0.0
+    max_start_delay: 60.0
     start_delay: 0.1
 """
 

@@ -211,6 +211,15 @@ def test_rejections(paper_node, case):
     assert len(js) == 21
 
 
+def test_reject_start_too_far_ahead(paper_node):
+    node, listener = paper_node
+    before = len(listener.rejection_reasons())
+    later = node.get_clock().now().nanoseconds + 3600 * 10 ** 9
+    response = listener.plan(START, GOAL, 1.0, start_ns=later)
+    assert list(response.plan.poses) == []
+    assert 'more than max_start_delay 60 s' in listener.wait_reason(before)
+
+
 def test_check_trajectory_plans_without_moving(paper_node):
     node, listener = paper_node
     from nav_msgs.srv import GetPlan
@@ -308,6 +317,7 @@ BAD_PARAMS = [
     ('tip_link', 'no_such_link', "tip_link='no_such_link'"),
     ('robot_description_file', '/nonexistent/robot.urdf', '/nonexistent/robot.urdf'),
     ('gravity', '[0.0, 9.81]', 'gravity'),
+    ('use_sim_time', 'true', 'use_sim_time=true'),
 ]
 
 
