@@ -12,8 +12,8 @@ import numpy as np
 
 from . import paper_2dof
 from .dynamics import generalized_forces
-from .inverse_geometry import inverse_geometry, joint_motion, structural_rank, task_dim
-from .trajectory import straight_line
+from .inverse_geometry import inverse_geometry, task_dim
+from .planner import line_motion
 
 
 @dataclass(frozen=True)
@@ -95,16 +95,12 @@ def reference(run):
         kind = 'closed form eq. (20)-(24), closed-form 2R inverse geometry'
     else:
         six = task_dim(model) == 6
-        path = straight_line(start, goal, t_f, run.rate_hz, run.plan_R[0] if six else None,
-                             run.plan_R[-1] if six else None)
+        R_start, R_goal = (run.plan_R[0], run.plan_R[-1]) if six else (None, None)
         seed = run.q[0] if run.q.size else np.zeros(model.n)
-        q0 = inverse_geometry(model, start[None], seed, run.plan_R[:1] if six else None)[0]
-        rank = structural_rank(model)
-        fine = None
-        if rank < model.n:
-            fine = straight_line(start, goal, t_f, 2.0 * run.rate_hz,
-                                 run.plan_R[0] if six else None, run.plan_R[-1] if six else None)
-        q, dq, ddq = joint_motion(model, path, q0, rank=rank, fine_path=fine)
+        q0 = inverse_geometry(model, start[None], seed, None if R_start is None
+                              else R_start[None])[0]
+        path, q, dq, ddq = line_motion(model, q0, start, goal, t_f, run.rate_hz, R_start,
+                                       R_goal)
         Q = generalized_forces(model, q, dq, ddq).Q
         t, x = path.t, path.x
         kind = 'general engine on eq. (14)-(15) from the recorded plan'

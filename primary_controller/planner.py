@@ -156,14 +156,11 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
         raise PlanRejected(f'goal {_fmt(goal)} m is unreachable ({exc})') from None
 
     # Start from the exact current pose, so the stream is continuous.
-    path = straight_line(x_now, goal, t[-1], rate, R_now if six else None,
-                         goal_R if six else None)
-    fine = None
-    if rank < model.n:
-        fine = straight_line(x_now, goal, t[-1], 2.0 * rate, R_now if six else None,
-                             goal_R if six else None)
+    R_start, R_goal = (R_now, goal_R) if six else (None, None)
+    path = straight_line(x_now, goal, t[-1], rate, R_start, R_goal)
     try:
-        q, dq, ddq = joint_motion(model, path, q_now, rank=rank, fine_path=fine)
+        _, q, dq, ddq = line_motion(model, q_now, x_now, goal, t[-1], rate, R_start, R_goal,
+                                    rank, path)
     except Unreachable as exc:
         k = _first_unreachable(model, path, q_now, exc.index, six)
         raise PlanRejected(f'path leaves the workspace mid-way: at t = {path.t[k]:.4g} s the '
@@ -174,10 +171,7 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
 
     def replan(T):
         """The same line and start in T seconds (no checks): for the duration hints."""
-        p = straight_line(x_now, goal, T, rate, R_now if six else None, goal_R if six else None)
-        f = None if rank >= model.n else straight_line(
-            x_now, goal, T, 2.0 * rate, R_now if six else None, goal_R if six else None)
-        qT, dqT, ddqT = joint_motion(model, p, q_now, rank=rank, fine_path=f)
+        p, qT, dqT, ddqT = line_motion(model, q_now, x_now, goal, T, rate, R_start, R_goal, rank)
         return Plan(p.t, p.x, p.R, qT, dqT, ddqT, generalized_forces(model, qT, dqT, ddqT),
                     float(p.t[-1]), ())
 
@@ -187,6 +181,24 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     plan = Plan(path.t, path.x, path.R, q, dq, ddq, terms, float(t[-1]), tuple(notes))
     _check_effort_limits(model, plan, replan)
     return plan
+
+
+def line_motion(model, q0, start, goal, duration, rate_hz, R_start=None, R_goal=None,
+                rank=None, path=None):
+    """Return (path, q, dq, ddq) of the line of eq. (14)-(15) from q0, without any check.
+
+    R_start, R_goal: orientations for a pose task (None: position only). A redundant chain
+    also gets the path at twice the rate, for the mid-points of its integration. Raises
+    Unreachable where the inverse geometry fails. path: the same line already sampled.
+    """
+    rank = structural_rank(model) if rank is None else rank
+    if path is None:
+        path = straight_line(start, goal, duration, rate_hz, R_start, R_goal)
+    fine = None
+    if rank < model.n:
+        fine = straight_line(start, goal, duration, 2.0 * rate_hz, R_start, R_goal)
+    q, dq, ddq = joint_motion(model, path, q0, rank=rank, fine_path=fine)
+    return path, q, dq, ddq
 
 
 def _first_unreachable(model, path, q_now, k_fail, six):
