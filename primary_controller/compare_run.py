@@ -19,6 +19,7 @@ from rclpy.serialization import deserialize_message
 
 from .comparison import compare, RecordedRun, reference, verdict
 from .model import ModelError
+from .trajectory import quaternion_matrix
 from .urdf_model import load_chain
 
 JOINT_STATES = '/joint_states'
@@ -98,22 +99,13 @@ def load_run(path, run_index=0):
     dyn = [m for _, m in msgs[DYNAMICS] if t0 <= _stamp(m.header.stamp) <= t1]
     return RecordedRun(
         robot=model.name, model=model, rate_hz=float(params['rate_hz']), plan_t_ns=t_ns,
-        plan_x=x, plan_R=_quat_matrices(quat),
+        plan_x=x, plan_R=quaternion_matrix(quat),
         stamps_ns=np.array([_stamp(m.header.stamp) for _, m in js], dtype=np.int64),
         receive_ns=np.array([log for log, _ in js], dtype=np.int64),
         q=column('position'), dq=column('velocity'), Q=column('effort'),
         ddq=np.array([m.points[0].accelerations for m in dyn]).reshape(-1, model.n),
         terms=np.array([[p.effort for p in m.points[1:5]] for m in dyn]).reshape(-1, 4, model.n),
         terms_stamps_ns=np.array([_stamp(m.header.stamp) for m in dyn], dtype=np.int64))
-
-
-def _quat_matrices(quat):
-    x, y, z, w = quat.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
 
 
 def format_report(facts, joints, ok, reason, tolerance):

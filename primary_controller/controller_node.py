@@ -33,6 +33,7 @@ from .inverse_geometry import structural_rank, task_dim
 from .model import ModelError
 from .paths import config_file, share_directory
 from .planner import holding_torque, plan_line, PlannerSettings, PlanRejected, tip_pose
+from .trajectory import matrix_quaternion, quaternion_matrix
 from .urdf_model import load_chain
 
 NODE_NAME = 'primary_controller'
@@ -218,29 +219,12 @@ def _zero_quat(q):
 
 
 def _quat_to_matrix(q):
-    x, y, z, w = q.x, q.y, q.z, q.w
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    """Return the rotation matrix (3, 3) of a geometry_msgs/Quaternion, or reject it."""
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
     if not norm > 0.0 or not math.isfinite(norm):
-        raise PlanRejected(f'orientation quaternion ({x}, {y}, {z}, {w}) is not a rotation')
-    x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def _matrix_to_quat(R):
-    """Return (N, 4) quaternions x, y, z, w of rotation matrices (N, 3, 3)."""
-    R = np.asarray(R)
-    w = np.sqrt(np.maximum(0.0, 1.0 + R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2])) / 2.0
-    x = np.sqrt(np.maximum(0.0, 1.0 + R[:, 0, 0] - R[:, 1, 1] - R[:, 2, 2])) / 2.0
-    y = np.sqrt(np.maximum(0.0, 1.0 - R[:, 0, 0] + R[:, 1, 1] - R[:, 2, 2])) / 2.0
-    z = np.sqrt(np.maximum(0.0, 1.0 - R[:, 0, 0] - R[:, 1, 1] + R[:, 2, 2])) / 2.0
-    x = np.copysign(x, R[:, 2, 1] - R[:, 1, 2])
-    y = np.copysign(y, R[:, 0, 2] - R[:, 2, 0])
-    z = np.copysign(z, R[:, 1, 0] - R[:, 0, 1])
-    return np.stack([x, y, z, w], axis=1)
+        raise PlanRejected(f'orientation quaternion ({q.x}, {q.y}, {q.z}, {q.w}) is not a '
+                           'rotation')
+    return quaternion_matrix([q.x, q.y, q.z, q.w])[0]
 
 
 class Stream:
@@ -473,8 +457,9 @@ class PrimaryController(Node):
             response.plan = Path()
             return response
         stamps = t_start + self._offsets_ns(len(plan.t))
-        self.pub_path.publish(self._path_bytes(plan, stamps))
-        response.plan = self._path_message(plan, stamps)
+        quat = matrix_quaternion(plan.R)
+        self.pub_path.publish(self.path_layout.encode(plan.x, quat, stamps, stamps[0]))
+        response.plan = self._path_message(plan, stamps, quat)
         peak = np.max(np.abs(plan.terms.Q), axis=0)
         self.get_logger().info(
             f'accepted: {len(plan.t)} samples at {self.rate_hz:g} Hz, {plan.duration:.6g} s from '
@@ -495,7 +480,8 @@ class PrimaryController(Node):
             response.plan = Path()
             return response
         t_start = requested_start or self.get_clock().now().nanoseconds
-        response.plan = self._path_message(plan, t_start + self._offsets_ns(len(plan.t)))
+        response.plan = self._path_message(plan, t_start + self._offsets_ns(len(plan.t)),
+                                           matrix_quaternion(plan.R))
         self.get_logger().info(f'check passed: {len(plan.t)} samples, {plan.duration:.6g} s'
                                + ''.join(f'; {note}' for note in plan.notes))
         return response
@@ -629,7 +615,7 @@ class PrimaryController(Node):
         return (f'busy with another trajectory until {_fmt_time(active.end_ns)} s (ROS time, '
                 f'its last sample)')
 
-    def _path_message(self, plan, stamps):
+    def _path_message(self, plan, stamps, quat):
         """Return the plan as a nav_msgs/Path for the service response.
 
         The PoseStamped objects are kept and updated in place from one response to the next
@@ -637,7 +623,6 @@ class PrimaryController(Node):
         exclusive callback group), which is 3x cheaper than building new ones.
         """
         base = self.model.base_link
-        quat = _matrix_to_quat(plan.R)
         cache = self._pose_cache
         while len(cache) < len(stamps):
             ps = PoseStamped()
@@ -657,10 +642,6 @@ class PrimaryController(Node):
             ori.x, ori.y, ori.z, ori.w = ox, oy, oz, ow
         msg.poses = cache[:len(stamps)]
         return msg
-
-    def _path_bytes(self, plan, stamps):
-        """Return the plan serialized as nav_msgs/Path (numpy, for ~/planned_path)."""
-        return self.path_layout.encode(plan.x, _matrix_to_quat(plan.R), stamps, stamps[0])
 
     def _reject(self, reason, service='plan_trajectory'):
         self.get_logger().error(f'{service} rejected: {reason}')

@@ -94,3 +94,45 @@ def straight_line(x_i, x_f, t_f, rate_hz, R_i=None, R_f=None):
     axis_world = R_i @ phi
     return CartesianPath(t, x, dg[:, None] * d, ddg[:, None] * d, R,
                          dg[:, None] * axis_world, ddg[:, None] * axis_world)
+
+
+def quaternion_matrix(quat):
+    """Return rotation matrices (N, 3, 3) of quaternions (N, 4) ordered x, y, z, w (ROS),
+    normalised first."""
+    quat = np.atleast_2d(np.asarray(quat, dtype=float))
+    x, y, z, w = (quat / np.linalg.norm(quat, axis=1, keepdims=True)).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def matrix_quaternion(R):
+    """Return quaternions (N, 4) x, y, z, w (ROS order, w >= 0) of rotation matrices (N, 3, 3).
+
+    Shepperd's method: the largest of |w|, |x|, |y|, |z| from the diagonal, the others from the
+    off-diagonal sums, so that no component is lost near a half turn.
+    """
+    R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
+    r = {(i, j): R[:, i, j] for i in range(3) for j in range(3)}
+    diag = np.stack([r[0, 0] + r[1, 1] + r[2, 2], r[0, 0], r[1, 1], r[2, 2]], axis=1)
+    case = np.argmax(diag, axis=1)
+    out = np.empty((len(R), 4))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        big = np.sqrt(np.maximum(0.0, 1.0 + np.where(
+            case[:, None] == 0, diag[:, :1], 2.0 * np.take_along_axis(
+                diag, case[:, None], axis=1) - diag[:, :1]))[:, 0]) / 2.0
+        f = 0.25 / big
+        # (x, y, z, w) for each case: 0 -> w largest, 1 -> x, 2 -> y, 3 -> z.
+        forms = [
+            (f * (r[2, 1] - r[1, 2]), f * (r[0, 2] - r[2, 0]), f * (r[1, 0] - r[0, 1]), big),
+            (big, f * (r[0, 1] + r[1, 0]), f * (r[0, 2] + r[2, 0]), f * (r[2, 1] - r[1, 2])),
+            (f * (r[0, 1] + r[1, 0]), big, f * (r[1, 2] + r[2, 1]), f * (r[0, 2] - r[2, 0])),
+            (f * (r[0, 2] + r[2, 0]), f * (r[1, 2] + r[2, 1]), big, f * (r[1, 0] - r[0, 1])),
+        ]
+    for k, form in enumerate(forms):
+        rows = case == k
+        out[rows] = np.stack(form, axis=1)[rows]
+    out[out[:, 3] < 0] *= -1.0
+    return out

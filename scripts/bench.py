@@ -19,15 +19,12 @@ import sys
 import time
 from pathlib import Path
 
+# DDS on localhost only; importing demo_run also picks a domain and sets AMENT_PREFIX_PATH,
+# before rclpy is imported anywhere (the subprocesses inherit all of it).
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))
-if sys.prefix not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
-        p for p in (sys.prefix, os.environ.get('AMENT_PREFIX_PATH', '')) if p)
+from primary_controller.demo_run import interrupt  # noqa: E402
 
 import numpy as np  # noqa: E402
-
-from primary_controller.demo_run import interrupt  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -271,7 +268,8 @@ def bench_check_latency_puma(out, calls):
         _, _, line = bench_core.puma560()
         x0, R0 = line['start'], line['start_R']
         request = build_request(x0, line['goal'], line['duration'])
-        w, x, y, z = _quat(R0)
+        from primary_controller.trajectory import matrix_quaternion
+        x, y, z, w = matrix_quaternion(R0)[0]
         for pose in (request.start.pose, request.goal.pose):
             pose.orientation.w, pose.orientation.x = w, x
             pose.orientation.y, pose.orientation.z = y, z
@@ -288,12 +286,6 @@ def bench_check_latency_puma(out, calls):
     fig['calls'] = len(times)
     fig['samples'] = 10001
     return fig
-
-
-def _quat(R):
-    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
-    return (w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
-            (R[1, 0] - R[0, 1]) / (4 * w))
 
 
 def throughput_rows():

@@ -142,3 +142,22 @@ def test_rotation_log_and_exp_are_inverse(angle):
         np.testing.assert_allclose(back, v, atol=1e-12 + 2 * EPS / max(np.sin(angle), 1e-6))
     else:
         assert np.linalg.norm(back) == pytest.approx(np.pi, abs=1e-12)
+
+
+def test_quaternion_conversions_round_trip():
+    """matrix_quaternion and quaternion_matrix (ROS x, y, z, w order) invert each other, and
+    agree with rotation_exp: a turn by theta about u is (u sin(theta/2), cos(theta/2))."""
+    from primary_controller.trajectory import (matrix_quaternion, quaternion_matrix,
+                                               rotation_exp)
+    rng = np.random.default_rng(7)
+    rotvec = rng.normal(size=(50, 3))
+    rotvec[0] = [np.pi - 1e-9, 0.0, 0.0]                       # near a half turn
+    R = rotation_exp(rotvec)
+    quat = matrix_quaternion(R)
+    np.testing.assert_allclose(quaternion_matrix(quat), R, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-12)
+    theta = np.linalg.norm(rotvec[1])
+    expected = np.r_[rotvec[1] / theta * np.sin(theta / 2), np.cos(theta / 2)]
+    assert np.allclose(quat[1], expected, atol=1e-12) or np.allclose(quat[1], -expected,
+                                                                     atol=1e-12)
+    np.testing.assert_allclose(quaternion_matrix([[0.0, 0.0, 0.0, 2.0]])[0], np.eye(3))
