@@ -32,16 +32,14 @@ from primary_controller import dynamics, planner  # noqa: E402
 from primary_controller.kinematics import rotation_about_axis, tip_frame  # noqa: E402
 from primary_controller.urdf_model import load_chain  # noqa: E402
 
-PAPER_URDF = REPO / 'config' / 'paper_2dof.urdf'
-PAPER_MOTOR_INERTIAS = (1.8e-2, 4.7605e-2)
 PAPER_REQUEST = dict(q_now=[0.0, np.pi / 2], start=[0.5, 0.3, 0.0], goal=[0.5, 0.5, 0.0],
                      duration=1.15, rank=2)
 
 
 def paper_model():
-    """Return the paper's ChainModel and its URDF text."""
-    urdf = PAPER_URDF.read_text()
-    return load_chain(urdf, 'base_link', 'payload', motor_inertias=PAPER_MOTOR_INERTIAS), urdf
+    """Return the paper's ChainModel (URDF + paper_2dof.yaml, as the node builds it) and URDF."""
+    from primary_controller import paper_summary
+    return paper_summary.paper_model(), paper_summary.paper_urdf_path().read_text()
 
 
 def six_r_model():
