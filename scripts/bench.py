@@ -21,13 +21,9 @@ import sys
 import time
 from pathlib import Path
 
-# DDS on localhost only; importing demo_run also picks a domain and sets AMENT_PREFIX_PATH,
-# before rclpy is imported anywhere (the subprocesses inherit all of it).
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-from primary_controller.review.demo_run import interrupt  # noqa: E402
-from primary_controller.ros.fastdds_shm import remove_stale_fastdds_segments  # noqa: E402
+import numpy as np
 
-import numpy as np  # noqa: E402
+from primary_controller.review.demo_run import interrupt, localhost_dds
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -609,7 +605,7 @@ def main(argv=None):
                                                  for x in ('-p', a)])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    remove_stale_fastdds_segments()     # what killed DDS processes left would lose our messages
+    localhost_dds()     # before rclpy starts: DDS on localhost, a domain of our own (inherited)
     import numpy
     res = {'date': time.strftime('%Y-%m-%d'), 'machine': {
         'cpu': _cpu_name(), 'cores': os.cpu_count(), 'python': platform.python_version(),

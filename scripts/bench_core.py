@@ -45,8 +45,9 @@ PAPER_REQUEST = dict(q_now=[0.0, np.pi / 2], start=[0.5, 0.3, 0.0], goal=[0.5, 0
 
 def paper_model():
     """Return the paper's ChainModel (URDF + paper_2dof.yaml, as the node builds it) and URDF."""
-    from primary_controller.review import paper_demo as paper_summary
-    return paper_summary.paper_model(), paper_summary.paper_urdf_path().read_text()
+    from primary_controller.ros.controller_config import config_from_file
+    config = config_from_file()
+    return config.model, config.urdf
 
 
 def six_r_model():
@@ -189,11 +190,9 @@ def puma560(duration=10.0):
     urdf_path, yaml_path = REPO / 'config' / 'puma560.urdf', REPO / 'config' / 'puma560.yaml'
     if not urdf_path.exists() or not yaml_path.exists():
         return None
-    import yaml
-    params = yaml.safe_load(yaml_path.read_text())['primary_controller']['ros__parameters']
-    urdf = urdf_path.read_text()
-    model = load_chain(urdf, 'base_link', 'link6', params['motor_inertias'], params['gravity'])
-    q0 = np.array(params['initial_positions'], dtype=float)
+    from primary_controller.ros.controller_config import config_from_file
+    config = config_from_file(yaml_path)
+    model, urdf, q0 = config.model, config.urdf, config.initial_positions
     T0 = tip_frame(model, q0[None])[0]
     request = dict(q_now=q0, start=T0[:3, 3], goal=T0[:3, 3] + [0.1, 0.1, -0.1],
                    duration=duration, start_R=T0[:3, :3], goal_R=T0[:3, :3], rank=6)

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from primary_controller.core.urdf import load_chain
+from primary_controller.ros.controller_config import config_from_file
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_URDF_PATH = REPO / 'config' / 'paper_2dof.urdf'
-PAPER_MOTOR_INERTIAS = (1.8e-2, 4.7605e-2)
 G_EARTH = (0.0, 0.0, -9.81)
 
 
@@ -25,9 +25,15 @@ def paper_urdf():
 
 
 def paper_model(motors=True):
-    """Return the paper's ChainModel (base_link -> payload), with the paper's motor inertias."""
-    return load_chain(paper_urdf(), 'base_link', 'payload',
-                      motor_inertias=PAPER_MOTOR_INERTIAS if motors else None)
+    """
+    Return the paper's ChainModel (base_link -> payload), as the node builds it.
+
+    config/paper_2dof.yaml (`controller_config.config_from_file`): the paper's motor inertias;
+    motors=False: the URDF alone.
+    """
+    if motors:
+        return config_from_file().model
+    return load_chain(paper_urdf(), 'base_link', 'payload')
 
 
 # ---------------------------------------------------------------------------- random numbers

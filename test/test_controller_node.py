@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
+from chains import paper_model
 from ros_harness import Harness, Listener, stamp_ns, start_process
 
 from primary_controller.core import paper_2dof
@@ -17,17 +18,11 @@ from primary_controller.ros.controller_node import PrimaryController
 from primary_controller.core.kinematics import forward_kinematics
 from primary_controller.paths import config_file
 from primary_controller.core.planner import plan_line
-from primary_controller.core.urdf import load_chain
 
 RATE = 1000.0
 PERIOD_NS = 1_000_000
 START = (0.5, 0.3)
 GOAL = (0.5, 0.5)
-
-
-def paper_model():
-    with open(config_file('paper_2dof.urdf')) as f:
-        return load_chain(f.read(), 'base_link', 'payload', [1.8e-2, 4.7605e-2])
 
 
 @pytest.fixture(scope='module')

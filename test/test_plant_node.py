@@ -28,7 +28,7 @@ from primary_controller.review.demo_run import interrupt
 from primary_controller.review.tracking import tracking
 from primary_controller.ros.messages import RawTopics
 from primary_controller.ros import plant_node
-from primary_controller.ros.controller_config import model_parameters_yaml
+from primary_controller.recording.model_parameters import model_parameters_yaml
 from primary_controller.sim.plant import build_plant
 from primary_controller.sim.simulate import simulate
 

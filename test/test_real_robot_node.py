@@ -97,9 +97,9 @@ def test_model_parameters_carry_the_locked_positions(panda_node):
     """
     ~/model_parameters (transient local) holds the locked positions.
 
-    A recording rebuilds the same model (compare_run's recorded_model).
+    A recording rebuilds the same model (`ModelParameters.chain`, as compare_run does).
     """
-    from primary_controller.review.compare_run import recorded_model
+    from primary_controller.recording.model_parameters import read_model_parameters
     import rclpy
     import time
     harness, node, _ = panda_node
@@ -115,7 +115,7 @@ def test_model_parameters_carry_the_locked_positions(panda_node):
         time.sleep(0.02)
     params = yaml.safe_load(got[0])
     assert params['locked_joint_positions'] == {'panda_finger_joint1': 0.03}
-    rebuilt = recorded_model(node.config.urdf, params)
+    rebuilt = read_model_parameters(got[0]).chain(node.config.urdf)
     np.testing.assert_array_equal(rebuilt.inertias, node.model.inertias)
     np.testing.assert_array_equal(rebuilt.coms, node.model.coms)
 

@@ -16,7 +16,10 @@ from nav_msgs.msg import Path
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import String
 
+from chains import paper_model
+
 from primary_controller.recording import runs
+from primary_controller.recording.model_parameters import model_parameters_yaml
 from primary_controller.ros.cdr_stream import PathLayout
 
 T0 = 1_797_210_123_000_000_000
@@ -133,8 +136,10 @@ def test_plan_span_of_a_600_s_plan_is_cheap(uniform):
 
 
 def test_model_rate_and_the_plan_period():
-    params = serialize_message(String(data='base_link: b\nrate_hz: 250.0\n'))
+    params = serialize_message(String(data=model_parameters_yaml(paper_model(), 250.0)))
     assert runs.model_rate_hz(params) == 250.0
+    # The controller's mapping is read whole (recording.model_parameters): a foreign one is not.
+    assert runs.model_rate_hz(serialize_message(String(data='base_link: b\nrate_hz: 9'))) is None
     assert runs.model_rate_hz(serialize_message(String(data='rate_hz: fast'))) is None
     assert runs.model_rate_hz(serialize_message(String(data='- 1'))) is None
     assert runs.model_rate_hz(b'junk') is None

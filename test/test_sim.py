@@ -13,7 +13,6 @@ import sys
 
 import numpy as np
 import pytest
-import yaml
 
 from chains import paper_urdf, pin_chains, random_states
 from conftest import REPO
@@ -23,8 +22,11 @@ from primary_controller.core.kinematics import rpy_matrix, tip_frame
 from primary_controller.core.planner import plan_line, PlannerSettings, tip_pose as core_tip
 from primary_controller.core.urdf import load_chain
 from primary_controller.review.tracking import tracking
+from primary_controller.recording.model_parameters import (model_parameters_yaml,
+                                                           read_model_parameters)
+from primary_controller.ros.controller_config import config_from_file
 from primary_controller.sim.plant import (bias_forces, build_plant, INTEGRATORS, mass_matrix,
-                                          matrix_quaternion, matrix_rpy, plant_from_parameters,
+                                          matrix_rpy, plant_from_parameters,
                                           PlantError, tip_pose)
 from primary_controller.sim.simulate import simulate, Simulator
 
@@ -33,9 +35,9 @@ PUMA_BOUND = 0.5e-3       # m, issue 14: PUMA 560 with gravity, a 3 s line, open
 PAPER_MOTORS = [1.8e-2, 4.7605e-2]
 
 
-def _params(name):
-    data = yaml.safe_load((REPO / 'config' / name).read_text())
-    return data['primary_controller']['ros__parameters']
+def _puma():
+    """Return the controller's `Config` of config/puma560.yaml."""
+    return config_from_file(REPO / 'config' / 'puma560.yaml')
 
 
 def _stamps(t):
@@ -208,10 +210,9 @@ def test_puma560_inertials_are_restored_as_given():
 
     MuJoCo would refuse both; balanceinertia would average link 3's moments.
     """
-    params = _params('puma560.yaml')
-    urdf = (REPO / 'config' / 'puma560.urdf').read_text()
-    plant = build_plant(urdf, 'base_link', 'link6', params['motor_inertias'],
-                        params['gravity'])
+    model = _puma().model
+    plant = build_plant(model.description, 'base_link', 'link6', model.motor_inertias,
+                        model.gravity)
     assert {'link1', 'link3'} <= set(plant.restored)
     body = plant.model.body('link3').id
     np.testing.assert_allclose(sorted(plant.model.body_inertia[body]), [0.0125, 0.066, 0.086])
@@ -238,14 +239,6 @@ def test_matrix_rpy_inverts_the_urdf_rotation():
     for rpy in cases:
         R = rpy_matrix(rpy)
         np.testing.assert_allclose(rpy_matrix(matrix_rpy(R)), R, atol=1e-12)
-
-
-def test_matrix_quaternion_is_ros_ordered():
-    from primary_controller.core.trajectory import quaternion_matrix
-    R = rpy_matrix([0.3, -1.0, 2.5])
-    quat = matrix_quaternion(R)
-    assert quat[3] >= 0.0
-    np.testing.assert_allclose(quaternion_matrix(quat[None])[0], R, atol=1e-12)
 
 
 def test_a_urdf_mujoco_cannot_compile_is_one_line():
@@ -300,18 +293,16 @@ def test_simulate_is_pure_and_checks_its_inputs():
 # ------------------------------------------------------------------------------ tracking
 def _paper_plan():
     model = load_chain(paper_urdf(), 'base_link', 'payload', PAPER_MOTORS)
-    q0 = np.array(_params('paper_2dof.yaml')['initial_positions'])
+    q0 = config_from_file().initial_positions
     return plan_line(model, q0, [0.5, 0.3, 0.0], [0.5, 0.5, 0.0], 1.15)
 
 
 def _puma_plan():
-    params = _params('puma560.yaml')
-    urdf = (REPO / 'config' / 'puma560.urdf').read_text()
-    model = load_chain(urdf, 'base_link', 'link6', params['motor_inertias'], params['gravity'])
-    q0 = np.array(params['initial_positions'])
+    config = _puma()
+    model, q0 = config.model, config.initial_positions
     x0, R0 = core_tip(model, q0)
     plan = plan_line(model, q0, x0, x0 + [0.1, 0.1, -0.1], 3.0, PlannerSettings(), R0, R0)
-    return urdf, params, plan
+    return config.urdf, read_model_parameters(model_parameters_yaml(model, config.rate_hz)), plan
 
 
 def _track(plant, plan, **kwargs):
@@ -348,7 +339,7 @@ def test_paper_plan_fails_the_bound_when_the_plant_payload_is_doubled():
 
 def test_puma560_3s_line_with_gravity_open_loop_within_half_a_millimetre():
     urdf, params, plan = _puma_plan()
-    plant = plant_from_parameters(urdf, {**params, 'rate_hz': 1000.0})
+    plant = plant_from_parameters(urdf, params)
     report = _track(plant, plan)
     assert report.max_line_deviation <= PUMA_BOUND, report.max_line_deviation
     assert report.max_line_deviation < 0.02e-3      # measured 3.3 um

@@ -26,11 +26,21 @@ def skew(v):
 
 
 def rotation_about_axis(u, angle):
-    """Return R(u, angle) by Rodrigues' formula; u (3,) unit, angle (N,) rad -> (N, 3, 3)."""
-    K = skew(u)
+    """Return R(u, angle), Rodrigues' formula; u (3,) or (N, 3) unit, angle (N,) rad: (N, 3, 3)."""
     angle = np.asarray(angle, dtype=float)
-    s = np.sin(angle)[..., None, None]
-    c = np.cos(angle)[..., None, None]
+    return rodrigues(u, np.sin(angle), np.cos(angle))
+
+
+def rodrigues(u, sin_angle, cos_angle):
+    """
+    Return R = 1 + sin [u]x + (1 - cos) [u]x^2, the turn about the unit axis u (Rodrigues).
+
+    u (..., 3); sin_angle, cos_angle (...) of the angle -> (..., 3, 3). Given as sine and cosine
+    so that a turn known by them (a quarter turn: 1, 0) is exact.
+    """
+    K = skew(u)
+    s = np.asarray(sin_angle, dtype=float)[..., None, None]
+    c = np.asarray(cos_angle, dtype=float)[..., None, None]
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 

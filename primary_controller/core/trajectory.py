@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kinematics import rotation_about_axis
+
 
 def quintic_law(t, t_f):
     """Return g(t), g'(t), g''(t) of eq. (15), g = 10 s^3 - 15 s^4 + 6 s^5 with s = t / t_f."""
@@ -73,17 +75,11 @@ def rotation_log(R):
 
 
 def rotation_exp(rotvec):
-    """Return R = exp([rotvec]x) for rotvec (N, 3) -> (N, 3, 3)."""
-    rotvec = np.atleast_2d(rotvec)
+    """Return R = exp([rotvec]x) for rotvec (N, 3) -> (N, 3, 3): a turn by |rotvec| about it."""
+    rotvec = np.atleast_2d(np.asarray(rotvec, dtype=float))
     theta = np.linalg.norm(rotvec, axis=1)
     safe = np.where(theta > 1e-12, theta, 1.0)
-    k = rotvec / safe[:, None]
-    K = np.zeros((len(rotvec), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K = K - np.swapaxes(K, 1, 2)
-    s = np.sin(theta)[:, None, None]
-    c = np.cos(theta)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    return rotation_about_axis(rotvec / safe[:, None], theta)
 
 
 def straight_line(x_i, x_f, t_f, rate_hz, R_i=None, R_f=None):
@@ -121,28 +117,24 @@ def matrix_quaternion(R):
     """
     Return quaternions (N, 4) x, y, z, w (ROS order, w >= 0) of rotation matrices (N, 3, 3).
 
-    Shepperd's method: the largest of |w|, |x|, |y|, |z| from the diagonal, the others from the
-    off-diagonal sums, so that no component is lost near a half turn.
+    Shepperd's method: the products 4 q_i q_j are sums and differences of R's entries (the
+    diagonal ones from the trace); the row of the largest q_i^2 divided by 4 q_i gives the
+    quaternion, so that no component is lost near a half turn.
     """
     R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
-    r = {(i, j): R[:, i, j] for i in range(3) for j in range(3)}
-    diag = np.stack([r[0, 0] + r[1, 1] + r[2, 2], r[0, 0], r[1, 1], r[2, 2]], axis=1)
-    case = np.argmax(diag, axis=1)
-    out = np.empty((len(R), 4))
-    with np.errstate(divide='ignore', invalid='ignore'):
-        big = np.sqrt(np.maximum(0.0, 1.0 + np.where(
-            case[:, None] == 0, diag[:, :1], 2.0 * np.take_along_axis(
-                diag, case[:, None], axis=1) - diag[:, :1]))[:, 0]) / 2.0
-        f = 0.25 / big
-        # (x, y, z, w) for each case: 0 -> w largest, 1 -> x, 2 -> y, 3 -> z.
-        forms = [
-            (f * (r[2, 1] - r[1, 2]), f * (r[0, 2] - r[2, 0]), f * (r[1, 0] - r[0, 1]), big),
-            (big, f * (r[0, 1] + r[1, 0]), f * (r[0, 2] + r[2, 0]), f * (r[2, 1] - r[1, 2])),
-            (f * (r[0, 1] + r[1, 0]), big, f * (r[1, 2] + r[2, 1]), f * (r[0, 2] - r[2, 0])),
-            (f * (r[0, 2] + r[2, 0]), f * (r[1, 2] + r[2, 1]), big, f * (r[1, 0] - r[0, 1])),
-        ]
-    for k, form in enumerate(forms):
-        rows = case == k
-        out[rows] = np.stack(form, axis=1)[rows]
+    trace = np.trace(R, axis1=1, axis2=2)
+    sym = R + np.swapaxes(R, 1, 2)           # 4 x y = sym[0, 1], ...
+    skew_part = R - np.swapaxes(R, 1, 2)     # 4 x w = skew_part[2, 1], ...
+    P = np.empty((len(R), 4, 4))             # P[i, j] = 4 q_i q_j, q = (x, y, z, w)
+    for i in range(3):
+        P[:, i, i] = 1.0 + 2.0 * R[:, i, i] - trace
+        for j in range(i + 1, 3):
+            P[:, i, j] = P[:, j, i] = sym[:, i, j]
+    P[:, 3, 3] = 1.0 + trace
+    for i, (a, b) in enumerate(((2, 1), (0, 2), (1, 0))):
+        P[:, i, 3] = P[:, 3, i] = skew_part[:, a, b]
+    rows = np.arange(len(R))
+    largest = np.argmax(np.diagonal(P, axis1=1, axis2=2), axis=1)
+    out = P[rows, largest] / (2.0 * np.sqrt(P[rows, largest, largest]))[:, None]
     out[out[:, 3] < 0] *= -1.0
     return out

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import yaml
 
+from ..stamps import join_ns, split_ns
 from .writer import BoundedMcapWriter, COMPRESSIONS, DEFAULT_CHUNK_SIZE  # noqa: F401
 
 PROFILE = 'ros2'
@@ -140,7 +141,8 @@ LIVELINESS = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node', 3: 'manu
 def _duration(ns):
     """rmw_time_t as rosbag2 writes it: {sec, nsec}."""
     ns = max(0, int(ns))
-    return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+    sec, nanosec = split_ns(ns)
+    return {'sec': sec, 'nsec': nanosec}
 
 
 def qos_profile(history='keep_last', depth=10, reliability='reliable', durability='volatile',
@@ -216,7 +218,7 @@ def parse_offered_qos_profiles(text):
 def _ns(duration):
     if not isinstance(duration, dict):
         return 0
-    return int(duration.get('sec', 0)) * 1_000_000_000 + int(duration.get('nsec', 0))
+    return join_ns(int(duration.get('sec', 0)), int(duration.get('nsec', 0)))
 
 
 # ----------------------------------------------------------------------------------------------

@@ -10,7 +10,8 @@ import struct
 from dataclasses import dataclass
 
 import numpy as np
-import yaml
+from ..stamps import join_ns, NS_PER_S
+from .model_parameters import read_model_parameters
 
 LATE_SAMPLE_WAIT_NS = 2_000_000_000
 
@@ -24,7 +25,7 @@ def header_stamp_ns(data):
     if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
         return None
     sec, nanosec = struct.unpack_from('<iI' if data[1] else '>iI', data, 4)
-    return sec * 1_000_000_000 + nanosec
+    return join_ns(sec, nanosec)
 
 
 @dataclass(frozen=True)
@@ -70,9 +71,9 @@ class _Cdr:
         if offset + 8 > len(self.data):
             raise ValueError('truncated stamp')
         sec, nanosec = struct.unpack_from(self.endian + 'iI', self.data, offset)
-        if nanosec >= 1_000_000_000:
+        if nanosec >= NS_PER_S:
             raise ValueError(f'nanosec {nanosec} >= 1e9')
-        return sec * 1_000_000_000 + nanosec, offset + 8
+        return join_ns(sec, nanosec), offset + 8
 
     def string(self, offset):
         offset = self.align(offset, 4)
@@ -184,13 +185,9 @@ def model_rate_hz(data):
     if text is None:
         return None
     try:
-        params = yaml.safe_load(text)
-    except yaml.YAMLError:
+        return read_model_parameters(text).rate_hz
+    except ValueError:
         return None
-    rate = params.get('rate_hz') if isinstance(params, dict) else None
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < 1e9:
-        return None
-    return float(rate)
 
 
 def plan_period_ns(span, rate_hz=None):

@@ -43,7 +43,7 @@ from rclpy.serialization import deserialize_message
 
 from ..core.errors import ModelError
 from ..core.trajectory import quaternion_matrix
-from ..core.urdf import load_chain
+from ..recording.model_parameters import read_model_parameters
 from ..ros.messages import message_class, stamp_ns
 from .comparison import (compare, grid_indices, RecordedRun, reference, run_sizing,
                          sizing_rows, verdict)
@@ -206,18 +206,6 @@ def incomplete_from_data(run):
             '(from the data)')
 
 
-def recorded_model(urdf, params):
-    """
-    Return the ChainModel the controller used, from the recording.
-
-    From the recorded URDF and the YAML mapping of ~/model_parameters (chain, motor inertias,
-    gravity, locked joint positions).
-    """
-    return load_chain(urdf, params['base_link'], params['tip_link'],
-                      params['motor_inertias'] or None, params['gravity'],
-                      params.get('locked_joint_positions') or None)
-
-
 def _dynamics_values(dyn, model):
     """
     Return (M', 8, n): q, q', q'', Q (points[0]) and the four terms (points[1..4].effort).
@@ -269,9 +257,12 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
     for topic in (description_topic, model_topic, plan_topic, joint_topic):
         if not msgs[topic]:
             raise RunFileError(f'{path}: no message on {topic}')
-    params = yaml.safe_load(msgs[model_topic][-1][1].data)
     try:
-        model = recorded_model(msgs[description_topic][-1][1].data, params)
+        params = read_model_parameters(msgs[model_topic][-1][1].data)
+    except ValueError as exc:
+        raise RunFileError(f'{path}: {model_topic}: {exc}') from None
+    try:
+        model = params.chain(msgs[description_topic][-1][1].data)
     except ModelError as exc:
         raise RunFileError(f'{path}: the recorded robot description is invalid: {exc}') from None
     # A plan received after its last sample without any of its samples in the file (the latched
@@ -318,7 +309,7 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
 
     dyn = [m for _, m in msgs[dyn_topic] if t0 <= stamp_ns(m.header.stamp) <= t1]
     return RecordedRun(
-        robot=model.name, model=model, rate_hz=float(params['rate_hz']), plan_t_ns=t_ns,
+        robot=model.name, model=model, rate_hz=params.rate_hz, plan_t_ns=t_ns,
         plan_x=x, plan_R=quaternion_matrix(quat),
         stamps_ns=joint_stamps[in_plan],
         receive_ns=np.array([log for log, _ in js], dtype=np.int64),

@@ -15,15 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-# DDS stays on this machine, in a domain of its own, before rclpy is imported anywhere.
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))
-if sys.prefix not in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-    os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(
-        p for p in (sys.prefix, os.environ.get('AMENT_PREFIX_PATH', '')) if p)
-
-from ..ros.fastdds_shm import remove_stale_fastdds_segments  # noqa: E402 (after the env)
+from ..ros.fastdds_shm import remove_stale_fastdds_segments
 
 BIN = Path(sys.executable).parent
 REQUEST = ['--start', '0.5', '0.3', '--goal', '0.5', '0.5', '--duration', '1.15']
@@ -48,6 +40,22 @@ def model_digest():
     return digest.hexdigest()
 
 
+def localhost_dds():
+    """
+    Keep DDS on this machine, in a domain of its own (ROS_DOMAIN_ID if set), before rclpy starts.
+
+    Also: the venv on AMENT_PREFIX_PATH (our package and the message definitions), and the Fast
+    DDS shared memory that killed processes left removed (it would lose our messages). What a
+    demo does first; the nodes it starts inherit the environment.
+    """
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    if sys.prefix not in prefixes:
+        os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join([sys.prefix] + prefixes)
+    remove_stale_fastdds_segments()
+
+
 class StepFailed(RuntimeError):
     """A demo step failed; str() names the step and the reason."""
 
@@ -64,7 +72,8 @@ def _exe(name):
                                               f'primary_controller.{MODULES[name]}']
 
 
-def _start(name, args, log_path):
+def start_node(name, args, log_path):
+    """Start a console script of the package with its output in log_path; (process, log)."""
     log = open(log_path, 'w', encoding='utf-8')
     return subprocess.Popen(_exe(name) + args, stdout=log, stderr=subprocess.STDOUT,
                             env=dict(os.environ)), log
@@ -83,19 +92,20 @@ def interrupt(proc, timeout=15.0):
     return proc.returncode, False
 
 
-def _stop(proc, name, timeout=15.0):
+def stop_node(proc, name, timeout=15.0):
+    """Stop a node with SIGINT; raise StepFailed unless it exits 0 within timeout s."""
     if interrupt(proc, timeout)[1]:
         raise StepFailed(f'stop {name}: did not exit within {timeout:g} s of SIGINT')
     if proc.returncode != 0:
         raise StepFailed(f'stop {name}: exit code {proc.returncode}')
 
 
-def _stop_all(procs):
+def stop_nodes(procs):
     """Stop every (process, name) of procs; return why those that failed to stop did."""
     errors = []
     for proc, name in procs:
         try:
-            _stop(proc, name)
+            stop_node(proc, name)
         except StepFailed as exc:
             errors.append(str(exc))
     return errors
@@ -153,12 +163,12 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
     out = Path(out_dir)
     runs, figures = out / 'runs', out / 'figures'
     out.mkdir(parents=True, exist_ok=True)
+    localhost_dds()
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, discovery '
           f'{os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; output in {out}')
-    remove_stale_fastdds_segments()     # what killed DDS processes left would lose our messages
-    controller, clog = _start('controller_node', [], out / 'controller_node.log')
-    recorder, rlog = _start('recorder_node', ['--ros-args', '-p', f'output_dir:={runs}'],
-                            out / 'recorder_node.log')
+    controller, clog = start_node('controller_node', [], out / 'controller_node.log')
+    recorder, rlog = start_node('recorder_node', ['--ros-args', '-p', f'output_dir:={runs}'],
+                                out / 'recorder_node.log')
     procs = [(recorder, 'recorder_node'), (controller, 'controller_node')]
     try:
         rclpy.init()
@@ -186,7 +196,7 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
         mcap_file = _wait_closed_file(timeout)
         print(f'step 3/4: run file closed: {mcap_file}')
     finally:
-        errors = _stop_all(procs)
+        errors = stop_nodes(procs)
         clog.close()
         rlog.close()
     if errors:

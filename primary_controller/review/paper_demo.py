@@ -11,24 +11,9 @@ import sys
 import numpy as np
 
 from ..core import paper_2dof
-from ..core.planner import plan_line
-from ..core.urdf import load_chain
+from ..core.planner import plan_line, PlannerSettings
 from ..paths import config_file
-from ..ros.controller_config import default_parameters
-
-
-def paper_model():
-    """Return the paper's ChainModel built from the installed URDF and default parameters."""
-    params = default_parameters()
-    with open(paper_urdf_path(), encoding='utf-8') as f:
-        urdf = f.read()
-    return load_chain(urdf, params['base_link'], params['tip_link'], params['motor_inertias'],
-                      params['gravity'])
-
-
-def paper_urdf_path():
-    """Return the path of the installed paper URDF."""
-    return config_file('paper_2dof.urdf')
+from ..ros.controller_config import config_from_file
 
 
 def peak_table(t, Q, names):
@@ -47,15 +32,18 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog='paper_demo', description=__doc__.split('\n\n')[0])
     p.add_argument('--rate', type=float, default=1000.0, help='sample rate, Hz (default 1000)')
     args = p.parse_args(argv)
-    model = paper_model()
-    q0 = np.array(default_parameters()['initial_positions'])
-    plan = plan_line(model, q0, paper_2dof.PAPER_START + (0.0,), paper_2dof.PAPER_GOAL + (0.0,),
-                     paper_2dof.PAPER_DURATION)
+    if not (np.isfinite(args.rate) and 1.0 <= args.rate <= 10000.0):
+        p.error(f'--rate {args.rate:g}: expected a rate in [1, 10000] Hz')
+    config = config_from_file()     # config/paper_2dof.yaml, as the node starts
+    model = config.model
+    plan = plan_line(model, config.initial_positions, paper_2dof.PAPER_START + (0.0,),
+                     paper_2dof.PAPER_GOAL + (0.0,), paper_2dof.PAPER_DURATION,
+                     PlannerSettings(rate_hz=args.rate))
     _, _, _, _, Q_ref = paper_2dof.paper_case(args.rate)
     error = float(np.max(np.abs(plan.terms.Q - Q_ref)))
     print(f'Paper case (Badoiu, fig. 2): O_s (0.5, 0.3) -> (0.5, 0.5) m in '
           f'{plan.duration:g} s, {len(plan.t)} samples at {args.rate:g} Hz')
-    print(f'model: {paper_urdf_path()} ({model.n} joints {list(model.joint_names)}, '
+    print(f'model: {config_file("paper_2dof.urdf")} ({model.n} joints {list(model.joint_names)}, '
           f'motor inertias {model.motor_inertias.tolist()} kg m^2, gravity '
           f'{model.gravity.tolist()} m/s^2)')
     print('M_1m = Q[joint1], M_2m = Q[joint2] (figures 3 and 4):')

@@ -25,42 +25,30 @@ import threading
 import time
 from pathlib import Path
 
-from .demo_run import _start, _stop_all, run_steps, StepFailed   # localhost DDS, a domain id
-from ..ros.fastdds_shm import remove_stale_fastdds_segments
+from .demo_run import localhost_dds, run_steps, start_node, StepFailed, stop_nodes
 
 ROBOTS = {
-    # name: (controller params file or None (the defaults), URDF in config/, bound m)
-    'paper': (None, 'paper_2dof.urdf', 0.05e-3),
-    'puma560': ('puma560.yaml', 'puma560.urdf', 0.5e-3),
+    # name: (controller params file in config/ or None (the defaults), bound m)
+    'paper': (None, 0.05e-3),
+    'puma560': ('puma560.yaml', 0.5e-3),
 }
 
 
-def robot_model(robot):
-    """
-    Return (URDF text, controller parameters {name: value}, ChainModel) of a demo robot.
-
-    The parameters are the ros__parameters of its config file (paper: paper_2dof.yaml).
-    """
-    import yaml
-    from ..core.urdf import load_chain
+def robot_config(robot):
+    """Return the controller's `Config` of a demo robot (its params file; paper: the defaults)."""
     from ..paths import config_file
-    params_file, urdf_file, _ = ROBOTS[robot]
-    params = yaml.safe_load(config_file(params_file or 'paper_2dof.yaml').read_text())
-    params = params['primary_controller']['ros__parameters']
-    urdf = config_file(urdf_file).read_text()
-    model = load_chain(urdf, params['base_link'], params['tip_link'], params['motor_inertias'],
-                       params['gravity'], params.get('locked_joint_positions'))
-    return urdf, params, model
+    from ..ros.controller_config import config_from_file
+    params_file = ROBOTS[robot][0]
+    return config_from_file(params_file and config_file(params_file))
 
 
 def request_for(robot):
     """Return (start (3,), goal (3,), duration s) of the demo request of a robot."""
     if robot == 'paper':
         return (0.5, 0.3, 0.0), (0.5, 0.5, 0.0), 1.15
-    import numpy as np
     from ..core.planner import tip_pose
-    _, params, model = robot_model(robot)
-    x0, _ = tip_pose(model, np.array(params['initial_positions']))
+    config = robot_config(robot)
+    x0, _ = tip_pose(config.model, config.initial_positions)
     return tuple(x0), tuple(x0 + [0.1, 0.1, -0.1]), 3.0
 
 
@@ -75,20 +63,19 @@ def offline(robot='paper', hold='linear', kp=None, kd=None):
     """
     import numpy as np
     from ..core.planner import plan_line, PlannerSettings, tip_pose
-    import yaml
-    from ..ros.controller_config import model_parameters_yaml
+    from ..recording.model_parameters import model_parameters_yaml, read_model_parameters
     from ..sim.plant import plant_from_parameters
     from ..sim.simulate import simulate
     from . import tracking
-    urdf, params, model = robot_model(robot)
-    q0 = np.array(params['initial_positions'], dtype=float)
+    config = robot_config(robot)
+    model, q0 = config.model, config.initial_positions
     start, goal, duration = request_for(robot)
     _, R0 = tip_pose(model, q0)
-    plan = plan_line(model, q0, start, goal, duration,
-                     PlannerSettings(rate_hz=float(params['rate_hz'])), R0, R0)
-    # The mapping plant_node receives on ~/model_parameters, from the same function.
-    plant = plant_from_parameters(urdf, yaml.safe_load(model_parameters_yaml(
-        model, float(params['rate_hz']))))
+    plan = plan_line(model, q0, start, goal, duration, PlannerSettings(rate_hz=config.rate_hz),
+                     R0, R0)
+    # What plant_node receives on ~/model_parameters, from the same functions.
+    plant = plant_from_parameters(config.urdf, read_model_parameters(model_parameters_yaml(
+        model, config.rate_hz)))
     t_ns = np.round(plan.t * 1e9).astype(np.int64)
     run = simulate(plant, t_ns, plan.terms.Q, plan.q[0], plan.dq[0], hold, kp, kd,
                    q_ref=plan.q, dq_ref=plan.dq)
@@ -96,7 +83,7 @@ def offline(robot='paper', hold='linear', kp=None, kd=None):
     report = tracking.tracking(t_ns, plan.x, plan.q, run.t_ns, run.q, run.tip_x,
                                model.joint_names, plan_R=plan.R if six else None,
                                plant_R=run.tip_R if six else None)
-    return report, ROBOTS[robot][2]
+    return report, ROBOTS[robot][1]
 
 
 class Collector:
@@ -185,9 +172,10 @@ def run(robot='paper', out_dir='out/sim', timeout=60.0, plant_args=()):
     import rclpy
     from ..ros.plan_client import build_request
     from . import tracking
-    params_file, _, bound = ROBOTS[robot]
+    params_file, bound = ROBOTS[robot]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    localhost_dds()
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, discovery '
           f'{os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; robot {robot}; output in {out}')
     controller_args = []
@@ -196,12 +184,11 @@ def run(robot='paper', out_dir='out/sim', timeout=60.0, plant_args=()):
         controller_args = ['--ros-args', '--params-file', str(config_file(params_file))]
     start, goal, duration = request_for(robot)
     logs = {name: out / f'{name}.log' for name in ('controller_node', 'plant_node')}
-    remove_stale_fastdds_segments()     # what killed DDS processes left would lose our messages
     context = rclpy.Context()
     rclpy.init(context=context)
-    controller, clog = _start('controller_node', controller_args, logs['controller_node'])
-    plant, plog = _start('plant_node', ['--ros-args'] + list(plant_args) if plant_args else [],
-                         logs['plant_node'])
+    controller, clog = start_node('controller_node', controller_args, logs['controller_node'])
+    plant, plog = start_node('plant_node', ['--ros-args'] + list(plant_args) if plant_args else [],
+                             logs['plant_node'])
     procs = [(controller, 'controller_node', logs['controller_node']),
              (plant, 'plant_node', logs['plant_node'])]
     from rclpy.executors import SingleThreadedExecutor
@@ -234,7 +221,7 @@ def run(robot='paper', out_dir='out/sim', timeout=60.0, plant_args=()):
         _wait(reached, duration + timeout, 'the plant reaching t_end', procs)
         time.sleep(0.2)
     finally:
-        errors = _stop_all((proc, name) for proc, name, _ in procs)
+        errors = stop_nodes((proc, name) for proc, name, _ in procs)
         clog.close()
         plog.close()
         executor.shutdown(timeout_sec=2.0)

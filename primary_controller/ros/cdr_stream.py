@@ -20,6 +20,8 @@ import sys
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
+from ..stamps import join_ns, split_ns
+
 _SEC = 0x5A5B5C00
 _NSEC = 0x1A2B3C00
 
@@ -50,7 +52,7 @@ class FixedLayout:
         times = [(12 + k, 34 + k) for k in range(n_times)]
         expected = make_message(probe, times)
         got = self.encode(np.array([probe]),
-                          np.array([[s * 10 ** 9 + ns for s, ns in times]]))[0].tobytes()
+                          np.array([[join_ns(s, ns) for s, ns in times]]))[0].tobytes()
         if deserialize_message(got, type(expected)) != expected:
             raise RuntimeError('fixed CDR layout check failed')
 
@@ -75,15 +77,19 @@ class FixedLayout:
 
     def set_times(self, buf, times_ns, group=0):
         """Write times_ns (N,) ns into time group `group` of the serialized rows buf (N, L)."""
-        times_ns = np.asarray(times_ns, dtype=np.int64).reshape(-1)
-        N = len(times_ns)
         so, no = self.time_offsets[group]
-        sec = (times_ns // 10 ** 9).astype('<i4').view(np.uint8).reshape(N, 4)
-        nsec = (times_ns % 10 ** 9).astype('<u4').view(np.uint8).reshape(N, 4)
+        sec, nsec = stamp_bytes(times_ns)
         for off in so:
             buf[:, off:off + 4] = sec
         for off in no:
             buf[:, off:off + 4] = nsec
+
+
+def stamp_bytes(times_ns):
+    """Return the CDR bytes (N, 4) of the sec (int32) and nanosec (uint32) of times_ns (N,) ns."""
+    sec, nanosec = split_ns(np.asarray(times_ns, dtype=np.int64).reshape(-1))
+    return (sec.astype('<i4').view(np.uint8).reshape(-1, 4),
+            nanosec.astype('<u4').view(np.uint8).reshape(-1, 4))
 
 
 def canonical(blob, message, length):
@@ -177,9 +183,9 @@ class SequenceLayout:
                        _all_offsets(t3, np.uint32(nanosec).tobytes()))
                       for sec, nanosec in marks[:3]]
         probe = np.arange(5 * width, dtype=float).reshape(5, width) * 0.5 + 0.125
-        times = np.array([10 ** 9 * 7 + 11 * k for k in range(5)], dtype=np.int64)
-        got = self.encode_elements(probe, times, 5 * 10 ** 9 + 3)
-        marks = [(5, 3)] + [divmod(int(t), 10 ** 9) for t in times]
+        times = np.array([join_ns(7, 11 * k) for k in range(5)], dtype=np.int64)
+        got = self.encode_elements(probe, times, join_ns(5, 3))
+        marks = [(5, 3)] + [split_ns(int(t)) for t in times]
         if deserialize_message(got, kind) != make(5, probe.ravel(), marks):
             raise RuntimeError(f'{kind.__name__} layout check failed')
 
@@ -199,9 +205,8 @@ class SequenceLayout:
         for i, off in enumerate(self.values[1]):
             rest[:, off - self.e1:off - self.e1 + 8] = vb[1:, i]
         times_ns = np.asarray(times_ns, dtype=np.int64)
-        sec = (times_ns // 10 ** 9).astype('<i4').view(np.uint8).reshape(N, 4)
-        nsec = (times_ns % 10 ** 9).astype('<u4').view(np.uint8).reshape(N, 4)
-        hs, hn = divmod(int(header_ns), 10 ** 9)
+        sec, nsec = stamp_bytes(times_ns)
+        hs, hn = split_ns(int(header_ns))
         for off in self.times[0][0]:
             buf[off:off + 4] = np.frombuffer(np.int32(hs).tobytes(), np.uint8)
         for off in self.times[0][1]:

@@ -124,6 +124,37 @@ class Config:
     command_order: tuple = ()   # chain indices of command_joints
 
 
+def config_from_file(params_file=None):
+    """
+    Return the `Config` the node starts with from a params file, without ROS.
+
+    params_file: a path whose primary_controller ros__parameters override the defaults (None:
+    the defaults, config/paper_2dof.yaml: the paper's arm); nested maps are read as the node
+    reads them (locked_joint_positions.NAME, joint_limits.NAME.KEY). The one way the package's
+    tools and tests build a robot's model as the controller would.
+    """
+    given = {}
+    if params_file is not None:
+        with open(params_file, encoding='utf-8') as f:
+            given = _flat(yaml.safe_load(f)[NODE_NAME]['ros__parameters'])
+    values = {**default_parameters(), **given}
+
+    def prefixed(prefix):
+        return {k[len(prefix) + 1:]: v for k, v in values.items() if k.startswith(prefix + '.')}
+    return load_config(values.__getitem__, prefixed)
+
+
+def _flat(mapping, prefix=''):
+    """Return {'a.b': v} of {'a': {'b': v}} (a params file's nested maps, as ROS reads them)."""
+    out = {}
+    for key, value in mapping.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
 def _nested(flat):
     """Return {'a': {'b': v}} of {'a.b': v} (joint_limits.NAME.KEY parameters)."""
     out = {}
@@ -229,20 +260,3 @@ def cpu_set(name, value):
 
 
 _NO_VALUE = object()
-
-
-def model_parameters_yaml(model, rate_hz):
-    """
-    Return the YAML of ~/model_parameters.
-
-    The model data that is not in the URDF (the locked positions of the joints off the chain, mimic
-    joints follow their leaders).
-    """
-    return yaml.safe_dump({
-        'base_link': model.base_link, 'tip_link': model.tip_link,
-        'joint_names': list(model.joint_names),
-        'motor_inertias': [float(v) for v in model.motor_inertias],
-        'gravity': [float(v) for v in model.gravity], 'rate_hz': float(rate_hz),
-        'locked_joint_positions': {j.name: float(j.value) for j in model.locked_joints
-                                   if not j.mimic_of}},
-        sort_keys=False)

@@ -34,10 +34,11 @@ from ..core.planner import holding_torque, plan_line, PlannerSettings, tip_pose
 from ..core.sizing import motor_sizing
 from ..core.trajectory import matrix_quaternion
 from ..core.urdf import describe_reduction
+from ..recording.model_parameters import model_parameters_yaml
+from ..stamps import format_ns
 from .cdr_stream import FixedLayout, PathLayout, TrajectoryLayout
-from .controller_config import (default_parameters, load_config, model_parameters_yaml,
-                                NODE_NAME, PARAMETERS, PREFIXED_PARAMETERS)
-from .messages import format_time
+from .controller_config import (default_parameters, load_config, NODE_NAME, PARAMETERS,
+                                PREFIXED_PARAMETERS)
 from .node_main import spin_node
 from .parameters import ConfigError, declare, declare_prefixed
 from .plan_request import clip, orientations, parse_request, PathResponse
@@ -325,7 +326,7 @@ class PrimaryController(Node):
         sizing = motor_sizing(plan.t, plan.dq, plan.terms.Q)
         self.get_logger().info(
             f'accepted: {len(plan.t)} samples at {self.rate_hz:g} Hz, {plan.duration:.6g} s from '
-            f't_start = {format_time(t_start)} s (ROS time); {self._peaks(sizing)}'
+            f't_start = {format_ns(t_start)} s (ROS time); {self._peaks(sizing)}'
             + ''.join(f'; {note}' for note in plan.notes)
             + f'; planned in {(t1 - t0) * 1e3:.1f} ms, handed over in {(t2 - t1) * 1e3:.1f} ms, '
             f'answered after {(time.perf_counter() - t0) * 1e3:.1f} ms')
@@ -449,7 +450,7 @@ class PrimaryController(Node):
             stats.update(self.counts)
             q = self.held_q.copy()
         if end_ns:
-            message = f'moving until {format_time(end_ns)} s'
+            message = f'moving until {format_ns(end_ns)} s'
         else:
             message = 'idle, holding ' + ', '.join(f'{v:.6g}' for v in q)
         values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))

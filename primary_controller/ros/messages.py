@@ -1,10 +1,11 @@
-"""Message classes by type name, and ROS time stamps as integer nanoseconds (no rounding)."""
+"""Message classes by type name; builtin_interfaces/Time <-> integer nanoseconds (`stamps`)."""
 import importlib
 import threading
 
 from builtin_interfaces.msg import Time
 
 from ..recording.rosbag2 import split_type_name
+from ..stamps import join_ns, split_ns
 
 
 def message_class(type_name):
@@ -15,19 +16,13 @@ def message_class(type_name):
 
 def stamp_ns(stamp):
     """Return the nanoseconds of a builtin_interfaces/Time (or Duration)."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return join_ns(int(stamp.sec), int(stamp.nanosec))
 
 
 def time_msg(ns):
     """Return the builtin_interfaces/Time of ns nanoseconds."""
-    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    sec, nanosec = split_ns(int(ns))
     return Time(sec=sec, nanosec=nanosec)
-
-
-def format_time(ns):
-    """Return ns as 'seconds.nanoseconds' without rounding."""
-    sec, nanosec = divmod(int(ns), 1_000_000_000)
-    return f'{sec}.{nanosec:09d}'
 
 
 class RawTopics:

@@ -16,6 +16,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.srv import GetPlan
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from .messages import stamp_ns, time_msg
+
 SERVICE = '/primary_controller/plan_trajectory'
 
 
@@ -34,8 +36,8 @@ def build_request(start, goal, duration, frame_id='', start_ns=0):
         o = pose.pose.orientation
         o.x = o.y = o.z = o.w = 0.0
     goal_ns = start_ns + int(round(duration * 1e9))
-    request.start.header.stamp.sec, request.start.header.stamp.nanosec = divmod(start_ns, 10 ** 9)
-    request.goal.header.stamp.sec, request.goal.header.stamp.nanosec = divmod(goal_ns, 10 ** 9)
+    request.start.header.stamp = time_msg(start_ns)
+    request.goal.header.stamp = time_msg(goal_ns)
     return request
 
 
@@ -82,7 +84,7 @@ def main(argv=None):
     reasons = []
 
     def on_diagnostics(msg):
-        stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        stamp = stamp_ns(msg.header.stamp)
         reasons.extend((stamp, s.message) for s in msg.status if s.name == status_name)
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics,

@@ -14,7 +14,8 @@ from nav_msgs.msg import Path
 
 from ..core.errors import PlanRejected
 from ..core.trajectory import quaternion_matrix
-from .messages import format_time, stamp_ns, time_msg
+from ..stamps import format_ns, NS_PER_S, split_ns
+from .messages import stamp_ns, time_msg
 
 
 @dataclass(frozen=True)
@@ -55,18 +56,18 @@ def parse_request(request, base_link, now_ns, max_start_delay_s):
         if frame not in ('', base_link):
             raise PlanRejected(f'wrong frame: {which}.header.frame_id is {clip(frame)}; '
                                f'use {base_link!r} (or empty)')
-        if pose.header.stamp.nanosec >= 1_000_000_000:
+        if pose.header.stamp.nanosec >= NS_PER_S:
             raise PlanRejected(f'{which}.header.stamp.nanosec = {pose.header.stamp.nanosec}: '
                                'must be < 1000000000')
     start_ns = stamp_ns(request.start.header.stamp)
     goal_ns = stamp_ns(request.goal.header.stamp)
     duration = (goal_ns - start_ns) * 1e-9
     if start_ns != 0 and start_ns <= now_ns:
-        raise PlanRejected(f'start in the past: start.header.stamp = {format_time(start_ns)} s '
+        raise PlanRejected(f'start in the past: start.header.stamp = {format_ns(start_ns)} s '
                            f'is {(now_ns - start_ns) / 1e9:.6g} s before now '
-                           f'({format_time(now_ns)} s, ROS time)')
+                           f'({format_ns(now_ns)} s, ROS time)')
     if start_ns != 0 and start_ns - now_ns > max_start_delay_s * 1e9:
-        raise PlanRejected(f'start too far ahead: start.header.stamp = {format_time(start_ns)} '
+        raise PlanRejected(f'start too far ahead: start.header.stamp = {format_ns(start_ns)} '
                            f's is {(start_ns - now_ns) / 1e9:.6g} s from now, more than '
                            f'max_start_delay {max_start_delay_s:g} s')
     if not duration > 0.0:
@@ -122,7 +123,7 @@ class PathResponse:
         msg = Path()
         msg.header.frame_id = self.frame_id
         msg.header.stamp = time_msg(int(stamps[0]))
-        sec, nanosec = np.divmod(stamps, 10 ** 9)
+        sec, nanosec = split_ns(np.asarray(stamps))
         rows = zip(poses, sec.tolist(), nanosec.tolist(),
                    np.concatenate([x, quat], axis=1).tolist())
         for pose, s, ns, (px, py, pz, ox, oy, oz, ow) in rows:

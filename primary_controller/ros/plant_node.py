@@ -23,7 +23,6 @@ import threading
 import traceback
 
 import numpy as np
-import yaml
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.exceptions import InvalidHandle
@@ -34,11 +33,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from ..core.errors import ModelError
+from ..recording.model_parameters import ModelParameters, read_model_parameters
 from ..recording.runs import plan_first_stamp
-from ..sim.plant import (INTEGRATORS, matrix_quaternion, plant_from_parameters, PlantError,
-                         route_warnings)
+from ..core.trajectory import matrix_quaternion
+from ..sim.plant import INTEGRATORS, plant_from_parameters, PlantError, route_warnings
 from ..sim.simulate import HOLDS, Simulator
 from .cdr_stream import FixedLayout
+from ..stamps import join_ns
 from .messages import stamp_ns, time_msg
 from .node_main import spin_node
 from .parameters import (config_defaults, ConfigError, declare, declare_prefixed,
@@ -135,7 +136,7 @@ class PlantNode(Node):
             # Given in full: a description MuJoCo refuses ends the node now (exit 2). Only
             # compiled: the motor inertias that may make it definite come with the controller's
             # ~/model_parameters.
-            self._build({'base_link': values['base_link'], 'tip_link': values['tip_link']},
+            self._build(ModelParameters(values['base_link'], values['tip_link']),
                         require_definite=False)
         self.failure = None
         self.params = None
@@ -200,10 +201,8 @@ class PlantNode(Node):
     def on_model_parameters(self, msg):
         """Take the controller's ~/model_parameters YAML (rebuild when it changes)."""
         try:
-            params = yaml.safe_load(msg.data)
-            if not isinstance(params, dict):
-                raise ValueError('not a mapping')
-        except (yaml.YAMLError, ValueError) as exc:
+            params = read_model_parameters(msg.data)
+        except ValueError as exc:
             self._fail(f'{self.values["controller"]}/model_parameters: unreadable ({exc})')
             return
         if params != self.params:
@@ -211,15 +210,11 @@ class PlantNode(Node):
             self._maybe_build()
 
     def _model_inputs(self, params):
-        """Return the ~/model_parameters mapping with this node's overrides applied."""
-        out = dict(params)
-        for key in ('base_link', 'tip_link'):
-            if self.values[key]:
-                out[key] = self.values[key]
-        locked = dict(params.get('locked_joint_positions') or {})
-        locked.update(self.locked)
-        out['locked_joint_positions'] = locked
-        return out
+        """Return the ~/model_parameters with this node's overrides applied."""
+        return params.replace(
+            base_link=self.values['base_link'] or params.base_link,
+            tip_link=self.values['tip_link'] or params.tip_link,
+            locked_joint_positions={**params.locked_joint_positions, **self.locked})
 
     def _build(self, params, require_definite=True):
         """Return the Plant of self.urdf and params; raise ConfigError naming the problem."""
@@ -229,10 +224,6 @@ class PlantNode(Node):
                                          self.values['integrator'], require_definite)
         except (ModelError, PlantError) as exc:
             raise ConfigError(f'cannot build the plant: {exc}') from None
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(f'cannot build the plant: {self.values["controller"]}'
-                              f'/model_parameters is incomplete ({type(exc).__name__}: '
-                              f'{exc})') from None
 
     def _maybe_build(self):
         if self.urdf is None or self.params is None:
@@ -265,8 +256,7 @@ class PlantNode(Node):
 
     def _command_columns(self, plant):
         """Return, per chain joint, its index in a Float64MultiArray sample."""
-        order = self.command_joints or list(self.params.get('command_joints') or []) or \
-            list(self.params.get('joint_names') or plant.joint_names)
+        order = self.command_joints or list(self.params.joint_names or plant.joint_names)
         missing = [j for j in plant.joint_names if j not in order]
         if missing:
             raise ConfigError(f'parameter command_joints={order!r}: joints {missing} of the '
@@ -403,7 +393,7 @@ class PlantNode(Node):
             self._restart('first sample', self.float_t0, q0, None, effort, None, None)
             return
         self.float_k += 1
-        t = self.float_t0 + int(round(self.float_k * 1e9 / float(self.params['rate_hz'])))
+        t = self.float_t0 + int(round(self.float_k * 1e9 / self.params.rate_hz))
         self._advance(t, effort, None, None)
 
     def _name_index(self, msg):
@@ -447,7 +437,7 @@ class PlantNode(Node):
         t = np.array([[out.t_ns]])
         values = np.concatenate([out.q, out.dq, out.effort])[None]
         self.pub_joints.publish(joints.encode(values, t)[0].tobytes())
-        pose = np.concatenate([out.tip_x, matrix_quaternion(out.tip_R)])[None]
+        pose = np.concatenate([out.tip_x, matrix_quaternion(out.tip_R)[0]])[None]
         self.pub_tip.publish(tip.encode(pose, t)[0].tobytes())
 
 
@@ -458,12 +448,12 @@ def _output_layouts(plant):
     def joint_state(values, times):
         msg = JointState(name=names, position=values[:n], velocity=values[n:2 * n],
                          effort=values[2 * n:3 * n])
-        msg.header.stamp = time_msg(times[0][0] * 10 ** 9 + times[0][1])
+        msg.header.stamp = time_msg(join_ns(*times[0]))
         return msg
 
     def tip_pose(values, times):
         msg = PoseStamped()
-        msg.header.stamp = time_msg(times[0][0] * 10 ** 9 + times[0][1])
+        msg.header.stamp = time_msg(join_ns(*times[0]))
         msg.header.frame_id = base
         p, o = msg.pose.position, msg.pose.orientation
         p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in values)

@@ -55,6 +55,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
+from ..stamps import split_ns
 from .messages import message_class
 from .parameters import config_defaults, ConfigError, declare, ParamSpec, string_list
 from .taken import TakenGroup
@@ -211,7 +212,7 @@ def topic_pattern(pattern):
 
 def bag_name(prefix, stamp_ns):
     """Bag name from a UTC time, e.g. run_20261214T010203_123456789 (sorts by time)."""
-    seconds, nanos = divmod(int(stamp_ns), 1_000_000_000)
+    seconds, nanos = split_ns(int(stamp_ns))
     text = datetime.fromtimestamp(seconds, tz=timezone.utc).strftime('%Y%m%dT%H%M%S')
     return f'{prefix}_{text}_{nanos:09d}'
 

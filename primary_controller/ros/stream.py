@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from ..core.errors import PlanRejected
-from .messages import format_time
+from ..stamps import format_ns, split_ns
 
 STAMP = struct.Struct('<iI')   # builtin_interfaces/Time in CDR: int32 sec, uint32 nanosec
 
@@ -124,7 +124,7 @@ class StreamStatus:
 
 def busy_message(end_ns):
     """Return the reason a plan is refused while another one runs until end_ns (ns)."""
-    return (f'busy with another trajectory until {format_time(end_ns)} s (ROS time, its last '
+    return (f'busy with another trajectory until {format_ns(end_ns)} s (ROS time, its last '
             'sample)')
 
 
@@ -190,8 +190,8 @@ class StreamScheduler:
                 k += 1
             t_start = self.tick_ns(held, k)
         elif requested_start <= now:
-            raise PlanRejected(f'start in the past: the plan was ready at {format_time(now)} s, '
-                               f'after the requested start {format_time(requested_start)} s')
+            raise PlanRejected(f'start in the past: the plan was ready at {format_ns(now)} s, '
+                               f'after the requested start {format_ns(requested_start)} s')
         else:
             t_start = int(requested_start)
         plan.anchor_ns = t_start
@@ -236,7 +236,7 @@ class StreamScheduler:
             # sample (a start between two ticks goes out at its own stamp).
             self.stream, self.k, self.pending = pending, 0, None
         stream, k = self.stream, self.k
-        sec, nanosec = divmod(deadline, 1_000_000_000)
+        sec, nanosec = split_ns(deadline)
         for buffer, size, offsets, publish in zip(stream.buffers, stream.row_sizes,
                                                   self.stamp_offsets, self.publishers):
             start = k * size if stream.hold is not None else 0

@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 
 from ..core.kinematics import homogeneous, rotation_about_axis, rpy_matrix
+from ..core.trajectory import quaternion_matrix
 from ..core.urdf import load_chain, parse_urdf
 
 MOVING_TYPES = ('revolute', 'continuous', 'prismatic')
@@ -255,26 +256,11 @@ def _mujoco_reason(exc):
     return text.replace("Element name '", "element '")
 
 
-def quat_matrix(quat):
-    """Return the rotation (3, 3) of a MuJoCo quaternion (w, x, y, z)."""
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=float))
-    return R.reshape(3, 3)
-
-
-def matrix_quaternion(R):
-    """Return the quaternion (4,) x, y, z, w (ROS order, w >= 0) of a rotation R (3, 3)."""
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R, dtype=float).reshape(9))
-    w, x, y, z = quat if quat[0] >= 0.0 else -quat
-    return np.array([x, y, z, w])
-
-
 def _restore(model, exact):
     """Write the exact inertials of the placeholder links into the compiled model."""
     for name, inertial in exact.items():
         body = model.body(name).id
-        R = quat_matrix(model.body_iquat[body])
+        R = quaternion_matrix(np.roll(model.body_iquat[body], -1))[0]   # MuJoCo: w, x, y, z
         D = R.T @ inertial.inertia @ R
         scale = max(float(np.max(np.abs(inertial.inertia))), 1e-300)
         off = D - np.diag(np.diag(D))
@@ -359,18 +345,15 @@ def build_plant(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.
 def plant_from_parameters(urdf_text, params, substeps=DEFAULT_SUBSTEPS, integrator='RK4',
                           require_definite=True):
     """
-    Return the `Plant` of a URDF and the mapping of the controller's ~/model_parameters.
+    Return the `Plant` of a URDF and the controller's ~/model_parameters.
 
-    params: base_link, tip_link, motor_inertias (kg m^2), gravity (m/s^2), rate_hz (Hz),
-    locked_joint_positions ({joint: rad or m}), as `controller_config.model_parameters_yaml`;
-    require_definite as `build_plant`.
+    params: a `recording.model_parameters.ModelParameters` (chain, motor inertias kg m^2,
+    gravity m/s^2, rate_hz, locked joint positions); require_definite as `build_plant`.
     """
-    return build_plant(urdf_text, params['base_link'], params['tip_link'],
-                       params.get('motor_inertias') or None,
-                       params.get('gravity') or (0.0, 0.0, 0.0),
-                       params.get('locked_joint_positions') or None,
-                       float(params.get('rate_hz', 1000.0)), substeps, integrator,
-                       require_definite)
+    return build_plant(urdf_text, params.base_link, params.tip_link,
+                       list(params.motor_inertias) or None, list(params.gravity),
+                       dict(params.locked_joint_positions) or None, params.rate_hz, substeps,
+                       integrator, require_definite)
 
 
 def _state_data(plant, q, dq=None):

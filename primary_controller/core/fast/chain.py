@@ -13,7 +13,7 @@ import weakref
 
 import numpy as np
 
-from ..kinematics import skew
+from ..kinematics import rodrigues
 
 _CACHE = weakref.WeakKeyDictionary()
 
@@ -82,9 +82,9 @@ def _rotation_to_z(a):
         return np.eye(3)
     if np.array_equal(a, [0.0, 0.0, -1.0]):
         return np.diag([1.0, -1.0, -1.0])
-    v = np.cross([0.0, 0.0, 1.0], a)
-    K = skew(v)
-    return np.eye(3) + K + K @ K * ((1.0 - a[2]) / (v @ v))
+    v = np.cross([0.0, 0.0, 1.0], a)      # the turn's axis times its sine; its cosine is a_z
+    sin = np.linalg.norm(v)
+    return rodrigues(v / sin, sin, a[2])
 
 
 def aligned_chain(model):

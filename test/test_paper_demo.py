@@ -1,0 +1,20 @@
+"""paper_demo: the paper's case from the engine alone, at the default and at any other rate."""
+import pytest
+
+from primary_controller.review import paper_demo
+
+
+@pytest.mark.parametrize('rate, samples', [(1000.0, 1151), (500.0, 576), (2000.0, 2301)])
+def test_the_engine_meets_the_closed_forms_at_any_rate(capsys, rate, samples):
+    """--rate 500 ended in 'shapes (1151,2) (576,2)': the plan was sampled at 1 kHz always."""
+    assert paper_demo.main(['--rate', str(rate)]) == 0
+    out = capsys.readouterr().out
+    assert f'{samples} samples at {rate:g} Hz' in out, out
+    assert 'max |dQ| = ' in out
+
+
+def test_a_rate_out_of_range_is_one_line_and_exit_2(capsys):
+    with pytest.raises(SystemExit) as info:
+        paper_demo.main(['--rate', '0'])
+    assert info.value.code == 2
+    assert '--rate 0: expected a rate in [1, 10000] Hz' in capsys.readouterr().err
