@@ -14,7 +14,7 @@ from .fast.dynamics import generalized_forces, generalized_forces_Q
 from .inverse_geometry import (inverse_geometry, joint_motion, singular_values, structural_rank,
                                task_jacobian)
 from .kinematics import tip_frame
-from .trajectory import rotation_log, sample_times, straight_line
+from .trajectory import rotation_log, sample_count, sample_times, straight_line
 
 
 @dataclass(frozen=True)
@@ -58,10 +58,12 @@ class Plan:
 
 
 def _fmt(v):
+    """Return the values of v (any shape) as '(a, b, ...)', 6 significant digits each."""
     return '(' + ', '.join(f'{float(c):.6g}' for c in np.ravel(v)) + ')'
 
 
 def _check_finite(name, value):
+    """Reject a value (any shape) of the request named name that holds a NaN or an infinity."""
     value = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(value)):
         raise PlanRejected(f'non-finite number in {name}: {_fmt(value)}')
@@ -112,6 +114,49 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     settings.start_tolerance. For chains with 6+ joints the orientations start_R, goal_R (3, 3) are
     tracked (start_R must be the current one within the tolerance, in rad); otherwise ignored.
     """
+    q_now, start, goal, duration = _checked_request(model, q_now, start, goal, duration,
+                                                    start_R, goal_R)
+    _check_duration(model, duration, settings)
+    t, notes = _grid_and_notes(model, duration, settings.rate_hz)
+    x_now, R_now = tip_pose(model, q_now)
+    rank = structural_rank(model) if rank is None else rank
+    six = model.task_dim == 6
+    _check_start(model, q_now, start, start_R, x_now, R_now, settings.start_tolerance, six)
+    _check_goal(model, goal, q_now, goal_R if six else None)
+    # Start from the exact current pose, so the stream is continuous.
+    R_start, R_goal = (R_now, goal_R) if six else (None, None)
+    line = _Line(model, q_now, x_now, goal, R_start, R_goal, settings.rate_hz, rank)
+    path, q, dq, ddq = _checked_motion(line, t[-1])
+    _check_path(model, path, q, dq, rank, settings.singularity_threshold)
+    return _within_limits(line, path, q, dq, ddq, float(t[-1]), tuple(notes))
+
+
+@dataclass(frozen=True)
+class _Line:
+    """The line from the current pose: q_now (n,), x_now, goal (3,) m, R (3, 3) or None, Hz."""
+
+    model: object
+    q_now: np.ndarray
+    x_now: np.ndarray
+    goal: np.ndarray
+    R_start: np.ndarray      # None: a position task
+    R_goal: np.ndarray
+    rate_hz: float
+    rank: int
+
+    def motion(self, T, path=None):
+        """Return (path, q, dq, ddq) (N, n) of the line in T s, unchecked (`line_motion`)."""
+        return line_motion(self.model, self.q_now, self.x_now, self.goal, T, self.rate_hz,
+                           self.R_start, self.R_goal, self.rank, path)
+
+    def replan(self, T):
+        """Return (q', Q) (N, n) of the same line and start in T s, unchecked (duration hints)."""
+        _, q, dq, ddq = self.motion(T)
+        return dq, generalized_forces_Q(self.model, q, dq, ddq)
+
+
+def _checked_request(model, q_now, start, goal, duration, start_R, goal_R):
+    """Return q_now (n,), start, goal (3,) m as arrays and duration (s) as a float, all finite."""
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     q_now = np.asarray(q_now, dtype=float)
@@ -127,10 +172,14 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     _check_finite('start position', start)
     _check_finite('goal position', goal)
     _check_finite('duration', duration)
-    six = model.task_dim == 6
-    if six:
+    if model.task_dim == 6:
         _check_finite('start orientation', start_R)
         _check_finite('goal orientation', goal_R)
+    return q_now, start, goal, duration
+
+
+def _check_duration(model, duration, settings):
+    """Reject a duration (s) <= 0, under two periods, over max_duration or over the memory."""
     rate = settings.rate_hz
     period = 1.0 / rate
     if not duration > 0.0:
@@ -141,66 +190,81 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     if duration > settings.max_duration:
         raise PlanRejected(f'duration {duration:.6g} s exceeds max_duration '
                            f'{settings.max_duration:.6g} s')
-    samples = int(round(duration * rate)) + 1
+    samples = sample_count(duration, rate)
     need = plan_memory_bytes(model, samples, settings.extra_bytes_per_sample)
     if need > settings.max_memory_bytes:
         raise PlanRejected(f'the plan needs about {need / 2 ** 20:.0f} MB ({samples} samples of '
                            f'{model.n} joints), more than max_plan_memory_mb '
                            f'{settings.max_memory_bytes / 2 ** 20:g}: shorten the duration or '
                            'lower rate_hz')
+
+
+def _grid_and_notes(model, duration, rate):
+    """Return the sample times (K + 1,) s of duration s at rate Hz and the plan's notes (list)."""
     notes = []
     t = sample_times(duration, rate)
     if abs(t[-1] - duration) > 1e-9:
         notes.append(f'duration rounded from {duration:.9g} s to {t[-1]:.9g} s '
-                     f'(a whole number of {period:.6g} s periods)')
-    if not six:
+                     f'(a whole number of {1.0 / rate:.6g} s periods)')
+    if model.task_dim != 6:
         notes.append(f'orientation ignored: a {model.n}-joint chain tracks the position only')
-    x_now, R_now = tip_pose(model, q_now)
-    rank = structural_rank(model) if rank is None else rank
+    return t, notes
 
-    # Start: the current pose within the tolerance (the line then starts at the exact current
-    # pose, reachable by definition: a start a little off a planar arm's plane is fine).
+
+def _check_start(model, q_now, start, start_R, x_now, R_now, tolerance, six):
+    """Reject a start (3,) m [start_R (3, 3)] farther than tolerance (m, rad) from x_now, R_now."""
+    # The line then starts at the exact current pose, reachable by definition: a start a little
+    # off a planar arm's plane is fine.
     gap = np.linalg.norm(start - x_now)
-    if gap > settings.start_tolerance:
+    if gap > tolerance:
         try:
             inverse_geometry(model, start[None], q_now, None if not six else start_R[None])
         except Unreachable as exc:
             raise PlanRejected(f'start {_fmt(start)} m is unreachable ({exc})') from None
         raise PlanRejected(f'start {_fmt(start)} m is not the current end-effector position '
                            f'{_fmt(x_now)} m (distance {gap:.3g} m > start_tolerance '
-                           f'{settings.start_tolerance:g} m)')
+                           f'{tolerance:g} m)')
     if six:
         angle = np.linalg.norm(rotation_log(np.asarray(start_R) @ R_now.T))
-        if angle > settings.start_tolerance:
+        if angle > tolerance:
             raise PlanRejected(f'start orientation differs from the current one by {angle:.3g} '
-                               f'rad > start_tolerance {settings.start_tolerance:g}')
-    unreachable = _unreachable_from_every_seed(model, goal, q_now, goal_R if six else None)
+                               f'rad > start_tolerance {tolerance:g}')
+
+
+def _check_goal(model, goal, q_now, goal_R):
+    """Reject a goal (3,) m [with goal_R (3, 3)] that no configuration reaches."""
+    unreachable = _unreachable_from_every_seed(model, goal, q_now, goal_R)
     if unreachable is not None:
         raise PlanRejected(f'goal {_fmt(goal)} m is unreachable ({unreachable})')
 
-    # Start from the exact current pose, so the stream is continuous.
-    R_start, R_goal = (R_now, goal_R) if six else (None, None)
-    path = straight_line(x_now, goal, t[-1], rate, R_start, R_goal)
+
+def _checked_motion(line, t_f):
+    """Return (path, q, dq, ddq) (N, n) of the line in t_f s; reject it leaving the workspace."""
+    path = straight_line(line.x_now, line.goal, t_f, line.rate_hz, line.R_start, line.R_goal)
     try:
-        _, q, dq, ddq = line_motion(model, q_now, x_now, goal, t[-1], rate, R_start, R_goal,
-                                    rank, path)
+        _, q, dq, ddq = line.motion(t_f, path)
     except Unreachable as exc:
-        k = _first_unreachable(model, path, q_now, exc.index, six)
+        k = _first_unreachable(line.model, path, line.q_now, exc.index,
+                               line.model.task_dim == 6)
         raise PlanRejected(f'path leaves the workspace mid-way: at t = {path.t[k]:.4g} s the '
                            f'point {_fmt(path.x[k])} m is unreachable') from None
-    _check_singularity(model, path, q, rank, settings.singularity_threshold)
+    return path, q, dq, ddq
+
+
+def _check_path(model, path, q, dq, rank, threshold):
+    """Reject q, q' (N, n) passing a singularity, switching branch or leaving the limits."""
+    _check_singularity(model, path, q, rank, threshold)
     _check_continuity(model, path, q, dq)
     _check_position_limits(model, path, q)
 
-    def replan(T):
-        """Return (q', Q) of the same line and start in T seconds, unchecked (duration hints)."""
-        _, qT, dqT, ddqT = line_motion(model, q_now, x_now, goal, T, rate, R_start, R_goal, rank)
-        return dqT, generalized_forces_Q(model, qT, dqT, ddqT)
 
-    _check_velocity_limits(model, path, dq, replan, period)
+def _within_limits(line, path, q, dq, ddq, duration, notes):
+    """Return the `Plan` of q, q', q'' (N, n) once within the velocity and effort limits."""
+    model, period = line.model, 1.0 / line.rate_hz
+    _check_velocity_limits(model, path, dq, line.replan, period)
     terms = generalized_forces(model, q, dq, ddq)
-    plan = Plan(path.t, path.x, path.R, q, dq, ddq, terms, float(t[-1]), tuple(notes))
-    _check_effort_limits(model, plan, replan, period)
+    plan = Plan(path.t, path.x, path.R, q, dq, ddq, terms, duration, notes)
+    _check_effort_limits(model, plan, line.replan, period)
     return plan
 
 
@@ -256,6 +320,7 @@ def _first_unreachable(model, path, q_now, k_fail, six):
 
 
 def _check_singularity(model, path, q, rank, threshold):
+    """Reject q (N, n) where the rank-th singular value of the task Jacobian is < threshold."""
     s = singular_values(task_jacobian(model, q))[:, rank - 1]
     k = int(np.argmin(s))
     if s[k] < threshold:
@@ -266,6 +331,7 @@ def _check_singularity(model, path, q, rank, threshold):
 
 
 def _check_continuity(model, path, q, dq):
+    """Reject q (N, n) whose steps q' (N, n) does not explain: a jump to another branch."""
     if len(q) < 2:
         return
     dt = path.t[1] - path.t[0]
@@ -281,6 +347,7 @@ def _check_continuity(model, path, q, dq):
 
 
 def _check_position_limits(model, path, q):
+    """Reject q (N, n) outside the joint position limits (rad or m)."""
     for j, name in enumerate(model.joint_names):
         below = q[:, j] < model.lower[j] - 1e-12
         above = q[:, j] > model.upper[j] + 1e-12
@@ -292,6 +359,7 @@ def _check_position_limits(model, path, q):
 
 
 def _check_velocity_limits(model, path, dq, replan, period):
+    """Reject q' (N, n) over the velocity limits, naming the smallest duration (s) within them."""
     ratio = np.abs(dq) / model.velocity
     if np.max(ratio) > 1.0:
         k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
@@ -304,6 +372,7 @@ def _check_velocity_limits(model, path, dq, replan, period):
 
 
 def _check_effort_limits(model, plan, replan, period):
+    """Reject a `Plan` whose Q (N, n) exceeds the effort limits, naming the duration (s) or why."""
     ratio = np.abs(plan.terms.Q) / model.effort
     if np.max(ratio) > 1.0:
         k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)

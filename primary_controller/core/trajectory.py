@@ -20,10 +20,14 @@ def quintic_law(t, t_f):
     return g, dg, ddg
 
 
+def sample_count(t_f, rate_hz):
+    """Return the number of samples K + 1 of t_f s at rate_hz Hz, K = round(t_f rate_hz)."""
+    return int(round(t_f * rate_hz)) + 1
+
+
 def sample_times(t_f, rate_hz):
     """Return the sample times k / rate_hz, k = 0..K with K = round(t_f rate_hz): (K + 1,) s."""
-    K = int(round(t_f * rate_hz))
-    return np.arange(K + 1) / rate_hz
+    return np.arange(sample_count(t_f, rate_hz)) / rate_hz
 
 
 @dataclass(frozen=True)
