@@ -164,76 +164,101 @@ def inverse_geometry(model, x, q_seed, R=None, tol=1e-12, max_iter=200, damping=
         return q[None]
     # Rows layout inside: q (n, N), e (m, N), J (m, n, N), as the kernel produces them.
     q = np.array(np.broadcast_to(np.atleast_2d(q_seed), (N, n)).T, dtype=float, order='C')
-    Rb = None if R is None else np.broadcast_to(R, (N, 3, 3))
-    m = model.task_dim
-    six = m == 6 and Rb is not None
-    kernel = ik_kernel(model, six)
-    _, _, at = ik_layout(model, six)
-    xt = np.ascontiguousarray(x.T)
-    everything = np.arange(N)
+    batch = _Batch(model, x, None if R is None else np.broadcast_to(R, (N, 3, 3)), damping)
+    q, err = _iterate(batch, q, tol, max_iter, max_step)
+    bad = err > max(tol, 1e-9)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise _unreachable(x[k], k, err[k])
+    return np.ascontiguousarray(q.T)
 
-    def evaluate(qr, idx):
+
+class _Batch:
+    """The targets x (N, 3) m [R (N, 3, 3)] of one solve: their task errors and DLS steps."""
+
+    def __init__(self, model, x, R, damping):
+        self.N, self.n, self.m = len(x), model.n, model.task_dim
+        self.R = R
+        self.six = self.m == 6 and R is not None
+        self.kernel = ik_kernel(model, self.six)
+        _, _, self.at = ik_layout(model, self.six)
+        self.xt = np.ascontiguousarray(x.T)
+        self.damping = damping
+
+    def evaluate(self, qr, idx):
         """Return e (m, K), err (K,) and the rows of J, G, r (see ik_kernel) at q (n, K)."""
-        K = qr.shape[1]
-        out = kernel(np.concatenate([qr, xt if K == N else np.take(xt, idx, axis=1)]))
-        if six:
+        K, at = qr.shape[1], self.at
+        out = self.kernel(np.concatenate([qr, self.xt if K == self.N
+                                          else np.take(self.xt, idx, axis=1)]))
+        if self.six:
             e = np.empty((6, K))
             e[:3] = out[:3]
             Rq = out[3:12].T.reshape(K, 3, 3)
-            e[3:] = rotation_log(Rb[idx] @ np.swapaxes(Rq, 1, 2)).T
+            e[3:] = rotation_log(self.R[idx] @ np.swapaxes(Rq, 1, 2)).T
             err = np.sqrt(np.add.reduce(e * e, axis=0))
         else:
-            e = out[:3] if m == 3 else np.concatenate([out[:3], np.zeros((3, K))])
+            e = out[:3] if self.m == 3 else np.concatenate([out[:3], np.zeros((3, K))])
             err = np.sqrt(out[at['err2']])
         return e, err, out[at['J']:at['end']]
 
-    def step_of(e, block):
+    def dls_step(self, e, block):
+        """Return the DLS step (n, K) of the errors e (m, K) and the kernel rows block there."""
+        m, n, at = self.m, self.n, self.at
         J = block[:m * n].reshape(m, n, -1)
         Gu = block[m * n:at['jte'] - at['J']]
         r = block[at['jte'] - at['J']:at['err2'] - at['J']]
-        return _dls_step(J, Gu, r, e, damping)
+        return _dls_step(J, Gu, r, e, self.damping)
 
-    e, err, J = evaluate(q, everything)
+
+def _iterate(batch, q, tol, max_iter, max_step):
+    """Return q (n, N) and the task errors (N,) of the backtracking DLS iteration from q."""
+    N = batch.N
+    everything = np.arange(N)
+    state = (q,) + batch.evaluate(q, everything)        # q (n, N), e (m, N), err (N,), J rows
     alpha = np.ones(N)
     for _ in range(max_iter):
-        active = (err > tol) & (alpha > 1e-6)
+        active = (state[2] > tol) & (alpha > 1e-6)
         count = np.count_nonzero(active)
         if count == 0:
             break
         # Mostly active: step every column (contiguous rows) and keep the inactive ones as
         # they are; otherwise gather the active columns. Per target the arithmetic is the same.
         idx = everything if 2 * count > N else np.flatnonzero(active)
-        full = idx.size == N
-        step = step_of(e if full else np.take(e, idx, axis=1),
-                       J if full else np.take(J, idx, axis=1))
+        q, e, J = (state[i] if idx.size == N else np.take(state[i], idx, axis=1)
+                   for i in (0, 1, 3))
+        step = batch.dls_step(e, J)
         norm = np.sqrt(np.add.reduce(step * step, axis=0))
         step *= np.minimum(1.0, max_step / np.maximum(norm, 1e-300)) * alpha[idx]
-        trial = (q if full else np.take(q, idx, axis=1)) + step
-        e_trial, err_trial, J_trial = evaluate(trial, idx)
-        better = err_trial < err[idx]
-        if full:
-            better &= active
-            worse = active & ~better
-            if better.all():
-                q, e, err, J = trial, e_trial, err_trial, J_trial
-            else:
-                for old, new in ((q, trial), (e, e_trial), (err, err_trial), (J, J_trial)):
-                    np.copyto(old, new, where=better)
-            alpha[better] = 1.0
-            alpha[worse] *= 0.5
-            continue
-        good = idx[better]
-        q[:, good] = trial[:, better]
-        e[:, good] = e_trial[:, better]
-        err[good] = err_trial[better]
-        J[:, good] = J_trial[:, better]
-        alpha[good] = 1.0
-        alpha[idx[~better]] *= 0.5
-    bad = err > max(tol, 1e-9)
-    if np.any(bad):
-        k = int(np.argmax(bad))
-        raise _unreachable(x[k], k, err[k])
-    return np.ascontiguousarray(q.T)
+        trial = q + step
+        state = _accept(state, (trial,) + batch.evaluate(trial, idx), idx, active, alpha)
+    return state[0], state[2]
+
+
+def _accept(state, trial, idx, active, alpha):
+    """
+    Return state (q, e, err, J) with the trial's values where its error is smaller.
+
+    trial: the same for the targets idx (all N, or the gathered active ones); alpha (N,), the
+    step scales, is set to 1 where the trial is better and halved where it is not.
+    """
+    better = trial[2] < state[2][idx]
+    if idx.size == len(alpha):
+        better &= active
+        worse = active & ~better
+        if better.all():
+            state = trial
+        else:
+            for old, new in zip(state, trial):
+                np.copyto(old, new, where=better)
+        alpha[better] = 1.0
+        alpha[worse] *= 0.5
+        return state
+    good = idx[better]
+    for old, new in zip(state, trial):
+        old[..., good] = new[..., better]
+    alpha[good] = 1.0
+    alpha[idx[~better]] *= 0.5
+    return state
 
 
 # ----------------------------------------------------------- one target on Python floats
@@ -308,15 +333,43 @@ def _solve_one(model, x, q, R, tol, max_iter, damping, max_step, warm=None):
     (only the target-dependent outputs are recomputed, with the kernel's own formulas).
     """
     n = model.n
-    m = model.task_dim
-    six = m == 6 and R is not None
+    six = model.task_dim == 6 and R is not None
+    x = [float(v) for v in x]
+    evaluate = _one_target(model, x, None if not six else np.asarray(R, dtype=float).tolist())
+    step_of = _one_step(model, six, damping ** 2)
+    q = [float(v) for v in q]
+    e, err, out = evaluate(q, warm)
+    alpha = 1.0
+    for _ in range(max_iter):
+        if not (err > tol and alpha > 1e-6):
+            break
+        step = step_of(out, e)
+        norm = float(np.sqrt(sum([v * v for v in step])))
+        scale = min(1.0, max_step / max(norm, 1e-300)) * alpha
+        trial = [q[a] + step[a] * scale for a in range(n)]
+        e_trial, err_trial, out_trial = evaluate(trial)
+        if err_trial < err:
+            q, e, err, out, alpha = trial, e_trial, err_trial, out_trial, 1.0
+        else:
+            alpha *= 0.5
+    if err > max(tol, 1e-9):
+        raise _unreachable(np.array(x), 0, err)
+    return np.array(q), out
+
+
+def _one_target(model, x, Rt):
+    """
+    Return evaluate(q, warm=None) -> (e (m,), err, kernel output) at q (n,) for one target.
+
+    x (3,) m and Rt (3, 3) (None: position only) as Python lists; warm: the kernel's output at
+    q for another target, re-targeted instead of evaluated again.
+    """
+    n, m = model.n, model.task_dim
+    six = Rt is not None
     one = ik_kernel(model, six).one
     _, _, at = ik_layout(model, six)
     # Where each block of the kernel's output starts: J (m n), Gram matrix, J^T e, |e|^2, p.
-    j_at, gram_at, jte_at, err2_at, p_at = at['J'], at['gram'], at['jte'], at['err2'], at['p']
-    x = [float(v) for v in x]
-    Rt = None if not six else np.asarray(R, dtype=float).tolist()
-    d2 = damping ** 2
+    j_at, jte_at, err2_at, p_at = at['J'], at['jte'], at['err2'], at['p']
     pad = [0.0] * (m - 3)
     sqrt = np.sqrt
 
@@ -348,28 +401,22 @@ def _solve_one(model, x, q, R, tol, max_iter, damping, max_step, warm=None):
             err = float(sqrt(out[err2_at]))
         return e, err, out
 
-    q = [float(v) for v in q]
-    e, err, out = evaluate(q, warm)
-    alpha = 1.0
-    for _ in range(max_iter):
-        if not (err > tol and alpha > 1e-6):
-            break
+    return evaluate
+
+
+def _one_step(model, six, d2):
+    """Return step(out, e) -> the DLS step (n,) of the kernel output out and the error e (m,)."""
+    n, m = model.n, model.task_dim
+    _, _, at = ik_layout(model, six)
+    j_at, gram_at, jte_at, err2_at = at['J'], at['gram'], at['jte'], at['err2']
+
+    def step(out, e):
         if n < m:
-            step = _solve_small(out[gram_at:jte_at], out[jte_at:err2_at], d2)
-        else:
-            y = _solve_small(out[gram_at:jte_at], e, d2)
-            step = [sum([out[j_at + r * n + a] * y[r] for r in range(m)]) for a in range(n)]
-        norm = float(sqrt(sum([v * v for v in step])))
-        scale = min(1.0, max_step / max(norm, 1e-300)) * alpha
-        trial = [q[a] + step[a] * scale for a in range(n)]
-        e_trial, err_trial, out_trial = evaluate(trial)
-        if err_trial < err:
-            q, e, err, out, alpha = trial, e_trial, err_trial, out_trial, 1.0
-        else:
-            alpha *= 0.5
-    if err > max(tol, 1e-9):
-        raise _unreachable(np.array(x), 0, err)
-    return np.array(q), out
+            return _solve_small(out[gram_at:jte_at], out[jte_at:err2_at], d2)
+        y = _solve_small(out[gram_at:jte_at], e, d2)
+        return [sum([out[j_at + r * n + a] * y[r] for r in range(m)]) for a in range(n)]
+
+    return step
 
 
 def pseudo_inverse(J, rcond=1e-10):
