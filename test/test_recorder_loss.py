@@ -21,7 +21,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from test_recorder_support import PERIOD_NS, RATE_HZ, FakeController, Recorder, read_mcap
+from test_recorder_support import (
+    MODEL_PARAMETERS, PERIOD_NS, RATE_HZ, FakeController, Recorder, read_mcap,
+)
 
 from primary_controller.review import compare_run
 from primary_controller.ros.cdr_stream import PathLayout
@@ -48,7 +50,7 @@ class RawStream:
                                               latched)
         self.model_pub = node.create_publisher(String, '/primary_controller/model_parameters',
                                                latched)
-        self.model_pub.publish(String(data=f'rate_hz: {float(RATE_HZ)}\n'))
+        self.model_pub.publish(String(data=MODEL_PARAMETERS))
         self.template = bytearray(serialize_message(JointState(
             name=['joint1', 'joint2'], position=[0.1, 1.5], velocity=[0.2, -0.3],
             effort=[1.25, -2.5])))

@@ -16,6 +16,8 @@ RECOVER = Path(sys.prefix) / 'bin' / 'recover'
 RATE_HZ = 1000
 PERIOD_NS = 1_000_000_000 // RATE_HZ
 JOINTS = ['joint_1', 'joint_2']
+# ~/model_parameters as the controller publishes it (read whole: base_link and tip_link too).
+MODEL_PARAMETERS = f'base_link: base_link\ntip_link: tool\nrate_hz: {float(RATE_HZ)}\n'
 SPECIAL = [0.0, -0.0, 5e-324, -2.2250738585072014e-308, 1.7976931348623157e308, math.pi,
            1.0 / 3.0, -1e-300]
 
@@ -149,7 +151,7 @@ class FakeController:
         self.model_pub = node.create_publisher(String,
                                                ns + '/primary_controller/model_parameters',
                                                latched)
-        self.model_pub.publish(String(data=f'rate_hz: {float(RATE_HZ)}\n'))
+        self.model_pub.publish(String(data=MODEL_PARAMETERS))
         self.published = []          # (stamp_ns, JointState, run sample k or None)
         self.published_wall = []     # time.time_ns() just before each joint state publish
         self._lock = threading.Lock()
