@@ -18,7 +18,7 @@ from std_msgs.msg import String
 
 from chains import paper_model
 
-from primary_controller.recording import runs
+from primary_controller.recording import cdr, runs
 from primary_controller.recording.model_parameters import model_parameters_yaml
 from primary_controller.ros.cdr_stream import PathLayout
 
@@ -68,14 +68,14 @@ def test_plan_span_reads_the_last_stamp_of_any_layout(name):
     frames = LAYOUTS[name]
     data = path_bytes(frames)
     msg = deserialize_message(data, Path)
-    span = runs.plan_span(data)
+    span = cdr.plan_span(data)
     last = msg.poses[-1].header.stamp if msg.poses else msg.header.stamp
     assert span.t_start == T0
     assert span.t_end == last.sec * 10 ** 9 + last.nanosec
     assert span.poses == len(frames) and span.frame_id == 'base_link'
     assert span.step_ns == (PERIOD if len(frames) > 1 else 0)
-    assert runs.plan_span(bytearray(data)) == span    # any buffer, not only bytes
-    assert runs.plan_span(data + b'\0\0\0') == span    # trailing padding is ignored
+    assert cdr.plan_span(bytearray(data)) == span    # any buffer, not only bytes
+    assert cdr.plan_span(data + b'\0\0\0') == span    # trailing padding is ignored
 
 
 @pytest.mark.parametrize('name', list(LAYOUTS))
@@ -87,20 +87,20 @@ def test_plan_first_stamp_is_the_first_poses(name):
     data = serialize_message(msg)
     first = msg.poses[0].header.stamp if msg.poses else None
     expected = None if first is None else first.sec * 10 ** 9 + first.nanosec
-    assert runs.plan_first_stamp(data) == expected
+    assert cdr.plan_first_stamp(data) == expected
     if msg.poses:
         with pytest.raises(ValueError):
-            runs.plan_first_stamp(data[:40])
+            cdr.plan_first_stamp(data[:40])
 
 
 def test_plan_span_rejects_damaged_plans():
     data = path_bytes(['base_link'] * 10)
     with pytest.raises(ValueError):
-        runs.plan_span(data[:-100])                    # cut inside the last pose
+        cdr.plan_span(data[:-100])                    # cut inside the last pose
     with pytest.raises(ValueError):
-        runs.plan_span(b'\x00\x01\x00\x00' + b'\xff' * 8)   # nanosec >= 1e9
+        cdr.plan_span(b'\x00\x01\x00\x00' + b'\xff' * 8)   # nanosec >= 1e9
     with pytest.raises(ValueError):
-        runs.plan_span(b'not cdr at all')
+        cdr.plan_span(b'not cdr at all')
 
 
 def _splice_frame(data, layout, index, frame):
@@ -129,7 +129,7 @@ def test_plan_span_of_a_600_s_plan_is_cheap(uniform):
     if not uniform:   # one odd frame id: the poses are walked, reading only their lengths
         data = _splice_frame(data, layout, 7, 'b')
     start = time.perf_counter()
-    span = runs.plan_span(data)
+    span = cdr.plan_span(data)
     elapsed = time.perf_counter() - start
     assert (span.t_start, span.t_end, span.poses) == (T0, int(stamps[-1]), n)
     assert elapsed < (0.5 if uniform else 3.0), elapsed
@@ -143,14 +143,14 @@ def test_model_rate_and_the_plan_period():
     assert runs.model_rate_hz(serialize_message(String(data='rate_hz: fast'))) is None
     assert runs.model_rate_hz(serialize_message(String(data='- 1'))) is None
     assert runs.model_rate_hz(b'junk') is None
-    dense = runs.plan_span(path_bytes(['f'] * 11, step=4_000_000))
+    dense = cdr.plan_span(path_bytes(['f'] * 11, step=4_000_000))
     assert runs.plan_period_ns(dense, 250.0) == 4e6
     assert runs.plan_period_ns(dense) == 4e6                  # one pose per sample
     assert runs.plan_period_ns(dense, 256.0) == 4e6           # t_end off that grid: the plan's
-    sparse = runs.PlanSpan(T0, T0 + 1_499_000_000, 'f', 151, 10_000_000)   # every 10th + last
+    sparse = cdr.PlanSpan(T0, T0 + 1_499_000_000, 'f', 151, 10_000_000)   # every 10th + last
     assert runs.plan_period_ns(sparse) is None
     assert runs.plan_period_ns(sparse, 1000.0) == 1e6
-    third = runs.PlanSpan(T0, T0 + 1_000_000_000, 'f', 4, 333_333_333)    # stamps rounded
+    third = cdr.PlanSpan(T0, T0 + 1_000_000_000, 'f', 4, 333_333_333)    # stamps rounded
     assert runs.plan_period_ns(third, 3.0) == pytest.approx(1e9 / 3)
 
 
@@ -215,7 +215,7 @@ def test_a_plan_delivered_late_starts_its_run_only_if_its_samples_were_kept():
     (a lost packet, repeated at the writer's 3 s heartbeat), after t_end, and no run was made.
     """
     t_end = T0 + 1150 * PERIOD
-    span = runs.PlanSpan(T0, t_end, 'base_link', 1151, PERIOD)
+    span = cdr.PlanSpan(T0, t_end, 'base_link', 1151, PERIOD)
     now = t_end + 1_800_000_000
     run, note = runs.RunSplitter(0.5).new_run(span, now, float(PERIOD), kept_from=T0 - 1)
     assert run is not None and run.t_start == T0 and run.expected == 1151

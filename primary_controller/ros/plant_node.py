@@ -34,7 +34,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from ..core.errors import ModelError
 from ..recording.model_parameters import ModelParameters, read_model_parameters
-from ..recording.runs import plan_first_stamp
+from ..recording.cdr import plan_first_stamp
 from ..core.trajectory import matrix_quaternion
 from ..sim.plant import INTEGRATORS, plant_from_parameters, PlantError, route_warnings
 from ..sim.simulate import HOLDS, Simulator
