@@ -22,7 +22,8 @@ from test_recorder_support import (
 )
 
 from primary_controller.review import compare_run
-from primary_controller.ros import recorder_node
+from primary_controller.recording.lanes import bag_name
+from primary_controller.ros import recorder_config
 
 URDF = '<robot name="fake"><link name="base_link"/></robot>'
 PREFIX = 'primary_controller.'
@@ -89,7 +90,7 @@ def test_a_namespaced_recorder_records_its_robot_with_the_defaults(node, tmp_pat
     assert root.urdf_pub.get_subscription_count() == 0
     path = re.search(r'closed run file (\S+) ', line).group(1)
     (bag,) = [p for p in tmp_path.iterdir() if p.is_dir()]
-    assert bag.name == recorder_node.bag_name('run', t_start) and path.startswith(str(bag))
+    assert bag.name == bag_name('run', t_start) and path.startswith(str(bag))
     topics, items = channels(path)
     assert topics == {'/left' + t for t in ROBOT_TOPICS} | {'/diagnostics'}
     check_run(items, '/left/joint_states', t_start, 400)
@@ -123,7 +124,7 @@ def test_two_robots_per_run_get_files_of_their_own(node, tmp_path):
     paths = {re.search(r'closed run file (\S+) ', line).group(1) for line in lines}
     for name, fc, t_start, n in zip(('left', 'right'), fcs, starts, (900, 500)):
         (bag,) = [p for p in (tmp_path / name).iterdir() if p.is_dir()]
-        assert bag.name == recorder_node.bag_name('run', t_start)
+        assert bag.name == bag_name('run', t_start)
         path = str(bag / f'{bag.name}_0.mcap')
         assert path in paths
         topics, items = channels(path)
@@ -197,11 +198,11 @@ def test_bad_namespaces_give_one_line_and_exit_2(tmp_path, params, words):
 
 
 def test_namespace_names():
-    assert recorder_node.resolve_namespace('left', '/') == '/left'
-    assert recorder_node.resolve_namespace('left/', '/fleet') == '/fleet/left'
-    assert recorder_node.resolve_namespace('/right/', '/fleet') == '/right'
-    assert recorder_node.resolve_namespace('/', '/fleet') == '/'
+    assert recorder_config.resolve_namespace('left', '/') == '/left'
+    assert recorder_config.resolve_namespace('left/', '/fleet') == '/fleet/left'
+    assert recorder_config.resolve_namespace('/right/', '/fleet') == '/right'
+    assert recorder_config.resolve_namespace('/', '/fleet') == '/'
     for good in ('/', 'left', '/left', '/a/b_2', '_x/'):
-        assert recorder_node.NAMESPACE.fullmatch(good), good
+        assert recorder_config.NAMESPACE.fullmatch(good), good
     for bad in ('', '//', 'a//b', '2a', 'le-ft', '~/x', 'a b'):
-        assert not recorder_node.NAMESPACE.fullmatch(bad), bad
+        assert not recorder_config.NAMESPACE.fullmatch(bad), bad

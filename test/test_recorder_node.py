@@ -23,7 +23,8 @@ from test_recorder_support import (
     PERIOD_NS, RECORDER, RECOVER, FakeController, Recorder, bits, env, read_mcap, sample_values,
 )
 
-from primary_controller.ros import recorder_node
+from primary_controller.recording.lanes import bag_name
+from primary_controller.ros import recorder_config
 
 URDF = '<robot name="fake"><link name="base_link"/></robot>'
 
@@ -103,7 +104,7 @@ def test_per_run_bags_hold_each_run_bit_exact(node, tmp_path):
         code = rec.stop()
     assert code == 0
     dirs = bag_dirs(tmp_path)
-    assert [d.name for d in dirs] == [recorder_node.bag_name('run', t) for t, _, _ in runs]
+    assert [d.name for d in dirs] == [bag_name('run', t) for t, _, _ in runs]
     assert paths == [str(d / f'{d.name}_0.mcap') for d in dirs] == [p for p, _ in closed]
     for (t_start, n, plan), bag, (path, count) in zip(runs, dirs, closed):
         header, summary, items, metadata = read_mcap(path)
@@ -345,20 +346,20 @@ def _first_run(items):
 
 
 def test_config_file_mirrors_the_declared_parameters():
-    assert_config_mirrors(recorder_node, 'recorder.yaml', 'mcap_recorder')
+    assert_config_mirrors(recorder_config, 'recorder.yaml', 'mcap_recorder')
 
 
 def test_names_patterns_and_bag_names():
-    assert recorder_node.resolve_name('joint_states', '/', '/mcap_recorder') == '/joint_states'
-    assert recorder_node.resolve_name('joint_states', '/arm', '/arm/rec') == '/arm/joint_states'
-    assert recorder_node.resolve_name('~/x', '/arm', '/arm/rec') == '/arm/rec/x'
-    pattern = recorder_node.topic_pattern('/primary_controller/*')
+    assert recorder_config.resolve_name('joint_states', '/', '/mcap_recorder') == '/joint_states'
+    assert recorder_config.resolve_name('joint_states', '/arm', '/arm/rec') == '/arm/joint_states'
+    assert recorder_config.resolve_name('~/x', '/arm', '/arm/rec') == '/arm/rec/x'
+    pattern = recorder_config.topic_pattern('/primary_controller/*')
     assert pattern.match('/primary_controller/dynamics')
     assert not pattern.match('/primary_controller/a/b') and not pattern.match('/other')
-    assert recorder_node.topic_pattern('/a/**').match('/a/b/c')
-    assert recorder_node.bag_name('run', 1797210123_123456789) == \
+    assert recorder_config.topic_pattern('/a/**').match('/a/b/c')
+    assert bag_name('run', 1797210123_123456789) == \
         'run_20261214T010203_123456789'
-    names = [recorder_node.bag_name('run', t) for t in (5 * 10**9, 5 * 10**9 + 1, 6 * 10**9)]
+    names = [bag_name('run', t) for t in (5 * 10**9, 5 * 10**9 + 1, 6 * 10**9)]
     assert names == sorted(names) and len(set(names)) == 3
 
 
@@ -516,18 +517,21 @@ def test_command_line_errors_give_one_line_and_exit_2(args, words):
 
 
 # recorder_node whose stop drain lasts until a second signal (at most 10 s): as with a long
-# backlog, so that the second signal surely comes while the first is being handled.
+# backlog, so that the second signal surely comes while the first is being handled. The seam:
+# main(core_class=...), a core whose drain waits for give_up() first.
 SLOW_DRAIN = """
-import sys, time
-from primary_controller.ros import recorder_node as r
-drain = r.RecorderNode._drain
-def slow_drain(self):
-    deadline = time.monotonic() + 10.0
-    while not getattr(self, '_give_up', False) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    drain(self)
-r.RecorderNode._drain = slow_drain
-sys.exit(r.main())
+import sys, threading, time
+from primary_controller.recording.recorder import Recorder
+from primary_controller.ros import recorder_node
+class SlowDrain(Recorder):
+    given_up = threading.Event()
+    def give_up(self):
+        self.given_up.set()
+        super().give_up()
+    def drain(self, stop_ns):
+        self.given_up.wait(10.0)
+        super().drain(stop_ns)
+sys.exit(recorder_node.main(core_class=SlowDrain))
 """
 
 

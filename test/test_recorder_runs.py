@@ -235,10 +235,17 @@ def test_pre_roll_keeps_its_window_and_gives_what_came_since():
     kept.add_many([(T0 + k * PERIOD, k) for k in range(30)])
     assert kept.kept_from() == T0 + 19 * PERIOD          # 10 ms before the newest
     # 4 ms before the plan message (logged at sample 29), or before t_start if it came later.
-    assert kept.take(T0 + 29 * PERIOD, T0 + 29 * PERIOD) == [25, 26, 27, 28, 29]
+    assert [k for _, k in kept.take(T0 + 29 * PERIOD, T0 + 29 * PERIOD)] == [25, 26, 27, 28, 29]
     assert kept.kept_from() is None and kept.take(0, 0) == []
     kept.add_many([(T0 + k * PERIOD, k) for k in range(30)])
-    assert kept.take(T0 + 29 * PERIOD, T0 + 26 * PERIOD) == [22, 23, 24, 25, 26, 27, 28, 29]
+    assert [k for _, k in kept.take(T0 + 29 * PERIOD, T0 + 26 * PERIOD)] == list(range(22, 30))
+    # Items are kept as given (no wrapping): the log time is read where the item holds it.
+    third = runs.PreRoll(0.004, log_time=lambda item: item[2])
+    items = [('topic', k, T0 + k * PERIOD) for k in range(10)]
+    third.add_many(items)
+    assert third.kept_from() == T0 + 5 * PERIOD
+    taken = third.take(T0 + 9 * PERIOD, T0)
+    assert taken == items[5:] and all(a is b for a, b in zip(taken, items[5:]))
     nothing = runs.PreRoll(0.0)
     nothing.add_many([(T0, 1)])
     assert nothing.kept_from() is None

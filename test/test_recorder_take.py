@@ -1,9 +1,10 @@
 """
 The recorder's take thread in-process: backlogs on several topics, batches, the stop drain.
 
-The take thread is held (its take or its wait blocks on a gate) while bursts queue up on three
-topics, with TAKE_BATCH cut to 100 so that a backlog takes many batches; the file must then hold
-every message once, in received-time order in the file, each topic in publish order.
+The take thread is held (the core's step blocks on a gate) while bursts queue up on three
+topics, with the core's take batch cut to 100 so that a backlog takes many batches; the file must
+then hold every message once, in received-time order in the file, each topic in publish order.
+The seam: RecorderNode(core_class=...), a `Recorder` whose public step() waits at the gate.
 """
 import threading
 import time
@@ -18,10 +19,38 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
+from primary_controller.recording.recorder import DRAIN_TIMEOUT_S, Recorder
 from primary_controller.ros import recorder_node
 
 TOPICS = ['/take_test/a', '/take_test/b', '/take_test/c']
 ROUNDS = 800   # a burst: topic i gets i + 1 messages a round (800, 1600, 2400; TAKE_BATCH 100)
+
+
+class Gate:
+    """Blocks the take thread in its next step until opened; skip: that step takes nothing."""
+
+    def __init__(self, skip=False):
+        self.skip = skip
+        self.opened = threading.Event()
+        self.reached = threading.Event()
+
+
+class GatedRecorder(Recorder):
+    """The core with batches of 100 messages a topic; a step waits at its gate, if given."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, take_batch=100, **kwargs)
+        self.gate = None
+
+    def step(self):
+        """Wait at the gate once (nothing taken meanwhile), then step (unless skip)."""
+        gate, self.gate = self.gate, None
+        if gate is not None:
+            gate.reached.set()
+            gate.opened.wait(30.0)
+            if gate.skip:
+                return False
+        return super().step()
 
 
 class InProcessRecorder:
@@ -32,11 +61,12 @@ class InProcessRecorder:
         self.pub_node = rclpy.create_node('take_test_pub', context=context)
         qos = QoSProfile(depth=len(TOPICS) * ROUNDS, reliability=ReliabilityPolicy.RELIABLE)
         self.pubs = [self.pub_node.create_publisher(String, t, qos) for t in TOPICS]
-        self.node = recorder_node.RecorderNode(context=context, parameter_overrides=[
-            Parameter('output_dir', value=str(output_dir)),
-            Parameter('split', value='continuous'),
-            Parameter('topics', value=['/take_test/*']),
-            Parameter('discovery_period_s', value=0.05)])
+        overrides = [Parameter('output_dir', value=str(output_dir)),
+                     Parameter('split', value='continuous'),
+                     Parameter('topics', value=['/take_test/*']),
+                     Parameter('discovery_period_s', value=0.05)]
+        self.node = recorder_node.RecorderNode(GatedRecorder, context=context,
+                                               parameter_overrides=overrides)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.spinner = threading.Thread(target=self._spin, daemon=True)
@@ -49,7 +79,7 @@ class InProcessRecorder:
 
     def _subscribed(self):
         return (all(p.get_subscription_count() > 0 for p in self.pubs)
-                and len(self.node._taken) == len(TOPICS))
+                and len(self.node.core.topics) == len(TOPICS))
 
     def _spin(self):
         try:
@@ -109,32 +139,10 @@ def check_complete_and_ordered(path, bursts):
         assert [m[2] for m in mine] == list(range(1, count + 1))
 
 
-class Gate:
-    """Blocks the take thread in `func` until opened; records that it got there."""
-
-    def __init__(self):
-        self.opened = threading.Event()
-        self.reached = threading.Event()
-
-    def hold(self, func):
-        def held(*args):
-            self.reached.set()
-            self.opened.wait(30.0)
-            return func(*args)
-        return held
-
-
-def test_backlogs_on_several_topics_are_written_whole_and_in_received_order(
-        context, tmp_path, monkeypatch):
-    monkeypatch.setattr(recorder_node, 'TAKE_BATCH', 100)
+def test_backlogs_on_several_topics_are_written_whole_and_in_received_order(context, tmp_path):
     rec = InProcessRecorder(context, tmp_path)
     try:
-        gate = Gate()
-        take = rec.node._take
-
-        def take_now(limit):   # once opened, it takes with a limit from that moment
-            return take(time.time_ns() - recorder_node.HORIZON_LAG_NS)
-        rec.node._take = gate.hold(take_now)   # held in its next take
+        rec.node.core.gate = gate = Gate()     # held in its next step; then it takes
         assert gate.reached.wait(5.0)
         rec.publish_burst()           # 800 + 1600 + 2400 queued: 8 to 24 batches of 100
         gate.opened.set()
@@ -142,18 +150,14 @@ def test_backlogs_on_several_topics_are_written_whole_and_in_received_order(
         rec.publish_burst(1)          # and a second backlog while it runs
         time.sleep(0.5)
     finally:
-        del rec.node._take            # the stop drains with the node's own take
         path = rec.stop()
     check_complete_and_ordered(path, bursts=2)
 
 
-def test_a_stop_drains_a_backlog_received_before_it(context, tmp_path, monkeypatch):
-    monkeypatch.setattr(recorder_node, 'TAKE_BATCH', 100)
+def test_a_stop_drains_a_backlog_received_before_it(context, tmp_path):
     rec = InProcessRecorder(context, tmp_path)
     try:
-        gate = Gate()
-        wake = rec.node._wake
-        wake.wait = gate.hold(wake.wait)    # held in its wait: nothing taken before the stop
+        rec.node.core.gate = gate = Gate(skip=True)   # nothing taken before the stop
         assert gate.reached.wait(5.0)
         rec.publish_burst()
         opener = threading.Timer(0.2, gate.opened.set)   # once the stop was requested
@@ -161,7 +165,7 @@ def test_a_stop_drains_a_backlog_received_before_it(context, tmp_path, monkeypat
         stop_requested = time.monotonic()
     finally:
         path = rec.stop()
-    assert time.monotonic() - stop_requested < recorder_node.DRAIN_TIMEOUT_S + 1.0
+    assert time.monotonic() - stop_requested < DRAIN_TIMEOUT_S + 1.0
     check_complete_and_ordered(path, bursts=1)
 
 
@@ -176,13 +180,11 @@ def test_the_executor_does_not_spin_on_queued_data(context, tmp_path):
     """
     rec = InProcessRecorder(context, tmp_path)
     try:
-        gate = Gate()
-        wake = rec.node._wake
-        wake.wait = gate.hold(wake.wait)    # held: nothing is taken
+        rec.node.core.gate = gate = Gate(skip=True)   # held: nothing is taken
         assert gate.reached.wait(5.0)
         rec.publish_burst()
         calls = []
-        group = rec.node._data_group
+        group = rec.node.taken_group
         can_execute = group.can_execute
         group.can_execute = lambda entity: calls.append(entity) or can_execute(entity)
         time.sleep(0.5)

@@ -6,6 +6,7 @@ of a sample; the span of a `nav_msgs/Path` plan without decoding its poses). Her
 (`RunSplitter`, `Run` and its `RunReport`, `PreRoll`). See docs/recorder.md for the rules.
 """
 import collections
+import operator
 from dataclasses import dataclass
 
 from .cdr import header_stamp_ns, string_message_text
@@ -232,26 +233,29 @@ class PreRoll:
     Messages received while no run is open, kept for before_s + late_s.
 
     Samples that overtook the plan message (up to before_s before it), or that a plan message
-    delivered late covers (up to late_s later), go into the run it opens.
+    delivered late covers (up to late_s later), go into the run it opens. The items are kept
+    as they are given; log_time(item) is an item's log time (ns).
     """
 
-    def __init__(self, before_s, late_s=0.0):
+    def __init__(self, before_s, late_s=0.0, log_time=operator.itemgetter(0)):
         self.before_ns = int(before_s * 1e9)
         self.window_ns = int((before_s + late_s) * 1e9)
+        self.log_time = log_time
         self._items = collections.deque()
 
-    def add_many(self, timed_items):
-        """Keep (log_time, item) pairs, oldest first; forget what is older than the window."""
-        if self.window_ns <= 0 or not timed_items:
+    def add_many(self, items):
+        """Keep items, oldest first; forget what is older than the window."""
+        if self.window_ns <= 0 or not items:
             return
-        self._items.extend(timed_items)
-        horizon = timed_items[-1][0] - self.window_ns
-        while self._items and self._items[0][0] < horizon:
-            self._items.popleft()
+        self._items.extend(items)
+        log_time, kept = self.log_time, self._items
+        horizon = log_time(items[-1]) - self.window_ns
+        while kept and log_time(kept[0]) < horizon:
+            kept.popleft()
 
     def kept_from(self):
         """Return the log time (ns) of the oldest message kept, None if none is."""
-        return self._items[0][0] if self._items else None
+        return self.log_time(self._items[0]) if self._items else None
 
     def take(self, log_time, t_start):
         """
@@ -261,7 +265,8 @@ class PreRoll:
         all items are forgotten.
         """
         since = min(log_time, t_start) - self.before_ns
-        items = [item for t, item in self._items if t >= since]
+        time_of = self.log_time
+        items = [item for item in self._items if time_of(item) >= since]
         self._items.clear()
         return items
 

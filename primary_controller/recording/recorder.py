@@ -1,0 +1,535 @@
+"""
+The recorder's core: every decision about what reaches the disk, without rclpy.
+
+`Recorder` takes the messages of the recorded topics in batches, merges them by received time
+and writes them with `rosbag2.Ros2BagWriter`: lanes (one per robot namespace), runs (a plan
+message starts one: `runs.RunSplitter`, `runs.Run`), the pre-roll and late plans
+(`runs.PreRoll`), opening and closing the files (per_run: one per run and lane; continuous: one
+session file), the losses (`losses`: sequence gaps, holes in the stamp grid, rmw message-lost
+counts, messages not written at a stop) and the custom_data and run reports of a closing file.
+Injected, as `ros.stream.StreamScheduler` takes its clock and publishers: the ROS clock (ns), a
+logger (info, warning, error), the take from a topic's queue, the "file closed" callback and
+one that brings the rmw message-lost counts up to date; so it runs without DDS in the tests
+(test/test_recorder_core.py). One thread uses it: the node's take thread (then, once that one
+ended, the main thread closes the files). See docs/recorder.md.
+"""
+import operator
+import time
+from dataclasses import dataclass, field
+
+from . import rosbag2
+from .cdr import plan_span
+from .lanes import bag_name, flush_tick_s, Lane, Topic
+from .losses import (CUSTOM_DATA_PREFIX, loss_custom_data, loss_summary, LossLog,
+                     sequence_gaps)
+from .runs import model_rate_hz, plan_period_ns, PreRoll, RunSplitter
+
+DRAIN_TIMEOUT_S = 2.0
+DRAIN_SETTLE_S = 0.05   # at a stop, queues still get this long for what DDS received before it
+HORIZON_LAG_NS = 2_000_000   # a batch ends this long before its take: later arrivals wait a batch
+TAKE_BATCH = 1000   # messages taken from one topic per batch (a backlog takes several)
+
+
+@dataclass(eq=False)
+class _File:
+    """An open bag: its channels and the losses counted when each topic got its channel."""
+
+    bag: object                 # rosbag2.Ros2BagWriter
+    lane: Lane = None           # per_run: the lane whose run it holds; None: the session file
+    channels: dict = field(default_factory=dict)       # Topic -> channel id
+    lost_at_open: dict = field(default_factory=dict)   # Topic -> (lost, rmw_lost)
+
+
+@dataclass
+class Failure:
+    """Why the recording stopped: the file or directory and the reason."""
+
+    path: str
+    reason: str
+
+
+def _received(item):
+    return item[0]
+
+
+def _ignore(*_):
+    pass
+
+
+class Recorder:
+    """
+    What reaches the disk, from batches of taken messages; see the module docstring.
+
+    options: `RecordingOptions`; lanes: `LaneSpec`s (one per robot); shared_patterns: compiled
+    regexes of the topics every lane's files hold. clock_ns() -> ROS time (ns); log: info(text),
+    warning(text), error(text); take(topic, limit_ns, max_count) -> (items, publishers) takes up
+    to max_count queued messages of a `Topic`, oldest first, the last one taken being the first
+    received after limit_ns if any; items (received ns, topic, data, source ns, publication
+    sequence number); publishers: matched publishers after the take; None if the topic can no
+    longer be taken from. closed(path) is called when a file is complete;
+    refresh_losses(topics) when a file opens or closes, to bring their rmw counts
+    (`note_rmw_lost`) up to date; sim_time() ->
+    True while the ROS clock is simulated (received times are then not log times); wall_ns,
+    monotonic, sleep: the system clock (the received times' clock), the drain's clock and wait.
+    """
+
+    def __init__(self, options, lanes, shared_patterns=(), *, clock_ns, log, take,
+                 closed=None, refresh_losses=None, sim_time=None, wall_ns=time.time_ns,
+                 monotonic=time.monotonic, sleep=time.sleep, take_batch=TAKE_BATCH):
+        self.options = options
+        self._per_run = options.per_run
+        self._clock_ns, self._log, self._take_queue = clock_ns, log, take
+        self._closed = closed or (lambda path: None)
+        self._refresh_losses = refresh_losses or _ignore
+        self._sim_time = sim_time or (lambda: False)
+        self._wall_ns, self._monotonic, self._sleep = wall_ns, monotonic, sleep
+        self._take_batch = take_batch
+        self._log_loss = LossLog(log.error, monotonic)
+        self.lanes = [self._lane(spec) for spec in lanes]
+        self._shared_patterns = list(shared_patterns)
+        self._run_topics = {t for lane in self.lanes for t in (lane.plan_topic, lane.rate_topic)}
+        self._patterns = self._shared_patterns + [p for lane in self.lanes
+                                                  for p in lane.patterns]
+        self._flush_lead_s = flush_tick_s(options.max_unflushed_s) + HORIZON_LAG_NS / 1e9
+        self.topics = []          # Topics taken from (adopted)
+        self._carry = []          # taken items for the next batch (received after its limit)
+        self._session_file = None    # continuous: the one _File (per_run: each lane's file)
+        self._session = {'runs': 0, 'runs_incomplete': 0, 'samples_lost': 0}   # continuous
+        self._said = set()        # warnings said once
+        self._given_up = False    # a second signal: the stop drain ends at once
+        self._aborted = False     # shut down: the stop drain ends at once
+        self.drain_cut_short = None  # None, or the messages received before the stop not written
+        self.failure = None
+        self.closed_files = []
+        if not self._per_run:
+            self._open_file(None, bag_name('session', self._clock_ns()))
+
+    def _lane(self, spec):
+        opt = self.options
+        return Lane(spec.namespace, spec.plan_topic, spec.rate_topic, spec.stamp_topic,
+                    tuple(spec.patterns), spec.out_dir or opt.output_dir,
+                    f'{spec.namespace}: ' if opt.multi else '', RunSplitter(opt.run_tail_s),
+                    PreRoll(opt.pre_roll_s, opt.late_plan_s, operator.itemgetter(1)))
+
+    # -- topics (any thread: topic, wants; the take thread: adopt) -----------------------------
+    def wants(self, name):
+        """Return True if the topic is to be recorded."""
+        return (self._per_run and name in self._run_topics
+                or any(p.match(name) for p in self._patterns))
+
+    def topic(self, name, type_name, profiles, type_hash, transient_local, source=None):
+        """Return the `Topic` of a topic to record, with its roles in the lanes."""
+        def lane_of(attr):
+            return next((lane for lane in self.lanes if getattr(lane, attr) == name), None)
+        owners = tuple(lane for lane in self.lanes
+                       if name in (lane.plan_topic, lane.rate_topic)
+                       or any(p.match(name) for p in lane.patterns))
+        return Topic(name, type_name, profiles, type_hash, transient_local,
+                     plan=lane_of('plan_topic'), rate=lane_of('rate_topic'),
+                     stamped=lane_of('stamp_topic'), lanes=owners or tuple(self.lanes),
+                     source=source)
+
+    def adopt(self, topic):
+        """Take from the topic from the next batch on; the open files that hold it get it."""
+        self.topics.append(topic)
+        for file in self._open_files(topic):
+            self._add_channel(file, topic)
+
+    def note_rmw_lost(self, topic, count):
+        """Count messages of a topic that rmw reported lost (a message-lost event)."""
+        topic.rmw_lost += count
+        self._log_loss(('rmw', topic.name), f'rmw reports {count} messages of {topic.name} '
+                       f'lost ({topic.rmw_lost} so far)')
+
+    # -- batches -------------------------------------------------------------------------------
+    def step(self):
+        """Take a batch, write it, end the runs that are over, flush; True if more is queued."""
+        batch, more = self._take(self._wall_ns() - HORIZON_LAG_NS)
+        self.write(batch)
+        self.housekeeping()
+        return more
+
+    def _take(self, limit):
+        """
+        Take queued messages received up to limit (ns); return (batch, more).
+
+        batch: items sorted by received time. A topic stops at its first later message (kept
+        for the next batch) or after take_batch messages; then the batch ends at that topic's
+        last received time and more is True.
+        """
+        items, later = [], []
+        now = self._wall_ns()
+        for item in self._carry:   # received in the future: the system clock stepped back
+            (items if item[0] <= limit or item[0] > now else later).append(item)
+        held = {item[1] for item in later}   # these topics' next messages are later still
+        end = limit
+        for topic in self.topics:
+            if topic in held:
+                continue
+            taken = self._take_queue(topic, limit, self._take_batch)
+            if not taken or not taken[0]:
+                continue
+            queued, publishers = taken
+            self._check_sequence(topic, [item[4] for item in queued], publishers)
+            if queued[-1][0] > limit:
+                later.append(queued.pop())
+            elif len(queued) == self._take_batch:   # more may be queued: the batch ends here
+                end = min(end, queued[-1][0])
+            items += queued
+        if end < limit:
+            later += [item for item in items if item[0] > end]
+            items = [item for item in items if item[0] <= end]
+        items.sort(key=_received)
+        self._carry = later
+        return items, end < limit
+
+    def _check_sequence(self, topic, sequence, publishers):
+        """Count and log the messages a topic lost before they were taken (sequence gaps)."""
+        gaps, first_gap = sequence_gaps(topic, sequence, publishers)
+        if gaps:
+            topic.lost += gaps
+            self._log_loss(('sequence', topic.name),
+                           f'lost {gaps} messages of {topic.name} before they were taken '
+                           f'(publication sequence numbers {first_gap[0]}-{first_gap[1]}...; '
+                           f'{topic.lost} so far; queue_depth {self.options.queue_depth})')
+
+    def write(self, batch):
+        """Write a batch sorted by received time: one writer call per run of plain messages."""
+        if not batch or self.failure:
+            return
+        sim_time = self._sim_time()
+        plain = []   # (topic, log_time, publish_time, data)
+        for received, topic, data, source_ns, _ in batch:
+            log_time = received
+            if sim_time or not log_time:
+                log_time = self._clock_ns()
+            publish_time = source_ns or log_time
+            if topic.special:
+                self._write_plain(plain)
+                plain = []
+                self._record_special(topic, data, log_time, publish_time)
+                if self.failure:
+                    return
+            else:
+                plain.append((topic, log_time, publish_time, data))
+        self._write_plain(plain)
+
+    def _write_plain(self, items):
+        """Write items (topic, log_time, publish_time, data) into the files that hold them."""
+        if not items:
+            return
+        if not self._per_run:
+            self._write_file(self._session_file, items)
+        elif len(self.lanes) == 1:
+            self._write_lane(self.lanes[0], items)
+        else:
+            for lane in self.lanes:
+                mine = [item for item in items if lane in item[0].lanes]
+                if mine and not self.failure:
+                    self._write_lane(lane, mine)
+
+    def _write_lane(self, lane, items):
+        """per_run: into the lane's run file, or its pre-roll while no run is open."""
+        if lane.file is None:
+            lane.pre_roll.add_many(items)
+        else:
+            self._write_file(lane.file, items)
+
+    def _write_file(self, file, items):
+        """Write items into one file; the runs it holds note their samples (holes)."""
+        if file is None:
+            return
+        channels = file.channels
+        self._guard(file, file.bag.write_batch, [(channels[s], t, p, d) for s, t, p, d in items])
+        for lane in (self.lanes if file.lane is None else (file.lane,)):
+            if lane.run is not None:
+                holes = lane.run.note_samples([d for s, _, _, d in items if s.stamped is lane])
+                if holes:
+                    self._note_holes(lane, file, holes)
+            elif file.lane is None:   # continuous: kept for a plan that may arrive late
+                lane.pre_roll.add_many([item for item in items if item[0].stamped is lane])
+
+    def _write_one(self, file, topic, log_time, publish_time, data):
+        """Write one message into a file (a latched copy, a plan, model parameters)."""
+        self._guard(file, file.bag.write_batch,
+                    [(file.channels[topic], log_time, publish_time, data)])
+
+    def _note_holes(self, lane, file, holes):
+        run = lane.run
+        lane.run_lost += sum(n for _, n in holes)
+        k, n = holes[0]
+        t = k * run.period_ns / 1e9
+        self._log_loss(('samples', lane.namespace),
+                       f'lost {n} samples of {lane.stamp_topic} in the run of {file.bag.path} '
+                       f'(samples {k}-{k + n - 1} from t = {t:.3f} s; {lane.run_lost} lost in '
+                       'the run so far)')
+
+    def _record_special(self, topic, data, log_time, publish_time):
+        if topic.transient_local:
+            topic.latest = (data, log_time, publish_time)
+        lane = topic.rate
+        if lane is not None:
+            lane.rate_hz = model_rate_hz(data) or lane.rate_hz
+            if lane.run is not None:   # a run opened before them: a grid if none yet
+                lane.run.set_period(plan_period_ns(lane.span, lane.rate_hz))
+        written = None   # the new run file already holds this message (with the latched ones)
+        if topic.plan is not None and self._on_plan(topic.plan, data, log_time):
+            written = topic.plan.file
+        if self.failure:
+            return
+        if not self._per_run:
+            if self._session_file is not None:
+                self._write_one(self._session_file, topic, log_time, publish_time, data)
+            return
+        for lane in topic.lanes:
+            file = lane.file
+            if file is not None and file is not written and not self.failure:
+                self._write_one(file, topic, log_time, publish_time, data)
+            elif file is None and not topic.transient_local:
+                lane.pre_roll.add_many([(topic, log_time, publish_time, data)])
+
+    def _on_plan(self, lane, data, log_time):
+        """
+        Start a run of the lane at a plan message if it is a new one still ahead.
+
+        Or one delivered late whose samples were kept meanwhile (late_plan_s).
+
+        per_run: the lane's open file closes and a new one opens (True: this message is in it);
+        continuous: the run is followed in the session file.
+        """
+        try:
+            span = plan_span(data)
+        except (ValueError, IndexError, UnicodeDecodeError) as err:
+            # A plan topic of another type: keep recording, no runs.
+            if lane.plan_topic not in self._said:
+                self._said.add(lane.plan_topic)
+                self._log.warning(f'cannot read {lane.plan_topic} as nav_msgs/Path: {err}')
+            return False
+        run, note = lane.splitter.new_run(span, self._clock_ns(),
+                                          plan_period_ns(span, lane.rate_hz),
+                                          lane.pre_roll.kept_from())
+        if run is None:
+            if note:
+                self._log.info(lane.label + note)
+            return False
+        if note:
+            self._log.warning(lane.label + note)
+        if not self._per_run:
+            self._end_run(lane, 'a new plan arrived')
+            lane.run, lane.span, lane.run_lost = run, span, 0
+            # The session file holds them already: the run counts the samples kept meanwhile.
+            kept = lane.pre_roll.take(log_time, span.t_start)
+            holes = run.note_samples([item[3] for item in kept])
+            if holes:
+                self._note_holes(lane, self._session_file, holes)
+            return False
+        if lane.file is not None:
+            self._close_file(lane.file, 'a new plan arrived')
+        file = self._open_file(lane, bag_name('run', span.t_start))
+        if file is None:
+            return False
+        lane.run, lane.span, lane.run_lost = run, span, 0
+        for topic in self.topics:
+            if topic.transient_local and topic.latest is not None and topic in file.channels:
+                cached, _, publish_time = topic.latest
+                self._write_one(file, topic, log_time, publish_time, cached)
+                if self.failure:
+                    return True
+        # Samples that arrived before the plan message (the stream may start first).
+        self._write_lane(lane, lane.pre_roll.take(log_time, span.t_start))
+        return True
+
+    # -- runs ----------------------------------------------------------------------------------
+    def _log_report(self, report, where):
+        """INFO if the run is complete, else WARN (counts, where it stopped); ERROR for holes."""
+        if report.complete:
+            self._log.info(f'{where} {report.describe()}')
+        else:
+            self._log.warning(f'{where} {report.describe()}')
+        if report.lost:
+            self._log.error(f'{where}: {report.describe_lost()}')
+
+    def _end_run(self, lane, why):
+        """continuous: the lane's open run ended; log its report and add it to the session's."""
+        report = None if lane.run is None else lane.run.report(why)
+        lane.run = None
+        if report is None:
+            return
+        self._session['runs'] += 1
+        self._session['runs_incomplete'] += not report.complete
+        self._session['samples_lost'] += report.lost
+        file = self._session_file
+        self._log_report(report, f'{lane.label}run of t_start {report.t_start} in {file.bag.path}'
+                         if file is not None else f'{lane.label}run of t_start {report.t_start}')
+
+    def housekeeping(self):
+        """End the runs that are over (per_run: close their files); flush what is due."""
+        now = None
+        for lane in self.lanes:
+            run = lane.run
+            if run is None:
+                continue
+            now = self._clock_ns() if now is None else now
+            stamped = any(topic.stamped is lane for topic in self.topics)
+            if not run.over(now, stamped):
+                continue
+            why = 'samples lost or the stream stopped' if lane.run_lost else 'the stream stopped'
+            if self._per_run:
+                if lane.file is not None:
+                    self._close_file(lane.file, why)
+            else:
+                self._end_run(lane, why)
+            if self.failure:
+                return
+        for file in self._open_files():
+            self._guard(file, file.bag.mcap.flush_if_due, self._flush_lead_s)
+
+    # -- files ---------------------------------------------------------------------------------
+    def _open_files(self, topic=None):
+        """Return the open files (those that hold topic, if given): session or run files."""
+        if not self._per_run:
+            return [self._session_file] if self._session_file is not None else []
+        lanes = self.lanes if topic is None else topic.lanes
+        return [lane.file for lane in lanes if lane.file is not None]
+
+    def _add_channel(self, file, topic):
+        file.lost_at_open[topic] = (topic.lost, topic.rmw_lost)
+        file.channels[topic] = self._guard(file, file.bag.add_topic, topic.name,
+                                           topic.type_name, topic.profiles, topic.type_hash)
+
+    def _open_file(self, lane, name):
+        """Open a bag: the lane's run file (per_run) or the session file (lane None)."""
+        opt = self.options
+        out_dir = opt.output_dir if lane is None else lane.out_dir
+        try:
+            bag = rosbag2.Ros2BagWriter(out_dir, name, opt.compression, opt.chunk_size,
+                                        opt.max_unflushed_s)
+        except OSError as err:
+            self._fail(str(out_dir / name), err)
+            return None
+        file = _File(bag, lane)
+        if lane is None:
+            self._session_file = file
+        else:
+            lane.file = file
+        self._refresh_losses(self.topics)
+        for topic in self.topics:
+            if lane is None or lane in topic.lanes:
+                self._add_channel(file, topic)
+                if self.failure:
+                    return None
+        self._log.info(f'opened run file {bag.path}')
+        return file
+
+    def _detach(self, file):
+        """Forget a file that is no longer open: no lane writes into it, its run is over."""
+        if file.lane is None:
+            if self._session_file is file:
+                self._session_file = None
+        elif file.lane.file is file:
+            file.lane.file, file.lane.run = None, None
+
+    def _close_file(self, file, why):
+        """Finish a file; why: how its run ended if before t_end (see RunReport)."""
+        p = CUSTOM_DATA_PREFIX
+        lane = file.lane
+        if lane is not None:
+            report = None if lane.run is None else lane.run.report(why)
+            custom = report.custom_data(p) if report is not None else {}
+            if self.options.multi:
+                custom[p + 'namespace'] = lane.namespace
+        else:
+            for each in self.lanes:
+                self._end_run(each, why)
+            report, custom = None, {p + k: str(v) for k, v in self._session.items()}
+            if self.options.multi:
+                custom[p + 'namespaces'] = ', '.join(each.namespace for each in self.lanes)
+        self._refresh_losses(self.topics)
+        custom.update(loss_custom_data(file.channels, file.lost_at_open, self.drain_cut_short))
+        self._detach(file)
+        bag = file.bag
+        try:
+            path, count = bag.close(custom)
+        except OSError as err:
+            bag.abort()
+            self._fail(str(bag.path), err)
+            return
+        self.closed_files.append(str(path))
+        self._log.info(f'closed run file {path} ({count} messages)')
+        if report is not None:
+            self._log_report(report, f'{lane.label}run file {path}')
+        summary = loss_summary(path, custom)
+        if summary:
+            self._log.error(summary)
+        self._closed(str(path))
+
+    def close_all(self, why):
+        """Finish every open file (the recorder stops); why: how their runs ended."""
+        for file in self._open_files():
+            self._close_file(file, why)
+
+    def _guard(self, file, func, *args):
+        """Run an operation on a file; on an OSError stop recording with an error naming it."""
+        try:
+            return func(*args)
+        except OSError as err:
+            self._detach(file)
+            file.bag.abort()
+            self._fail(str(file.bag.path), err)
+            return None
+
+    def _fail(self, path, err):
+        reason = err.strerror or str(err)
+        self.failure = Failure(path, reason)
+        self._log.error(f'cannot write {path}: {reason}; recording stopped (earlier files are '
+                        'complete)')
+
+    # -- stop ----------------------------------------------------------------------------------
+    def give_up(self):
+        """Do not wait for the queues at a stop (a second signal): the drain ends at once."""
+        self._given_up = True
+
+    def abort(self):
+        """End a drain at once (the recorder shuts down)."""
+        self._aborted = True
+
+    def drain(self, stop_ns):
+        """
+        Write what was received up to stop_ns (the stop request); return once caught up.
+
+        Caught up: every topic delivered a message received after the stop, or no queue held
+        anything from before it DRAIN_SETTLE_S after the drain began; at most DRAIN_TIMEOUT_S,
+        or until give_up() or abort(). Then the messages received before the stop and not
+        written are taken and counted (drain_cut_short, in the custom_data of the open files).
+        """
+        start = self._monotonic()
+        caught_up = False
+        while not self._aborted and not self._given_up and self.failure is None:
+            batch, more = self._take(stop_ns)
+            self.write(batch)
+            done = {item[1] for item in self._carry if item[0] > stop_ns}
+            elapsed = self._monotonic() - start
+            if len(done) == len(self.topics) or (
+                    not batch and not more and elapsed >= DRAIN_SETTLE_S):
+                caught_up = True
+                break
+            if elapsed >= DRAIN_TIMEOUT_S:
+                break
+            if not batch:
+                self._sleep(0.005)
+        if not caught_up and self.failure is None:
+            self.drain_cut_short = self._count_unwritten(stop_ns)
+            if not self._given_up and self.drain_cut_short:
+                self._log.error(
+                    f'{self.drain_cut_short} messages received before the stop were not '
+                    f'written: the queues were not worked off within {DRAIN_TIMEOUT_S:g} s')
+        self._carry = []
+
+    def _count_unwritten(self, stop_ns):
+        """Take (without writing) what is queued from before stop_ns; return it and the carry."""
+        count = sum(1 for item in self._carry if item[0] <= stop_ns)
+        for topic in self.topics:
+            taken = self._take_queue(topic, stop_ns, self.options.queue_depth + 1)
+            if taken:
+                count += sum(1 for item in taken[0] if item[0] <= stop_ns)
+        return count
