@@ -7,6 +7,7 @@ planned stamp has its plant sample. In-process: a fake controller (latched robot
 and ~/model_parameters, then a JointState or Float64MultiArray stream) whose outputs must be
 exactly what `sim.simulate` computes offline. Start-up failures: one line, exit code 2.
 """
+import threading
 import time
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import Harness, Listener, stamp_ns, start_process, STREAM_QOS
@@ -279,3 +281,38 @@ def test_bad_parameters_end_the_node_with_one_line(args, expected):
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and 'Traceback' not in err, err
     assert expected in lines[0], err
+
+
+def test_a_publisher_offering_incompatible_qos_gives_one_warning_naming_the_topic():
+    """
+    A BEST_EFFORT torque stream, the plant's subscription RELIABLE: one WARN naming the topic.
+
+    The effort subscription sits in a TakenGroup, which no executor runs: its incompatible-QoS
+    event is seen only because the take thread polls its event handlers (before it was not:
+    the warning never came).
+    """
+    topic = '/qos_test/joint_states'
+    harness = Harness()
+    proc, lines = None, []
+    try:
+        node = rclpy.create_node('best_effort_stream', context=harness.context)
+        node.create_publisher(   # its own side of the mismatch is not what is tested: silent
+            JointState, topic, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        harness.add(node, events=True)
+        proc = start_process('plant_node', '--ros-args', '-p', f'effort_topic:={topic}',
+                             '-p', 'effort_topic_type:=sensor_msgs/msg/JointState')
+        reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+        reader.start()
+        _wait(lambda: any('incompatible QoS' in line for line in lines),
+              'no incompatible-QoS warning', timeout=20.0)
+        time.sleep(2.5)          # polled every second: still one line
+    finally:
+        if proc is not None:
+            code, killed = interrupt(proc)
+            reader.join(5.0)
+        harness.close()
+    assert (code, killed) == (0, False), ''.join(lines)
+    (warning,) = [line for line in lines if 'incompatible QoS' in line]
+    assert warning.startswith('[WARN]') and f"topic '{topic}'" in warning, warning
+    assert '[plant]' in warning and 'RELIABILITY' in warning, warning

@@ -14,9 +14,11 @@ sample's stamp. Parameters: config/plant.yaml; see docs/sim.md.
 
 Two threads, as the recorder: the executor runs the model inputs (latched topics, the plan,
 the stream type detection); the effort subscription sits in a callback group it never runs,
-and the take thread wakes every TAKE_PERIOD_S, takes every queued sample, simulates and
-publishes (outputs serialized with numpy, `cdr_stream.FixedLayout`). rclpy's executor costs
-more per message than the simulation itself (10 RK4 steps of a 2-joint arm).
+and the take thread (`taken.TakeLoop`, the recorder's) wakes every TAKE_PERIOD_S, takes the
+queued samples, simulates each and publishes the batch (outputs serialized with numpy,
+`cdr_stream.FixedLayout`, the tip orientations converted at once); it polls the subscription's
+QoS events once a second (a publisher offering incompatible QoS: one WARN). rclpy's executor
+costs more per message than the simulation itself (10 RK4 steps of a 2-joint arm).
 """
 import sys
 import threading
@@ -25,7 +27,6 @@ import traceback
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -45,7 +46,7 @@ from .node_main import spin_node
 from .parameters import (config_defaults, ConfigError, declare, declare_prefixed,
                          finite_number, number_list, ParamSpec, string_list)
 from .robot_description import read_description
-from .taken import TakenGroup
+from .taken import take_queued, TakeLoop, TakenGroup
 
 NODE_NAME = 'plant'
 DEFAULTS_FILE = 'plant.yaml'
@@ -149,10 +150,9 @@ class PlantNode(Node):
         self.float_t0 = None
         self.effort_sub = None
         self.lock = threading.Lock()      # the plant and its simulator, for the take thread
-        self.stopping = threading.Event()
-        self.take_thread = threading.Thread(target=self._take_loop, name='plant_take',
-                                            daemon=True)
-        self.take_thread.start()
+        self.take_loop = TakeLoop('plant_take', TAKE_PERIOD_S, self._step, self._take_failed,
+                                  self._taken_subscriptions)
+        self.take_loop.start()
         depth = int(values['queue_depth'])
         stream = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_joints = self.create_publisher(JointState, '~/joint_states', stream)
@@ -284,52 +284,44 @@ class PlantNode(Node):
                        f'a {FLOAT_ARRAY} stream does not carry (use a {JOINT_STATE} stream)')
             return
         self.effort_type = type_name
-        cls, callback = ((JointState, self.on_joint_state) if type_name == JOINT_STATE
-                         else (Float64MultiArray, self.on_float_array))
-        self.effort_sub = self.create_subscription(cls, self.values['effort_topic'], callback,
+        if type_name == FLOAT_ARRAY:
+            with self.lock:
+                self.plan_starts.clear()
+        cls = JointState if type_name == JOINT_STATE else Float64MultiArray
+        # Taken by the take thread (no executor runs it); it polls the QoS events too, so the
+        # default incompatible-QoS warning is logged.
+        self.effort_sub = self.create_subscription(cls, self.values['effort_topic'], _ignore,
                                                    self.stream_qos,
                                                    callback_group=TakenGroup())
         topic = self.resolve_topic_name(self.values['effort_topic'])
         self.get_logger().info(f'torque stream: {topic} ({type_name})')
 
-    def _take_loop(self):
-        """Run the take thread: a failure ends the node (unless it is shutting down)."""
-        try:
-            self._take()
-        except Exception as exc:  # noqa: B902 -- RCLError at shutdown, or a bug: say it
-            if self.context.ok() and not self.stopping.is_set():
-                self.get_logger().debug(traceback.format_exc())
-                self._fail(f'internal error in the take thread: {type(exc).__name__}: {exc}')
+    def _taken_subscriptions(self):
+        return [] if self.effort_sub is None else [self.effort_sub]
 
-    def _take(self):
-        """Every TAKE_PERIOD_S: take the queued samples, simulate and publish each."""
-        while not self.stopping.wait(TAKE_PERIOD_S):
-            sub = self.effort_sub
-            if sub is None:
-                continue
-            callback = sub.callback
-            while not self.stopping.is_set():
-                taken = []
-                try:
-                    with sub.handle:
-                        while len(taken) < TAKE_BATCH:
-                            item = sub.handle.take_message(sub.msg_type, False)
-                            if item is None:
-                                break
-                            taken.append(item[0])
-                except InvalidHandle:     # the node is being destroyed
-                    return
-                with self.lock:
-                    for msg in taken:
-                        callback(msg)
-                if len(taken) < TAKE_BATCH:
-                    break
+    def _take_failed(self, exc):
+        """End the node at a failure of the take thread (unless it is shutting down)."""
+        if self.context.ok() and not self.take_loop.stop_requested:
+            self.get_logger().debug(traceback.format_exc())
+            self._fail(f'internal error in the take thread: {type(exc).__name__}: {exc}')
+
+    def _step(self):
+        """Take up to TAKE_BATCH queued samples, simulate and publish them; True: more queued."""
+        sub = self.effort_sub
+        if sub is None:
+            return False
+        taken = take_queued(sub, TAKE_BATCH)
+        if taken is None:     # the node is being destroyed
+            self.take_loop.finish()
+            return False
+        sample = self.on_joint_state if self.effort_type == JOINT_STATE else self.on_float_array
+        with self.lock:
+            self._publish([out for out in (sample(msg) for msg, _ in taken) if out is not None])
+        return len(taken) == TAKE_BATCH
 
     def stop(self):
         """Stop the take thread and wait for it."""
-        self.stopping.set()
-        if self.take_thread.is_alive() and self.take_thread is not threading.current_thread():
-            self.take_thread.join(timeout=5.0)
+        self.take_loop.stop(5.0)
 
     def on_plan(self, data):
         """Remember the first stamp of each plan (sync_on_plan); data: a serialized Path."""
@@ -337,12 +329,14 @@ class PlantNode(Node):
             first = plan_first_stamp(data)
         except ValueError:      # not a nav_msgs/Path the controller would send: no plan start
             return
-        if first is not None:
+        # Only a JointState stream with sync_on_plan uses them (a Float64MultiArray has no
+        # stamps to meet them).
+        if first is not None and self.values['sync_on_plan'] and self.effort_type != FLOAT_ARRAY:
             with self.lock:
                 self.plan_starts.add(first)
 
     def on_joint_state(self, msg):
-        """Advance the plant to a JointState sample (effort = Q) and publish its state."""
+        """Advance the plant to a JointState sample (effort = Q); its PlantSample, or None."""
         if self.sim is None:
             return
         t = stamp_ns(msg.header.stamp)
@@ -372,9 +366,8 @@ class PlantNode(Node):
             if q0 is None:
                 self._drop('a first JointState without position (set initial_positions)')
                 return
-            self._restart(restart, t, q0, dq if q0 is q else None, effort, q, dq)
-            return
-        self._advance(t, effort, q, dq)
+            return self._restart(restart, t, q0, dq if q0 is q else None, effort, q, dq)
+        return self._advance(t, effort, q, dq)
 
     def on_float_array(self, msg):
         """Advance the plant to the next Float64MultiArray sample (Q in command_joints order)."""
@@ -390,11 +383,10 @@ class PlantNode(Node):
             self.float_k = 0
             q0 = self.q_init if self.q_init.size else np.clip(
                 np.zeros(self.plant.n), self.plant.chain.lower, self.plant.chain.upper)
-            self._restart('first sample', self.float_t0, q0, None, effort, None, None)
-            return
+            return self._restart('first sample', self.float_t0, q0, None, effort, None, None)
         self.float_k += 1
         t = self.float_t0 + int(round(self.float_k * 1e9 / self.params.rate_hz))
-        self._advance(t, effort, None, None)
+        return self._advance(t, effort, None, None)
 
     def _name_index(self, msg):
         names = tuple(msg.name)
@@ -410,35 +402,45 @@ class PlantNode(Node):
         if why != 'first sample':
             self.get_logger().info(f"{why} at {t} ns: plant state set to the sample's q, dq")
         try:
-            out = self.sim.reset(t, q0, dq0, effort, q_ref, dq_ref)
+            return self.sim.reset(t, q0, dq0, effort, q_ref, dq_ref)
         except PlantError as exc:
             self._drop(str(exc))
-            return
-        self._publish(out)
+            return None
 
     def _advance(self, t, effort, q_ref, dq_ref):
         try:
-            out = self.sim.advance(t, effort, q_ref, dq_ref)
+            return self.sim.advance(t, effort, q_ref, dq_ref)
         except PlantError as exc:        # diverged: restart at the next sample
             self.get_logger().error(f'{exc}; the plant restarts at the next sample')
             self.sim = Simulator(self.plant, self.values['hold'], self.kp, self.kd)
-            return
-        self._publish(out)
+            return None
 
     def _drop(self, what):
         self.dropped += 1
         if self.dropped == 1 or self.dropped % 1000 == 0:
             self.get_logger().warning(f'ignored {what} ({self.dropped} ignored so far)')
 
-    def _publish(self, out):
-        """Publish a PlantSample: rows serialized with numpy (`cdr_stream.FixedLayout`)."""
-        self.samples += 1
+    def _publish(self, outs):
+        """
+        Publish PlantSamples: all rows serialized at once with numpy (`cdr_stream.FixedLayout`).
+
+        The tip orientations of the batch are converted to quaternions in one call.
+        """
+        if not outs:
+            return
+        self.samples += len(outs)
         joints, tip = self.layouts
-        t = np.array([[out.t_ns]])
-        values = np.concatenate([out.q, out.dq, out.effort])[None]
-        self.pub_joints.publish(joints.encode(values, t)[0].tobytes())
-        pose = np.concatenate([out.tip_x, matrix_quaternion(out.tip_R)[0]])[None]
-        self.pub_tip.publish(tip.encode(pose, t)[0].tobytes())
+        t = np.array([[out.t_ns] for out in outs])
+        values = np.array([np.concatenate([out.q, out.dq, out.effort]) for out in outs])
+        pose = np.concatenate([np.array([out.tip_x for out in outs]),
+                               matrix_quaternion(np.array([out.tip_R for out in outs]))], axis=1)
+        for joint_row, tip_row in zip(joints.encode(values, t), tip.encode(pose, t)):
+            self.pub_joints.publish(joint_row.tobytes())
+            self.pub_tip.publish(tip_row.tobytes())
+
+
+def _ignore(*_):
+    pass
 
 
 def _output_layouts(plant):
