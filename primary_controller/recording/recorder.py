@@ -70,12 +70,14 @@ class Recorder:
     refresh_losses(topics) when a file opens or closes, to bring their rmw counts
     (`note_rmw_lost`) up to date; sim_time() ->
     True while the ROS clock is simulated (received times are then not log times); wall_ns,
-    monotonic, sleep: the system clock (the received times' clock), the drain's clock and wait.
+    monotonic, sleep: the system clock (the received times' clock), the drain's clock and wait;
+    open_bag(out_dir, name, compression, chunk_size, max_unflushed_s): a `rosbag2.Ros2BagWriter`.
     """
 
     def __init__(self, options, lanes, shared_patterns=(), *, clock_ns, log, take,
                  closed=None, refresh_losses=None, sim_time=None, wall_ns=time.time_ns,
-                 monotonic=time.monotonic, sleep=time.sleep, take_batch=TAKE_BATCH):
+                 monotonic=time.monotonic, sleep=time.sleep, take_batch=TAKE_BATCH,
+                 open_bag=rosbag2.Ros2BagWriter):
         self.options = options
         self._per_run = options.per_run
         self._clock_ns, self._log, self._take_queue = clock_ns, log, take
@@ -83,7 +85,7 @@ class Recorder:
         self._refresh_losses = refresh_losses or _ignore
         self._sim_time = sim_time or (lambda: False)
         self._wall_ns, self._monotonic, self._sleep = wall_ns, monotonic, sleep
-        self._take_batch = take_batch
+        self._take_batch, self._open_bag = take_batch, open_bag
         self._log_loss = LossLog(log.error, monotonic)
         self.lanes = [self._lane(spec) for spec in lanes]
         self._shared_patterns = list(shared_patterns)
@@ -402,8 +404,8 @@ class Recorder:
         opt = self.options
         out_dir = opt.output_dir if lane is None else lane.out_dir
         try:
-            bag = rosbag2.Ros2BagWriter(out_dir, name, opt.compression, opt.chunk_size,
-                                        opt.max_unflushed_s)
+            bag = self._open_bag(out_dir, name, opt.compression, opt.chunk_size,
+                                 opt.max_unflushed_s)
         except OSError as err:
             self._fail(str(out_dir / name), err)
             return None
