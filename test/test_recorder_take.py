@@ -107,7 +107,7 @@ class InProcessRecorder:
         self.spinner.join(2.0)
         self.node.drain()
         self.node.shutdown()
-        assert self.node.failure is None
+        assert self.node.core.failure is None
         self.node.destroy_node()
         self.pub_node.destroy_node()
         (path,) = self.output_dir.glob('*/*.mcap')

@@ -149,16 +149,6 @@ class RecorderNode(Node):
             f'({config.split}, {config.compression}, '
             f'max_unflushed_s={config.max_unflushed_s})')
 
-    @property
-    def failure(self):
-        """Return None, or the `recording.recorder.Failure` that stopped the recording."""
-        return self.core.failure
-
-    @property
-    def drain_cut_short(self):
-        """Return None, or the messages received before the stop that were not written."""
-        return self.core.drain_cut_short
-
     def _now(self):
         return self.get_clock().now().nanoseconds
 
@@ -168,7 +158,7 @@ class RecorderNode(Node):
 
     # -- discovery (executor, main thread) -----------------------------------------------------
     def _discover(self):
-        if self.failure:
+        if self.core.failure:
             return
         for name, types in self.get_topic_names_and_types():
             if name in self._topics or name in self._skipped or not self.core.wants(name):
@@ -324,7 +314,7 @@ def main(args=None, core_class=Recorder):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while not signals and node.failure is None and rclpy.ok():
+        while not signals and node.core.failure is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         if signals and rclpy.ok():
             node.get_logger().info(f'{signal.Signals(signals[0]).name}: stopping, writing '
@@ -335,9 +325,9 @@ def main(args=None, core_class=Recorder):
     finally:
         node.shutdown()
         executor.remove_node(node)
-        failed = node.failure is not None
+        failed = node.core.failure is not None
         if len(signals) > 1 and not failed:
-            lost = node.drain_cut_short or 0
+            lost = node.core.drain_cut_short or 0
             log = node.get_logger().error if lost else node.get_logger().warning
             log(f'second signal ({signal.Signals(signals[1]).name}): stopped without waiting '
                 f'for the queues; {lost} messages received before the first signal were not '
