@@ -204,7 +204,7 @@ class Rig:
 
 
 def robot(rig, ns=''):
-    """The controller's topics of a robot (ns: '' or '/left'), the latched ones published."""
+    """Return the controller's topics of a robot in ns ('' or '/left'), latched ones sent."""
     topics = {
         'js': rig.add(f'{ns}/joint_states', JOINT_STATE),
         'desc': rig.add(f'{ns}/robot_description', STRING, latched=True),

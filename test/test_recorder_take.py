@@ -43,7 +43,7 @@ class GatedRecorder(Recorder):
         self.gate = None
 
     def step(self):
-        """Wait at the gate once (nothing taken meanwhile), then step (unless skip)."""
+        """Wait at the gate once (nothing is taken meanwhile), then take a batch unless skip."""
         gate, self.gate = self.gate, None
         if gate is not None:
             gate.reached.set()
