@@ -243,6 +243,48 @@ def test_a_run_without_any_sample_fails_as_incomplete(demo, tmp_path, capsys):
     assert any(line.startswith('FAIL: 1151 sample(s) missing, first: sample 0') for line in out)
 
 
+def test_the_run_file_is_opened_once(demo, tmp_path, monkeypatch, capsys):
+    """Its channels, the recorder's metadata record and the messages: one open, one reader."""
+    _, mcap_file = demo
+    opened, real_open = [], open
+
+    def counting_open(file, *args, **kwargs):
+        opened.append(str(file))
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr(compare_run, 'open', counting_open, raising=False)
+    assert compare_run.main([str(mcap_file), '--json', str(tmp_path / 'r.json')]) == 0
+    assert opened.count(str(mcap_file)) == 1, opened
+
+
+def test_dynamics_are_decoded_once_by_joint_name(demo, tmp_path):
+    """~/dynamics with its joints in another order: q'' and the terms by name, as in the CSV."""
+    from trajectory_msgs.msg import JointTrajectory
+    _, mcap_file = demo
+
+    def rows_of(messages):
+        for schema, channel, message in messages:
+            data = message.data
+            if channel.topic == '/primary_controller/dynamics':
+                msg = deserialize_message(data, JointTrajectory)
+                msg.joint_names = list(reversed(msg.joint_names))
+                for point in msg.points:
+                    for attr in ('positions', 'velocities', 'accelerations', 'effort'):
+                        setattr(point, attr, list(reversed(list(getattr(point, attr)))))
+                data = serialize_message(msg)
+            yield schema, channel, message.log_time, data, message.publish_time, \
+                message.sequence
+
+    swapped_file = tmp_path / 'swapped.mcap'
+    copy_mcap(mcap_file, swapped_file, rows_of)
+    run, swapped = compare_run.load_run(str(mcap_file)), compare_run.load_run(str(swapped_file))
+    assert run.ddq.shape == (1151, 2) and run.terms.shape == (1151, 4, 2)
+    np.testing.assert_array_equal(run.ddq, run.dynamics[:, 2])
+    np.testing.assert_array_equal(run.terms, run.dynamics[:, 4:])
+    for field in ('ddq', 'terms', 'dynamics'):
+        np.testing.assert_array_equal(getattr(swapped, field), getattr(run, field))
+
+
 def test_unreadable_file_exits_2(tmp_path, capsys):
     junk = tmp_path / 'junk.mcap'
     junk.write_bytes(b'not an mcap file')

@@ -32,6 +32,7 @@ import argparse
 import csv
 import json
 import sys
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,12 +43,13 @@ from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
 
 from ..core.errors import ModelError
-from ..core.trajectory import quaternion_matrix
 from ..recording.model_parameters import read_model_parameters
 from ..ros.messages import message_class, stamp_ns
+from .arrays import (header_stamps, in_window, joint_columns, JointNamesError, path_arrays,
+                     tracking_input)
 from .comparison import (compare, grid_indices, RecordedRun, reference, run_sizing,
                          sizing_rows, verdict)
-from .tracking import format_tracking, tracking, tracking_ok, write_tracking_figure
+from .tracking import format_tracking, tracking, tracking_failure, write_tracking_figure
 
 JOINT_STATES = '/joint_states'                 # as in the root namespace; see robot_topics
 DYNAMICS = '/primary_controller/dynamics'
@@ -86,24 +88,96 @@ def robot_topics(namespace='/'):
                                     DESCRIPTION)}
 
 
-def channel_topics(path):
-    """Return the topics of a file's channels (its summary, else a pass over its records)."""
-    with open(path, 'rb') as f:
+class RunFile:
+    """
+    A run file opened once, one MCAP reader for its channels, metadata and messages.
+
+    A file that cannot be opened or is not MCAP still gives its channels (none) and the
+    recorder's custom_data (from the metadata.yaml next to it); `messages` raises the error.
+    """
+
+    def __init__(self, path):
+        self.path = path
+        self._file = self._reader = self._error = None
         try:
-            summary = make_reader(f).get_summary()
+            self._file = open(path, 'rb')
+            self._reader = make_reader(self._file, validate_crcs=True)
+        except Exception as exc:  # noqa: B902 -- raised by messages(), where the read is said
+            self._error = exc
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self.close()
+
+    def close(self):
+        """Close the file."""
+        if self._file is not None:
+            self._file.close()
+
+    def topics(self):
+        """Return the topics of the file's channels (its summary, else a pass over its records)."""
+        if isinstance(self._error, OSError):
+            raise self._error
+        try:
+            summary = None if self._reader is None else self._reader.get_summary()
         except Exception:  # noqa: B902 -- no footer or summary (a cut file): read the records
             summary = None
         if summary is not None:
             return {channel.topic for channel in summary.channels.values()}
-        f.seek(0)
+        self._file.seek(0)
         topics = set()
         try:
-            for record in StreamReader(f).records:
+            for record in StreamReader(self._file).records:
                 if isinstance(record, Channel):
                     topics.add(record.topic)
         except Exception:  # noqa: B902 -- a damaged tail: what was read so far
             pass
         return topics
+
+    def custom_data(self):
+        """
+        Return the custom_data the recorder wrote for the file ({} if none).
+
+        From the metadata.yaml next to the file if it names the file, else from the file's
+        rosbag2 metadata record (a recovered file has neither: {}).
+        """
+        path = Path(self.path)
+        try:
+            meta = yaml.safe_load((path.parent / 'metadata.yaml').read_text(encoding='utf-8'))
+            info = meta['rosbag2_bagfile_information']
+            if path.name in (info.get('relative_file_paths') or []):
+                return dict(info.get('custom_data') or {})
+        except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+            pass
+        try:
+            for record in self._reader.iter_metadata():
+                if record.name == 'rosbag2':
+                    info = yaml.safe_load(record.metadata.get('serialized_metadata', ''))
+                    return dict(info.get('custom_data') or {})
+        except Exception:  # noqa: B902 -- no readable record (or no reader): the data will tell
+            pass
+        return {}
+
+    def messages(self, topics):
+        """Return {topic: [(log_time_ns, msg)]} of the wanted topics, CRCs checked."""
+        if self._error is not None:
+            raise self._error
+        out = {t: [] for t in topics}
+        classes = {}
+        for schema, channel, message in self._reader.iter_messages(topics=list(topics)):
+            cls = classes.get(schema.name)
+            if cls is None:
+                cls = classes[schema.name] = message_class(schema.name)
+            out[channel.topic].append((message.log_time, deserialize_message(message.data, cls)))
+        return out
+
+
+def channel_topics(path):
+    """Return the topics of a file's channels (its summary, else a pass over its records)."""
+    with RunFile(path) as run_file:
+        return run_file.topics()
 
 
 def robot_namespaces(topics):
@@ -116,17 +190,18 @@ def robot_namespaces(topics):
     return sorted(found)
 
 
-def choose_namespace(path, namespace=None):
+def choose_namespace(path, namespace=None, run_file=None):
     """
     Return the namespace of the robot to compare in a file.
 
     namespace: the one asked for (None: the only robot of the file, or the root if the file
     names none). Raises RobotChoiceError when the file holds several and none was asked for,
     or not the one asked for; a file whose channels cannot be listed is left to load_run.
+    run_file: the file's `RunFile`, if open already.
     """
     asked = None if namespace is None else normalize_namespace(namespace)
     try:
-        found = robot_namespaces(channel_topics(path))
+        found = robot_namespaces(channel_topics(path) if run_file is None else run_file.topics())
     except OSError:
         found = []
     if not found:
@@ -144,42 +219,14 @@ def choose_namespace(path, namespace=None):
 
 def read_messages(path, topics):
     """Return {topic: [(log_time_ns, msg)]} of the wanted topics, CRCs checked."""
-    out = {t: [] for t in topics}
-    classes = {}
-    with open(path, 'rb') as f:
-        reader = make_reader(f, validate_crcs=True)
-        for schema, channel, message in reader.iter_messages(topics=list(topics)):
-            cls = classes.get(schema.name)
-            if cls is None:
-                cls = classes[schema.name] = message_class(schema.name)
-            out[channel.topic].append((message.log_time, deserialize_message(message.data, cls)))
-    return out
+    with RunFile(path) as run_file:
+        return run_file.messages(topics)
 
 
 def recorder_custom_data(path):
-    """
-    Return the custom_data the recorder wrote for a run file ({} if none).
-
-    From the metadata.yaml next to the file if it names the file, else from the file's rosbag2
-    metadata record (a recovered file has neither: {}).
-    """
-    path = Path(path)
-    try:
-        meta = yaml.safe_load((path.parent / 'metadata.yaml').read_text(encoding='utf-8'))
-        info = meta['rosbag2_bagfile_information']
-        if path.name in (info.get('relative_file_paths') or []):
-            return dict(info.get('custom_data') or {})
-    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
-        pass
-    try:
-        with open(path, 'rb') as f:
-            for record in make_reader(f).iter_metadata():
-                if record.name == 'rosbag2':
-                    info = yaml.safe_load(record.metadata.get('serialized_metadata', ''))
-                    return dict(info.get('custom_data') or {})
-    except Exception:  # noqa: B902 -- no readable record: the data will tell
-        pass
-    return {}
+    """Return the custom_data the recorder wrote for a run file ({} if none; `RunFile`)."""
+    with RunFile(path) as run_file:
+        return run_file.custom_data()
 
 
 def incomplete_from_metadata(custom_data):
@@ -218,9 +265,9 @@ def _dynamics_values(dyn, model):
               (1, 'effort'), (2, 'effort'), (3, 'effort'), (4, 'effort')]
     for i, msg in enumerate(dyn):
         names = list(msg.joint_names) or list(model.joint_names)
-        if not all(name in names for name in model.joint_names):
+        cols = joint_columns(names, model.joint_names)
+        if cols is None:
             continue
-        cols = [names.index(name) for name in model.joint_names]
         for f, (point, attr) in enumerate(fields):
             if point < len(msg.points):
                 values = getattr(msg.points[point], attr)
@@ -250,28 +297,50 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
     msgs: `read_messages` of the file for at least robot_topics(namespace), if read already.
     """
     topics = robot_topics(namespace)
-    joint_topic, dyn_topic, plan_topic, model_topic, description_topic = (
-        topics[t] for t in (JOINT_STATES, DYNAMICS, PLAN, MODEL_PARAMETERS, DESCRIPTION))
     if msgs is None:
         msgs = read_messages(path, list(topics.values()))
-    for topic in (description_topic, model_topic, plan_topic, joint_topic):
-        if not msgs[topic]:
-            raise RunFileError(f'{path}: no message on {topic}')
+    for topic in (DESCRIPTION, MODEL_PARAMETERS, PLAN, JOINT_STATES):
+        if not msgs[topics[topic]]:
+            raise RunFileError(f'{path}: no message on {topics[topic]}')
+    params, model = _recorded_model(path, msgs, topics)
+    joint_msgs = msgs[topics[JOINT_STATES]]
+    joint_stamps = header_stamps([m for _, m in joint_msgs])
+    t_ns, x, R = path_arrays(_plan_of_run(path, msgs[topics[PLAN]], joint_stamps,
+                                          run_index).poses)
+    in_plan = (joint_stamps >= t_ns[0]) & (joint_stamps <= t_ns[-1])
+    js = [pair for pair, inside in zip(joint_msgs, in_plan) if inside]
+    q, dq, Q = _joint_samples(path, [m for _, m in js], model)
+    dyn = in_window([m for _, m in msgs[topics[DYNAMICS]]], t_ns[0], t_ns[-1])
+    values = _dynamics_values(dyn, model)      # ~/dynamics decoded once: q'' and the terms too
+    return RecordedRun(
+        robot=model.name, model=model, rate_hz=params.rate_hz, plan_t_ns=t_ns, plan_x=x,
+        plan_R=R, stamps_ns=joint_stamps[in_plan],
+        receive_ns=np.array([log for log, _ in js], dtype=np.int64), q=q, dq=dq, Q=Q,
+        ddq=values[:, 2], terms=values[:, 4:], terms_stamps_ns=header_stamps(dyn),
+        dynamics=values, namespace=namespace)
+
+
+def _recorded_model(path, msgs, topics):
+    """Return (ModelParameters, ChainModel) of the last recorded parameters and description."""
+    model_topic = topics[MODEL_PARAMETERS]
     try:
         params = read_model_parameters(msgs[model_topic][-1][1].data)
     except ValueError as exc:
         raise RunFileError(f'{path}: {model_topic}: {exc}') from None
     try:
-        model = params.chain(msgs[description_topic][-1][1].data)
+        model = params.chain(msgs[topics[DESCRIPTION]][-1][1].data)
     except ModelError as exc:
         raise RunFileError(f'{path}: the recorded robot description is invalid: {exc}') from None
+    return params, model
+
+
+def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
+    """Return the nav_msgs/Path of run run_index among (log_time ns, Path) plan_msgs."""
     # A plan received after its last sample without any of its samples in the file (the latched
     # plan of a motion over before the recording began) is not a run of it; one delivered late
-    # whose samples are in is (the recorder's rule, RunSplitter.new_run).
-    joint_stamps = np.array([stamp_ns(m.header.stamp) for _, m in msgs[joint_topic]],
-                            dtype=np.int64)
+    # whose samples are in is (the recorder's rule, RunSplitter.new_run). joint_stamps (M,) ns.
     plans, starts, over = [], set(), 0
-    for log_time, plan in msgs[plan_topic]:
+    for log_time, plan in plan_msgs:
         if not plan.poses:
             continue
         t0, t1 = stamp_ns(plan.poses[0].header.stamp), stamp_ns(plan.poses[-1].header.stamp)
@@ -287,37 +356,22 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
                  'a run)') if over else ''
         raise RunFileError(f'{path}: run {run_index} requested, the file has {len(plans)} '
                            f'plan(s){older}')
-    plan = plans[run_index]
-    t_ns = np.array([stamp_ns(p.header.stamp) for p in plan.poses], dtype=np.int64)
-    x = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in plan.poses])
-    quat = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
-                      p.pose.orientation.w] for p in plan.poses])
-    t0, t1 = t_ns[0], t_ns[-1]
-    in_plan = (joint_stamps >= t0) & (joint_stamps <= t1)
-    js = [pair for pair, inside in zip(msgs[joint_topic], in_plan) if inside]
-    names = list(js[0][1].name) if js else list(model.joint_names)
-    index = [names.index(name) if name in names else -1 for name in model.joint_names]
-    if min(index) < 0:
-        raise RunFileError(f'{path}: the JointState names {list(js[0][1].name)} do not contain '
+    return plans[run_index]
+
+
+def _joint_samples(path, js, model):
+    """Return q, q', Q (M, n) of the M JointState messages js, columns in the chain's order."""
+    cols = joint_columns(js[0].name if js else model.joint_names, model.joint_names)
+    if cols is None:
+        raise RunFileError(f'{path}: the JointState names {list(js[0].name)} do not contain '
                            f'the chain joints {list(model.joint_names)}')
-    cols = np.array(index, dtype=int)
 
     def column(attr):
         if not js:
             return np.zeros((0, model.n))
-        return np.array([getattr(m, attr) for _, m in js])[:, cols]
+        return np.array([getattr(m, attr) for m in js])[:, cols]
 
-    dyn = [m for _, m in msgs[dyn_topic] if t0 <= stamp_ns(m.header.stamp) <= t1]
-    return RecordedRun(
-        robot=model.name, model=model, rate_hz=params.rate_hz, plan_t_ns=t_ns,
-        plan_x=x, plan_R=quaternion_matrix(quat),
-        stamps_ns=joint_stamps[in_plan],
-        receive_ns=np.array([log for log, _ in js], dtype=np.int64),
-        q=column('position'), dq=column('velocity'), Q=column('effort'),
-        ddq=np.array([m.points[0].accelerations for m in dyn]).reshape(-1, model.n),
-        terms=np.array([[p.effort for p in m.points[1:5]] for m in dyn]).reshape(-1, 4, model.n),
-        terms_stamps_ns=np.array([stamp_ns(m.header.stamp) for m in dyn], dtype=np.int64),
-        dynamics=_dynamics_values(dyn, model), namespace=namespace)
+    return column('position'), column('velocity'), column('effort')
 
 
 def load_tracking(path, run, msgs=None):
@@ -331,29 +385,14 @@ def load_tracking(path, run, msgs=None):
     joint_topic, tip_topic = plant_topics(run.namespace)
     if msgs is None:
         msgs = read_messages(path, [joint_topic, tip_topic])
-    t0, t1 = int(run.plan_t_ns[0]), int(run.plan_t_ns[-1])
-    joints = {stamp_ns(m.header.stamp): m for _, m in msgs[joint_topic]
-              if t0 <= stamp_ns(m.header.stamp) <= t1}
-    tips = {stamp_ns(m.header.stamp): m for _, m in msgs[tip_topic]
-            if t0 <= stamp_ns(m.header.stamp) <= t1}
-    stamps = sorted(set(joints) & set(tips))
-    if not stamps:
-        return None
-    names = list(joints[stamps[0]].name)
-    if not all(name in names for name in run.model.joint_names):
-        raise RunFileError(f"{path}: {joint_topic} names {names}, not the chain's joints "
-                           f'{list(run.model.joint_names)}')
-    cols = [names.index(name) for name in run.model.joint_names]
-    poses = [tips[t].pose for t in stamps]
     six = run.model.task_dim == 6       # a position-only chain plans no orientation
-    return tracking(
-        run.plan_t_ns, run.plan_x, run.q, np.array(stamps, dtype=np.int64),
-        np.array([np.asarray(joints[t].position)[cols] for t in stamps]),
-        np.array([[p.position.x, p.position.y, p.position.z] for p in poses]),
-        joint_names=run.model.joint_names, plan_q_t_ns=run.stamps_ns,
-        plan_R=run.plan_R if six else None,
-        plant_R=quaternion_matrix([[p.orientation.x, p.orientation.y, p.orientation.z,
-                                    p.orientation.w] for p in poses]) if six else None)
+    try:
+        arrays = tracking_input(run.plan_t_ns, run.plan_x, run.plan_R if six else None, run.q,
+                                run.stamps_ns, [m for _, m in msgs[joint_topic]],
+                                [m for _, m in msgs[tip_topic]], run.model.joint_names)
+    except JointNamesError as exc:
+        raise RunFileError(f'{path}: {joint_topic} {exc}') from None
+    return tracking(**arrays) if len(arrays['plant_t_ns']) else None
 
 
 def tracking_json(report, bound_m=None):
@@ -454,6 +493,33 @@ def main(argv=None):
 
     2 also when the file holds several robots and --namespace names none of them (one line).
     """
+    args = parse_arguments(argv)
+    try:
+        with RunFile(args.run) as run_file:
+            namespace = _chosen_namespace(run_file, args.namespace)
+            incomplete = _said_incomplete(incomplete_from_metadata(run_file.custom_data()))
+            failed = EXIT_INCOMPLETE if incomplete else EXIT_UNREADABLE
+            msgs, run = _read_run(run_file, args.run_index, namespace, failed)
+        incomplete = incomplete or _said_incomplete(incomplete_from_data(run))
+        if args.csv:
+            _export_csv(run, args.csv, failed)
+        review = _review(run, namespace, args.tolerance, incomplete)
+        followed = _plant_tracking(args.run, run, msgs, failed)
+    except _Stop as stop:
+        return stop.say()
+    review = _judge_tracking(review, followed, args.tracking_bound)
+    _print_report(review, followed, namespace, args.tolerance)
+    if args.json:
+        _write_json(args, review, incomplete, followed)
+    if args.plots:
+        _write_plots(run, review.ref, followed, args.plots)
+    if incomplete:
+        return EXIT_INCOMPLETE
+    return EXIT_PASS if review.ok else EXIT_FAIL
+
+
+def parse_arguments(argv=None):
+    """Return compare_run's parsed command line (argv: the arguments, default sys.argv[1:])."""
     p = argparse.ArgumentParser(prog='compare_run', description=__doc__.split('\n\n')[0])
     p.add_argument('run', help='the run file (.mcap)')
     p.add_argument('--tolerance', type=float, default=1e-6,
@@ -472,90 +538,140 @@ def main(argv=None):
                    help='which plan of the file, in order (default 0: the first); a plan '
                         'received after its end with none of its samples in the file (a '
                         'latched earlier motion) is not counted')
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+class _Stop(Exception):
+    """main ends early: one line to print (stderr, or stdout) and the exit code."""
+
+    def __init__(self, code, line, stdout=False):
+        super().__init__(line)
+        self.code, self.line, self.stdout = code, line, stdout
+
+    def say(self):
+        """Print the line; return the exit code."""
+        print(self.line, file=sys.stdout if self.stdout else sys.stderr)
+        return self.code
+
+
+@dataclass(frozen=True)
+class _Review:
+    """The comparison of a run: reference, facts, joint reports, verdict and motor sizing."""
+
+    ref: object              # comparison.Reference
+    facts: dict
+    joints: list             # [JointReport]
+    ok: bool
+    reason: str
+    rows: list               # sizing_rows of the recorded samples ([] without any)
+    samples: int             # how many the sizing counts (each stamp once)
+    sized: bool              # False: no recorded sample to size
+
+
+def _chosen_namespace(run_file, namespace):
+    """Return the namespace of the robot to compare (`choose_namespace`); exit 2 if none fits."""
     try:
-        namespace = choose_namespace(args.run, args.namespace)
+        return choose_namespace(run_file.path, namespace, run_file)
     except RobotChoiceError as exc:
-        print(f'compare_run: {exc}', file=sys.stderr)
-        return EXIT_UNREADABLE
-    incomplete = incomplete_from_metadata(recorder_custom_data(args.run))
-    if incomplete:
-        print(f'incomplete run: {incomplete}', flush=True)
-    failed = EXIT_INCOMPLETE if incomplete else EXIT_UNREADABLE
+        raise _Stop(EXIT_UNREADABLE, f'compare_run: {exc}') from None
+
+
+def _said_incomplete(reason):
+    """Print 'incomplete run: reason' first, if reason; return reason."""
+    if reason:
+        print(f'incomplete run: {reason}', flush=True)
+    return reason
+
+
+def _read_run(run_file, run_index, namespace, failed):
+    """Return (messages by topic, `RecordedRun`) of the robot in namespace; exit failed if not."""
     try:
-        msgs = read_messages(args.run, run_topics(namespace))     # the file's one pass
-        run = load_run(args.run, args.run_index, namespace, msgs)
+        msgs = run_file.messages(run_topics(namespace))     # the file's one pass
+        return msgs, load_run(run_file.path, run_index, namespace, msgs)
     except (OSError, RunFileError) as exc:
-        print(f'compare_run: {exc}', file=sys.stderr)
-        return failed
+        raise _Stop(failed, f'compare_run: {exc}') from None
     except Exception as exc:  # a damaged file: mcap's errors, CRC mismatches
-        print(f'compare_run: {args.run}: cannot read the run ({type(exc).__name__}: {exc})',
-              file=sys.stderr)
-        return failed
-    if not incomplete:
-        incomplete = incomplete_from_data(run)
-        if incomplete:
-            print(f'incomplete run: {incomplete}', flush=True)
-    if args.csv:
-        try:
-            rows = write_csv(run, args.csv)
-        except OSError as exc:
-            print(f'compare_run: cannot write {args.csv}: {exc.strerror or exc}',
-                  file=sys.stderr)
-            return failed
-        print(f'csv: {args.csv} ({rows} samples)')
+        raise _Stop(failed, f'compare_run: {run_file.path}: cannot read the run '
+                            f'({type(exc).__name__}: {exc})') from None
+
+
+def _export_csv(run, path, failed):
+    """Write the run's ~/dynamics samples as CSV to path and say so; exit failed if it cannot."""
+    try:
+        rows = write_csv(run, path)
+    except OSError as exc:
+        raise _Stop(failed, f'compare_run: cannot write {path}: {exc.strerror or exc}') from None
+    print(f'csv: {path} ({rows} samples)')
+
+
+def _review(run, namespace, tolerance, incomplete):
+    """Return the `_Review` of the run against its reference (tolerance N m); exit if none."""
     try:
         ref = reference(run)
     except ValueError as exc:   # an inconsistent run: plan vs rate, unreachable plan
-        print(f'FAIL: no reference for the recorded plan: {exc}')
-        return EXIT_INCOMPLETE if incomplete else EXIT_FAIL
+        raise _Stop(EXIT_INCOMPLETE if incomplete else EXIT_FAIL,
+                    f'FAIL: no reference for the recorded plan: {exc}', stdout=True) from None
     facts, joints = compare(run, ref)
     facts['namespace'] = namespace
-    ok, reason = verdict(facts, joints, args.tolerance)
+    ok, reason = verdict(facts, joints, tolerance)
     sizing, samples = run_sizing(run)
     rows = sizing_rows(run, sizing) if sizing is not None else []
-    bound_m = None if args.tracking_bound is None else args.tracking_bound * 1e-3
+    return _Review(ref, facts, joints, ok, reason, rows, samples, sizing is not None)
+
+
+def _plant_tracking(path, run, msgs, failed):
+    """Return the plant's `Tracking` of the run (None without plant samples); exit failed."""
     try:
-        followed = load_tracking(args.run, run, msgs)
+        return load_tracking(path, run, msgs)
     except RunFileError as exc:
-        print(f'compare_run: {exc}', file=sys.stderr)
-        return failed
-    if bound_m is not None and ok:
-        if followed is None:
-            ok, reason = False, (f'no plant samples ({PLANT_JOINT_STATES}, {PLANT_TIP}) in the '
-                                 'run for --tracking-bound')
-        elif not tracking_ok(followed, bound_m):
-            ok, reason = False, (f'plant tip deviation {followed.max_line_deviation * 1e3:.6f} '
-                                 f'mm at t = {followed.max_line_deviation_t:.4f} s > '
-                                 f'{args.tracking_bound:g} mm, or '
-                                 f'{followed.missing_samples} planned samples not simulated')
+        raise _Stop(failed, f'compare_run: {exc}') from None
+
+
+def _judge_tracking(review, followed, bound_mm):
+    """Return the review with the tracking in its verdict when bound_mm (mm) is given."""
+    if bound_mm is None or not review.ok:
+        return review
+    if followed is None:
+        reason = (f'no plant samples ({PLANT_JOINT_STATES}, {PLANT_TIP}) in the run for '
+                  '--tracking-bound')
+    else:
+        reason = tracking_failure(followed, bound_mm * 1e-3)
+    return review if reason is None else replace(review, ok=False, reason=reason)
+
+
+def _print_report(review, followed, namespace, tolerance):
+    """Print the plant's tracking (if any), then the report of `format_report`."""
     if followed is not None:
         print(f'tracking by the plant ({", ".join(plant_topics(namespace))}):')
         print(format_tracking(followed))
         print()
-    print(format_report(facts, joints, ok, reason, args.tolerance,
-                        (rows, samples) if sizing is not None else None))
-    if args.json:
-        with open(args.json, 'w', encoding='utf-8') as f:
-            json.dump({'file': args.run, 'tolerance': args.tolerance,
-                       'pass': ok, 'reason': reason, 'complete': not incomplete,
-                       'incomplete': incomplete or '', 'facts': facts,
-                       'joints': [j.__dict__ for j in joints],
-                       'motor_sizing': {'samples': samples, 'method': SIZING_METHOD,
-                                        'joints': rows},
-                       'tracking': None if followed is None else
-                       tracking_json(followed, bound_m)}, f, indent=2)
-    if args.plots:
-        from .plots import write_figures
-        for path in write_figures(run, ref, args.plots):
-            print(f'figure: {path}')
-        if followed is not None:
-            path = write_tracking_figure(followed, Path(args.plots) / 'tracking.png',
-                                         f'{run.robot}: plan vs plant')
-            print(f'figure: {path}')
-    if incomplete:
-        return EXIT_INCOMPLETE
-    return EXIT_PASS if ok else EXIT_FAIL
+    print(format_report(review.facts, review.joints, review.ok, review.reason, tolerance,
+                        (review.rows, review.samples) if review.sized else None))
+
+
+def _write_json(args, review, incomplete, followed):
+    """Write the report as JSON to args.json (the verdict, facts, joints, sizing, tracking)."""
+    bound_m = None if args.tracking_bound is None else args.tracking_bound * 1e-3
+    with open(args.json, 'w', encoding='utf-8') as f:
+        json.dump({'file': args.run, 'tolerance': args.tolerance,
+                   'pass': review.ok, 'reason': review.reason, 'complete': not incomplete,
+                   'incomplete': incomplete or '', 'facts': review.facts,
+                   'joints': [j.__dict__ for j in review.joints],
+                   'motor_sizing': {'samples': review.samples, 'method': SIZING_METHOD,
+                                    'joints': review.rows},
+                   'tracking': None if followed is None else
+                   tracking_json(followed, bound_m)}, f, indent=2)
+
+
+def _write_plots(run, ref, followed, out_dir):
+    """Write the figures (`plots.write_figures`, and tracking.png with a plant) into out_dir."""
+    from .plots import write_figures
+    for path in write_figures(run, ref, out_dir):
+        print(f'figure: {path}')
+    if followed is not None:
+        path = write_tracking_figure(followed, Path(out_dir) / 'tracking.png',
+                                     f'{run.robot}: plan vs plant')
+        print(f'figure: {path}')
 
 
 if __name__ == '__main__':

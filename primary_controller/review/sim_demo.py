@@ -122,23 +122,12 @@ def _wait(condition, timeout, what, procs):
 
 
 def _arrays(collector, plan_response):
-    """Return the planned and plant arrays for `tracking.tracking`."""
+    """Return the planned and plant arrays for `tracking.tracking` (`arrays.tracking_input`)."""
     import numpy as np
-    from ..core.trajectory import quaternion_matrix
-    from ..ros.messages import stamp_ns
-    poses = plan_response.plan.poses
-    plan_t = np.array([stamp_ns(p.header.stamp) for p in poses], dtype=np.int64)
-    plan_x = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                       for p in poses])
-    plan_R = quaternion_matrix([[p.pose.orientation.x, p.pose.orientation.y,
-                                 p.pose.orientation.z, p.pose.orientation.w] for p in poses])
-    lo, hi = plan_t[0], plan_t[-1]
-    js = [m for m in collector.topics.messages('plan_js')
-          if lo <= stamp_ns(m.header.stamp) <= hi]
-    plant = [m for m in collector.topics.messages('plant_js')
-             if lo <= stamp_ns(m.header.stamp) <= hi]
-    tips = [m for m in collector.topics.messages('tip')
-            if lo <= stamp_ns(m.header.stamp) <= hi]
+    from .arrays import header_stamps, in_window, path_arrays, tracking_input
+    plan_t, plan_x, plan_R = path_arrays(plan_response.plan.poses)
+    js, plant, tips = (in_window(collector.topics.messages(key), plan_t[0], plan_t[-1])
+                       for key in ('plan_js', 'plant_js', 'tip'))
     for samples, key, topic in ((js, 'plan_js', '/joint_states'),
                                 (plant, 'plant_js', '/plant/joint_states'),
                                 (tips, 'tip', '/plant/tip_pose')):
@@ -148,23 +137,10 @@ def _arrays(collector, plan_response):
                              f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}; see the node logs)')
     names = list(plant[0].name)
     index = [list(js[0].name).index(name) for name in names]
-    tip_t = np.array([stamp_ns(m.header.stamp) for m in tips], dtype=np.int64)
-    plant_t = np.array([stamp_ns(m.header.stamp) for m in plant], dtype=np.int64)
-    common, a, b = np.intersect1d(tip_t, plant_t, return_indices=True)
-    rotations = {}
-    if len(names) >= 6:     # orientation is tracked (and planned) for 6+ joints only
-        rotations = dict(plan_R=plan_R, plant_R=quaternion_matrix(
-            [[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
-              m.pose.orientation.w] for m in tips]).reshape(-1, 3, 3)[a])
-    return dict(
-        plan_t_ns=plan_t, plan_x=plan_x,
-        plan_q=np.array([np.array(m.position)[index] for m in js]).reshape(len(js), -1),
-        plan_q_t_ns=np.array([stamp_ns(m.header.stamp) for m in js], dtype=np.int64),
-        plant_t_ns=common, plant_q=np.array([m.position for m in plant]).reshape(
-            len(plant), -1)[b],
-        plant_x=np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z]
-                          for m in tips]).reshape(-1, 3)[a],
-        joint_names=names, **rotations)
+    # Orientation is tracked (and planned) for 6+ joints only.
+    return tracking_input(plan_t, plan_x, plan_R if len(names) >= 6 else None,
+                          np.array([np.array(m.position)[index] for m in js]).reshape(len(js), -1),
+                          header_stamps(js), plant, tips, names)
 
 
 def run(robot='paper', out_dir='out/sim', timeout=60.0, plant_args=()):

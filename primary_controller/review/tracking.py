@@ -175,6 +175,15 @@ def tracking_ok(report, bound_m):
     return bool(report.missing_samples == 0 and report.max_line_deviation <= bound_m)
 
 
+def tracking_failure(report, bound_m):
+    """Return why the tracking fails the bound (m) as a verdict's reason, or None if it passes."""
+    if tracking_ok(report, bound_m):
+        return None
+    return (f'plant tip deviation {report.max_line_deviation * 1e3:.6f} mm at t = '
+            f'{report.max_line_deviation_t:.4f} s > {bound_m * 1e3:g} mm, or '
+            f'{report.missing_samples} planned samples not simulated')
+
+
 def tracking_figure(report, title='Plan vs plant'):
     """Return a matplotlib Figure: tip paths (xy), tip deviation, joint errors over t."""
     import matplotlib
