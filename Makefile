@@ -24,6 +24,8 @@ $(STAMP): requirements.txt setup.py package.xml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	@# matplotlib's font cache, built once here rather than inside the first test that plots
+	$(PY) -c 'import matplotlib; matplotlib.use("Agg"); import matplotlib.font_manager'
 	@touch $(STAMP)
 
 lint: $(STAMP)

@@ -23,8 +23,16 @@ from primary_controller.ros.fastdds_shm import remove_stale_fastdds_segments  # 
 
 
 def pytest_sessionstart(session):
-    """Remove what killed DDS processes of earlier sessions left in /dev/shm (ros.fastdds_shm)."""
+    """
+    Remove what killed DDS processes of earlier sessions left in /dev/shm (ros.fastdds_shm).
+
+    And build matplotlib's font cache now if it is missing (`make setup` builds it), not inside
+    the first test that draws a figure (400 s once, in a timed test).
+    """
     remove_stale_fastdds_segments()
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.font_manager  # noqa: F401
 
 
 def pytest_sessionfinish(session, exitstatus):
