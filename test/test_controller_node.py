@@ -14,6 +14,7 @@ from chains import paper_model
 from ros_harness import Harness, Listener, stamp_ns, start_process
 
 from primary_controller.core import paper_2dof
+from primary_controller.ros import controller_node, plan_client
 from primary_controller.ros.controller_node import PrimaryController
 from primary_controller.core.kinematics import forward_kinematics
 from primary_controller.paths import config_file
@@ -26,13 +27,33 @@ GOAL = (0.5, 0.5)
 
 
 @pytest.fixture(scope='module')
-def paper_node():
+def paper_harness():
+    """Return (node, listener): one in-process paper node for the module's tests."""
     harness = Harness()
     node = harness.add(PrimaryController(context=harness.context))
     listener = Listener(harness)
     listener.wait_for_stream()
     yield node, listener
     harness.close()
+
+
+@pytest.fixture
+def paper_node(paper_harness):
+    """
+    Return the module's (node, listener), idle and holding START (initial_positions).
+
+    Whatever the test before did (a motion cut short by a failed assert, a reset left out): the
+    fixture waits for a scheduled or running motion to end, then resets, so that one failure
+    cannot make every later case fail on "start ... is not the current end-effector position".
+    """
+    node, listener = paper_harness
+    deadline = time.monotonic() + 30.0
+    while not (answer := listener.reset()).success:
+        assert 'busy' in answer.message, answer.message
+        assert time.monotonic() < deadline, f'the node is still busy: {answer.message}'
+        time.sleep(0.1)
+    wait_for_position(listener, START)
+    return node, listener
 
 
 def wait_until_stamp(listener, t_ns, timeout=10.0):
@@ -152,8 +173,6 @@ def test_scheduled_start_lies_on_its_grid(paper_node):
     assert stamp_ns(response.plan.poses[0].header.stamp) == start_ns
     np.testing.assert_array_equal([stamp_ns(m.header.stamp) for m in js],
                                   start_ns + np.arange(51) * PERIOD_NS)
-    assert listener.reset().success
-    wait_for_position(listener, START)
 
 
 def current_xy(listener):
@@ -321,17 +340,37 @@ BAD_PARAMS = [
 ]
 
 
-@pytest.mark.parametrize('name,value,expected', BAD_PARAMS, ids=[b[0] for b in BAD_PARAMS])
-def test_bad_params_file(tmp_path, name, value, expected):
+def bad_params_file(tmp_path, name, value):
     params = tmp_path / 'bad.yaml'
     params.write_text(f'primary_controller:\n  ros__parameters:\n    {name}: {value}\n')
-    proc = start_process('controller_node', '--ros-args', '--params-file', str(params))
-    out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2, (out, err)
+    return params
+
+
+def assert_one_line(err, value, expected):
     assert 'Traceback' not in err
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and expected in lines[0], err
     assert value.split(',')[0].strip('[') in lines[0], err
+
+
+@pytest.mark.parametrize('name,value,expected', BAD_PARAMS, ids=[b[0] for b in BAD_PARAMS])
+def test_bad_params_file(tmp_path, capfd, name, value, expected):
+    """controller_node's main in this process (no stream process is started for a bad value)."""
+    code = controller_node.main(['controller_node', '--ros-args', '--params-file',
+                                 str(bad_params_file(tmp_path, name, value))])
+    out, err = capfd.readouterr()
+    assert code == 2, (out, err)
+    assert_one_line(err, value, expected)
+
+
+def test_a_bad_params_file_ends_the_installed_executable_with_exit_2(tmp_path):
+    """The exit-code contract as a user meets it: the console script, as ros2 run starts it."""
+    name, value, expected = BAD_PARAMS[0]
+    proc = start_process('controller_node', '--ros-args', '--params-file',
+                         str(bad_params_file(tmp_path, name, value)))
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, (out, err)
+    assert_one_line(err, value, expected)
 
 
 def test_a_bad_description_names_the_element_and_the_value(tmp_path):
@@ -397,11 +436,11 @@ def test_six_joint_robot_tracks_orientation():
 
 
 @pytest.mark.parametrize('duration', ['nan', 'inf', '3e9', '-1'])
-def test_cli_rejects_bad_durations_with_one_line(duration):
-    proc = start_process('plan_trajectory', '--start', '0.5', '0.3', '--goal', '0.5', '0.5',
-                         '--duration', duration)
-    out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2, (out, err)
+def test_cli_rejects_bad_durations_with_one_line(capfd, duration):
+    code = plan_client.main(['--start', '0.5', '0.3', '--goal', '0.5', '0.5', '--duration',
+                             duration])   # in this process; the CLI as a process: below
+    out, err = capfd.readouterr()
+    assert code == 2, (out, err)
     assert 'Traceback' not in err and '--duration must be' in err
 
 
