@@ -16,11 +16,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from primary_controller.ros.messages import RawTopics
 from primary_controller.ros.plan_client import build_request
 
 STREAM_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -71,7 +71,13 @@ class Harness:
 
 
 class Listener:
-    """Subscribes raw to joint_states, dynamics and /diagnostics; decodes on demand."""
+    """
+    Takes joint_states and dynamics raw (`messages.RawTopics`); /diagnostics and the services.
+
+    The stream topics are taken in batches by a thread of their own, not by an executor: a
+    callback per message fell behind at 2 x 1 kHz on a loaded machine (samples missing from a
+    run, "stream did not reach the expected stamp").
+    """
 
     count_made = 0
 
@@ -82,13 +88,10 @@ class Listener:
                                       context=harness.context)
         self.lock = threading.Lock()
         self.used_clients = set()
-        self.joint_raw = []
-        self.dyn_raw = []
         self.diag = []
-        self.node.create_subscription(JointState, ns + '/joint_states', self._on_joint, STREAM_QOS,
-                                      raw=True)
-        self.node.create_subscription(JointTrajectory, namespace + '/dynamics', self._on_dyn,
-                                      STREAM_QOS, raw=True)
+        self.stream = RawTopics(self.node, (('joint', JointState, ns + '/joint_states'),
+                                            ('dyn', JointTrajectory, namespace + '/dynamics')),
+                                STREAM_QOS)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
                                       QoSProfile(depth=100,
                                                  reliability=ReliabilityPolicy.RELIABLE))
@@ -96,31 +99,18 @@ class Listener:
         self.reset_client = self.node.create_client(Trigger, namespace + '/reset')
         harness.add(self.node, events=True)
 
-    def _on_joint(self, raw):
-        with self.lock:
-            self.joint_raw.append(raw)
-
-    def _on_dyn(self, raw):
-        with self.lock:
-            self.dyn_raw.append(raw)
-
     def _on_diag(self, msg):
         with self.lock:
             self.diag.extend(msg.status)
 
     def joint_states(self, start=0):
-        with self.lock:
-            raw = self.joint_raw[start:]
-        return [deserialize_message(r, JointState) for r in raw]
+        return self.stream.messages('joint', start)
 
     def dynamics(self, start=0):
-        with self.lock:
-            raw = self.dyn_raw[start:]
-        return [deserialize_message(r, JointTrajectory) for r in raw]
+        return self.stream.messages('dyn', start)
 
     def count(self):
-        with self.lock:
-            return len(self.joint_raw)
+        return self.stream.count('joint')
 
     def wait_for_stream(self, n=20, timeout=10.0):
         deadline = time.monotonic() + timeout
