@@ -96,13 +96,13 @@ def test_every_stream_row_is_what_an_rclpy_publisher_sends():
     """
     from types import SimpleNamespace
     from trajectory_msgs.msg import JointTrajectory
-    from primary_controller.ros.controller_node import _sample_layouts
+    from primary_controller.ros.controller_node import sample_layouts
     rng = np.random.default_rng(5)
     ours, messages = [], []
     for n in (1, 2, 6, 7, 12):
         model = SimpleNamespace(n=n, joint_names=tuple(f'joint_{k}' for k in range(n)),
                                 base_link='base')
-        joint_layout, dyn_layout = _sample_layouts(model)
+        joint_layout, dyn_layout = sample_layouts(model)
         stamps = 1_797_000_000 * 10 ** 9 + rng.integers(0, 10 ** 12, size=(2, 2))
         for layout, kind, width in ((joint_layout, JointState, 3 * n),
                                     (dyn_layout, JointTrajectory, 8 * n)):

@@ -16,6 +16,7 @@ from ros_harness import Harness, Listener, start_process
 from std_msgs.msg import String
 
 from robot_catalogue import DATA, pinocchio_reference, robots_directory
+from primary_controller.ros import controller_node
 from primary_controller.ros.controller_node import PrimaryController
 from primary_controller.core.planner import tip_pose
 
@@ -192,13 +193,14 @@ BAD = [
 
 
 @pytest.mark.parametrize('extra, expected', BAD, ids=[str(i) for i in range(len(BAD))])
-def test_bad_robot_parameters_give_one_line_and_exit_2(tmp_path, extra, expected):
+def test_bad_robot_parameters_give_one_line_and_exit_2(tmp_path, capfd, extra, expected):
+    """controller_node's main in this process (test_controller_node runs the executable)."""
     values = dict(PANDA_PARAMETERS)
     values.update(extra)
-    proc = start_process('controller_node', '--ros-args', '--params-file',
-                         str(_params_file(tmp_path, values)))
-    out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2, (out, err)
+    code = controller_node.main(['controller_node', '--ros-args', '--params-file',
+                                 str(_params_file(tmp_path, values))])
+    out, err = capfd.readouterr()
+    assert code == 2, (out, err)
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and 'Traceback' not in err, err
     assert expected in lines[0], lines[0]

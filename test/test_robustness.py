@@ -12,7 +12,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import rclpy
 from nav_msgs.srv import GetPlan
@@ -21,8 +20,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_harness import Harness, Listener, start_process
 
 from primary_controller.paths import config_file
+from primary_controller.ros import controller_node
 from primary_controller.ros.controller_node import PrimaryController
-from primary_controller.ros.plan_client import _parser, build_request
+from primary_controller.ros.plan_client import build_parser, build_request
 
 START = (0.5, 0.3)
 GOAL = (0.5, 0.5)
@@ -43,14 +43,6 @@ def reason_of(listener, call):
     response = call()
     assert list(response.plan.poses) == []
     return listener.wait_reason(before)
-
-
-def rss_mb(pid):
-    with open(f'/proc/{pid}/status') as f:
-        for line in f:
-            if line.startswith('VmRSS:'):
-                return int(line.split()[1]) / 1024.0
-    raise AssertionError('no VmRSS')
 
 
 # 1 --------------------------------------------------------------------------------------------
@@ -86,65 +78,7 @@ def test_a_hundred_concurrent_callers_all_get_an_answer(node_and_listener, servi
         assert listener.reset().success
 
 
-# 3 --------------------------------------------------------------------------------------------
-@pytest.mark.slow
-def test_a_300_s_check_neither_pauses_the_stream_nor_keeps_memory():
-    """
-    A 300 s check (300 001 samples) in a controller process.
-
-    The stream keeps every stamp and is never held up by the request (before the stream had a
-    process of its own a 300 s check stopped it for ~0.3 s, a 600 s one for 0.57 s; the bound
-    here, 150 ms, catches that, not this VM's late wake-ups, which reach 50-125 ms: the longest
-    pause is a `make bench` figure), and the controller's
-    resident memory comes back to near what it was: the issue's target, within 50 MB, is a
-    `make bench` figure (25 MB on a quiet machine, up to 60 MB under a full test run: Python's
-    allocator keeps arenas that a survivor pins); the bound here, 100 MB, catches the defect
-    it replaced (117 MB -> 765 MB, never returned).
-    """
-    proc = start_process('controller_node', '--ros-args', '-r', '__ns:=/long')
-    # The stamps are taken in a process of their own: this one receives the 300 001-pose
-    # response (about 20 MB), which holds up its own middleware threads, not the stream. The
-    # probe is ready once past the writer's hold after its match: 'ready' used to mean
-    # subscribed only, and a pause of 332 ms, the hold's length, failed a fresh-clone run once
-    # (taken for a late match; where the pause fell was not printed then, it is now).
-    probe = subprocess.Popen([sys.executable, str(Path(__file__).with_name('stamp_probe.py')),
-                              '/long/joint_states'], stdin=subprocess.PIPE,
-                             stdout=subprocess.PIPE, text=True)
-    harness = Harness()
-    try:
-        assert probe.stdout.readline().strip() == 'ready', 'the probe received no stream'
-        listener = Listener(harness, ns='/long')
-        listener.wait_for_stream(timeout=20.0)
-        client = listener.node.create_client(GetPlan, '/long/primary_controller/check_trajectory')
-        assert client.wait_for_service(timeout_sec=20.0)
-        # Warm: one short check, then the idle size.
-        listener.call(client, build_request(START, GOAL, 1.15))
-        time.sleep(1.0)
-        idle = rss_mb(proc.pid)
-        begin = time.time_ns()
-        response = listener.call(client, build_request(START, GOAL, 300.0), timeout=120.0)
-        assert len(response.plan.poses) == 300_001
-        # Memory is handed back at the status after the answer (1 s timer): wait up to 5 s.
-        deadline = time.monotonic() + 5.0
-        after = rss_mb(proc.pid)
-        while after - idle > 50.0 and time.monotonic() < deadline:
-            time.sleep(0.25)
-            after = rss_mb(proc.pid)
-        out, _ = probe.communicate('\n', timeout=30)
-        stamps = np.sort(np.array(json.loads(out), dtype=np.int64))
-        during = stamps[stamps >= begin]
-        assert len(during) > 1000, len(during)
-        gaps = np.diff(during)
-        pause_ms = (gaps.max() - 1e6) * 1e-6
-        where = (f'{(during[int(np.argmax(gaps))] - begin) * 1e-9:.3f} s into the check, '
-                 f'{len(during)} stamps, the first {(begin - stamps[0]) * 1e-9:.3f} s before it')
-    finally:
-        probe.kill()
-        harness.close()
-        proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=20)
-    assert pause_ms <= 150.0, f'the stream paused {pause_ms:.2f} ms during the check ({where})'
-    assert after - idle <= 100.0, f'resident memory {idle:.0f} MB -> {after:.0f} MB'
+# 3: the 300 s check is test_long_check.py (a module of its own: no other node meanwhile)
 
 
 def test_memory_estimate_rejects_a_request_before_planning(node_and_listener):
@@ -226,7 +160,7 @@ def test_1500_nested_fixed_links_fold_without_recursion():
 
 
 @pytest.mark.parametrize('case', ['not utf-8', 'loop through base'])
-def test_bad_descriptions_are_one_line_and_exit_2(tmp_path, case):
+def test_bad_descriptions_are_one_line_and_exit_2(tmp_path, capfd, case):
     path = tmp_path / 'robot.urdf'
     if case == 'not utf-8':
         path.write_bytes(_chain_urdf().replace('payload', 'pa\xffyload').encode('latin-1'))
@@ -234,12 +168,13 @@ def test_bad_descriptions_are_one_line_and_exit_2(tmp_path, case):
     else:
         path.write_text(_chain_urdf(loop_to_base=True))
         expected = 'kinematic loop through joints'
-    proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/bad{abs(hash(case))}',
-                         '-p', f'robot_description_file:={path}')
-    out, err = proc.communicate(timeout=60)
+    code = controller_node.main(['controller_node', '--ros-args', '-r',
+                                 f'__ns:=/bad{abs(hash(case))}', '-p',
+                                 f'robot_description_file:={path}'])   # in this process
+    _, err = capfd.readouterr()
     assert 'Traceback' not in err, err[-2000:]
     lines = [line for line in err.splitlines() if line.strip()]
-    assert proc.returncode == 2 and len(lines) == 1 and expected in lines[0], err[-2000:]
+    assert code == 2 and len(lines) == 1 and expected in lines[0], err[-2000:]
     if case == 'loop through base':
         assert "'back'" in lines[0]
 
@@ -272,18 +207,27 @@ def test_reasons_carry_no_numpy_reprs(node_and_listener):
 
 # 9 --------------------------------------------------------------------------------------------
 def test_the_cli_takes_any_float_position():
-    args = _parser().parse_args(['--start', '0.306891', '-7.42545e-17', '0.486882', '--goal',
-                                 '-1e-3', '-.5', '--duration', '1.5'])
+    args = build_parser().parse_args(['--start', '0.306891', '-7.42545e-17', '0.486882',
+                                      '--goal', '-1e-3', '-.5', '--duration', '1.5'])
     assert args.start == [0.306891, -7.42545e-17, 0.486882] and args.goal == [-1e-3, -0.5]
 
 
 @pytest.mark.slow
 def test_sigint_always_exits_0_quietly():
-    """Ctrl-C at different moments of the start-up and of the run: exit 0, no traceback."""
-    for k, delay in enumerate((0.3, 0.8, 1.5, 2.5, 4.0, 6.0)):
-        proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/sigint{k}')
-        time.sleep(delay)
+    """
+    Ctrl-C at different moments of the start-up and of the run: exit 0, no traceback.
+
+    The six nodes start together and each is interrupted at its own delay (one after the other
+    took the sum of the delays).
+    """
+    delays = (0.3, 0.8, 1.5, 2.5, 4.0, 6.0)
+    procs = [start_process('controller_node', '--ros-args', '-r', f'__ns:=/sigint{k}')
+             for k in range(len(delays))]
+    started = time.monotonic()
+    for proc, delay in zip(procs, delays):
+        time.sleep(max(0.0, started + delay - time.monotonic()))
         proc.send_signal(signal.SIGINT)
+    for proc, delay in zip(procs, delays):
         out, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, (delay, err[-2000:])
         assert 'Traceback' not in err and 'RCLError' not in err, (delay, err[-2000:])

@@ -52,7 +52,7 @@ BIG_PLAN = 100_000    # samples: after a request this long, memory is handed bac
 RESPONSE_BYTES_PER_POSE = 500   # a PoseStamped of the response, in Python and converted
 
 
-def _sample_layouts(model):
+def sample_layouts(model):
     """Return the CDR layouts of a JointState and a dynamics JointTrajectory sample."""
     n, names, base = model.n, list(model.joint_names), model.base_link
 
@@ -99,7 +99,7 @@ class PrimaryController(Node):
         self.rate_hz = self.config.rate_hz
         self.period_ns = 1e9 / self.rate_hz
         self.rank = structural_rank(self.model)
-        self.layouts = list(_sample_layouts(self.model))
+        self.layouts = list(sample_layouts(self.model))
         self.effort_topic = values['effort_command_topic']
         self.command_order = list(self.config.command_order)
         if self.effort_topic:

@@ -41,7 +41,8 @@ def build_request(start, goal, duration, frame_id='', start_ns=0):
     return request
 
 
-def _parser():
+def build_parser():
+    """Return the command line parser of plan_trajectory."""
     p = argparse.ArgumentParser(prog='plan_trajectory', description=__doc__.split('\n\n')[0])
     # argparse takes '-7.42545e-17' (as the start-up log prints positions) for an option: it
     # recognises negative numbers without exponents only. Every float is a value here.
@@ -65,7 +66,8 @@ def _parser():
 def main(argv=None):
     """Call the service once and report the outcome."""
     argv = sys.argv[1:] if argv is None else argv
-    args = _parser().parse_args(rclpy.utilities.remove_ros_args(['plan_trajectory'] + argv)[1:])
+    own = rclpy.utilities.remove_ros_args(['plan_trajectory'] + argv)[1:]
+    args = build_parser().parse_args(own)
     for name in ('start', 'goal'):
         if len(getattr(args, name)) not in (2, 3):
             print(f'plan_trajectory: --{name} takes X Y [Z], got {getattr(args, name)}',
