@@ -134,6 +134,16 @@ def test_rpy_matrix_is_urdf_convention():
                                [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)
 
 
+def test_matrix_rpy_inverts_the_urdf_rotation():
+    """rpy_matrix(matrix_rpy(R)) = R, also at pitch = +-pi/2 where roll and yaw share an axis."""
+    rng = np.random.default_rng(3)
+    cases = [rng.uniform(-3, 3, 3) for _ in range(50)]
+    cases += [np.array([0.4, np.pi / 2, -0.3]), np.array([0.4, -np.pi / 2, 1.2])]
+    for rpy in cases:
+        R = kin.rpy_matrix(rpy)
+        np.testing.assert_allclose(kin.rpy_matrix(kin.matrix_rpy(R)), R, atol=1e-12)
+
+
 def test_planar_chain_jacobian_has_rank_two_in_position():
     """The planar 3R arm: the position Jacobian has a zero z row and rank 2 (redundant)."""
     model = planar_chain().model()

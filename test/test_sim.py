@@ -26,8 +26,7 @@ from primary_controller.recording.model_parameters import (model_parameters_yaml
                                                            read_model_parameters)
 from primary_controller.ros.controller_config import config_from_file
 from primary_controller.sim.plant import (bias_forces, build_plant, INTEGRATORS, mass_matrix,
-                                          matrix_rpy, plant_from_parameters,
-                                          PlantError, tip_pose)
+                                          plant_from_parameters, PlantError, tip_pose)
 from primary_controller.sim.simulate import simulate, Simulator
 
 PAPER_BOUND = 0.05e-3     # m, issue 14: the paper case open loop
@@ -227,18 +226,11 @@ def test_the_rewritten_urdf_has_no_geometry_and_fixed_locked_joints():
     assert '<visual' not in plant.urdf and '<collision' not in plant.urdf
     assert 'mimic' not in plant.urdf
     assert plant.model.ngeom == 0 and plant.model.nv == 7
+    # No <limit> is copied, so no joint is limited (no hard stops, no option needed).
+    assert '<limit' not in plant.urdf and not plant.model.jnt_limited.any()
     assert plant.model.opt.integrator == INTEGRATORS['RK4']
     assert plant.max_step_s == pytest.approx(1e-4)
     assert plant.model.body(chain.tip_link).id == plant.tip_body
-
-
-def test_matrix_rpy_inverts_the_urdf_rotation():
-    rng = np.random.default_rng(3)
-    cases = [rng.uniform(-3, 3, 3) for _ in range(50)]
-    cases += [np.array([0.4, np.pi / 2, -0.3]), np.array([0.4, -np.pi / 2, 1.2])]
-    for rpy in cases:
-        R = rpy_matrix(rpy)
-        np.testing.assert_allclose(rpy_matrix(matrix_rpy(R)), R, atol=1e-12)
 
 
 def test_a_urdf_mujoco_cannot_compile_is_one_line():

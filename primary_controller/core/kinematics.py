@@ -9,6 +9,8 @@ in the frame of link i-1 and moved by the joint variable along/about the joint a
 This is the reference; the hot paths (the inverse geometry, the planner) run `fast.kinematics`,
 the same formulas traced once per model, tested against these functions.
 """
+import math
+
 import numpy as np
 
 
@@ -53,6 +55,15 @@ def rpy_matrix(rpy):
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
         [-sp, cp * sr, cp * cr],
     ])
+
+
+def matrix_rpy(R):
+    """Return URDF (roll, pitch, yaw) rad of a rotation R (3, 3) = Rz(yaw) Ry(pitch) Rx(roll)."""
+    R = np.asarray(R, dtype=float)
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if math.hypot(R[0, 0], R[1, 0]) < 1e-12:      # pitch = +-pi/2: roll and yaw share an axis
+        return 0.0, pitch, math.atan2(-R[0, 1], R[1, 1])
+    return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
 
 
 def homogeneous(R, p):

@@ -14,8 +14,9 @@ one-line reason), rewrites it for MuJoCo and compiles it:
 - <visual>, <collision> and every other element are dropped: no geometry, no contact, no
   inertia from geometry; URDF joint <dynamics> (damping, friction) is kept, as MuJoCo reads it;
 - options: armature = motor inertias (MuJoCo adds it to M_ii as eq. (20), (22) add I_m to
-  A_ii), gravity, contacts and joint limits off (the free mechanism, no hard stops), static
-  bodies not fused (the tip link stays a body), RK4 at 1/(substeps rate_hz).
+  A_ii), gravity, contacts off and no joint limits (no <limit> is copied: the free mechanism,
+  no hard stops), static bodies not fused (the tip link stays a body), RK4 at
+  1/(substeps rate_hz).
 
 MuJoCo's compiler refuses inertials that are physical and that its dynamics handle: a moving
 body without mass (PUMA 560 link 1: m = 0, I_yy = 0.35), a singular tensor (point masses, thin
@@ -33,12 +34,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..core.kinematics import homogeneous, rotation_about_axis, rpy_matrix
+from ..core.kinematics import homogeneous, matrix_rpy
 from ..core.trajectory import quaternion_matrix
-from ..core.urdf import load_chain, parse_urdf
+from ..core.urdf import (chain_path, child_link, joint_motion, link_inertial, load_chain,
+                         MOVING_TYPES, origin_transform, read_tree)
 
-MOVING_TYPES = ('revolute', 'continuous', 'prismatic')
-JOINT_CHILDREN = ('parent', 'child', 'origin', 'axis', 'dynamics')   # <limit>: no hard stops
+CHAIN_JOINT_CHILDREN = ('parent', 'child', 'origin', 'axis', 'dynamics')   # no <limit>
 INTEGRATORS = {'RK4': mujoco.mjtIntegrator.mjINT_RK4,
                'implicit': mujoco.mjtIntegrator.mjINT_IMPLICIT,
                'implicitfast': mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
@@ -62,9 +63,8 @@ class Plant:
     `model`: the mujoco.MjModel (read-only by convention: simulations copy it); `chain`: the
     controller's reading of the same URDF (`ChainModel`: joint names, limits, locked joints);
     `urdf`: the URDF text MuJoCo compiled; `qpos_index`, `dof_index` (n,): the chain joints'
-    addresses in qpos and qvel, chain order; `tip_body`: id of the tip link's body; `max_step_s`:
-    the longest integration step, s; `restored`: links whose inertial was written after
-    compiling (see the module docstring).
+    addresses in qpos and qvel, chain order; `tip_body`: id of the tip link's body; `restored`:
+    links whose inertial was written after compiling (see the module docstring).
     """
 
     model: object
@@ -73,7 +73,6 @@ class Plant:
     qpos_index: np.ndarray
     dof_index: np.ndarray
     tip_body: int
-    max_step_s: float
     restored: tuple = ()
 
     @property
@@ -86,71 +85,19 @@ class Plant:
         """Return the chain joint names, in chain order."""
         return self.chain.joint_names
 
-
-def _numbers(element, attr, default):
-    text = element.get(attr) if element is not None else None
-    return np.array([float(v) for v in text.split()] if text else default, dtype=float)
-
-
-def _origin(element):
-    """Return the (4, 4) transform of an element's <origin> (identity when absent)."""
-    origin = element.find('origin')
-    T = np.eye(4)
-    T[:3, :3] = rpy_matrix(_numbers(origin, 'rpy', [0.0, 0.0, 0.0]))
-    T[:3, 3] = _numbers(origin, 'xyz', [0.0, 0.0, 0.0])
-    return T
-
-
-def matrix_rpy(R):
-    """Return URDF (roll, pitch, yaw) of a rotation R (3, 3) = Rz(yaw) Ry(pitch) Rx(roll)."""
-    R = np.asarray(R, dtype=float)
-    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    if math.hypot(R[0, 0], R[1, 0]) < 1e-12:      # pitch = +-pi/2: roll and yaw share an axis
-        return 0.0, pitch, math.atan2(-R[0, 1], R[1, 1])
-    return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
+    @property
+    def max_step_s(self):
+        """Return the longest integration step, s: the model's timestep."""
+        return float(self.model.opt.timestep)
 
 
 def _set_origin(element, T):
+    """Write T (4, 4) as the element's only <origin> (its first child)."""
     for old in element.findall('origin'):
         element.remove(old)
     xyz = ' '.join(repr(float(v)) for v in T[:3, 3])
     rpy = ' '.join(repr(float(v)) for v in matrix_rpy(T[:3, :3]))
     element.insert(0, ET.Element('origin', xyz=xyz, rpy=rpy))
-
-
-def _locked_motion(joint, value):
-    """Return the (4, 4) motion of a moving joint held at value (rad or m)."""
-    axis = _numbers(joint.find('axis'), 'xyz', [1.0, 0.0, 0.0])
-    axis = axis / np.linalg.norm(axis)
-    T = np.eye(4)
-    if joint.get('type') == 'prismatic':
-        T[:3, 3] = value * axis
-    else:
-        T[:3, :3] = rotation_about_axis(axis, np.array([value]))[0]
-    return T
-
-
-@dataclass(frozen=True)
-class Inertial:
-    """A link's inertial in its own frame: mass (kg), com (3,) m, inertia (3, 3) about it."""
-
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray
-
-
-def link_inertial(link):
-    """Return the `Inertial` of a URDF <link> (zeros when it has no <inertial>)."""
-    inertial = link.find('inertial')
-    if inertial is None:
-        return Inertial(0.0, np.zeros(3), np.zeros((3, 3)))
-    v = {k: float(inertial.find('inertia').get(k))
-         for k in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')}
-    inertia = np.array([[v['ixx'], v['ixy'], v['ixz']], [v['ixy'], v['iyy'], v['iyz']],
-                        [v['ixz'], v['iyz'], v['izz']]])
-    T = _origin(inertial)
-    R = T[:3, :3]
-    return Inertial(float(inertial.find('mass').get('value')), T[:3, 3], R @ inertia @ R.T)
 
 
 def _principal(inertia):
@@ -182,70 +129,87 @@ def _placeholder(inertial):
     return element
 
 
+def _kept_links(tree, chain):
+    """Return the names of base_link, the chain's links and every link that moves with them."""
+    path = chain_path(tree, chain.base_link, chain.tip_link)
+    first = next(i for i, j in enumerate(path) if j.get('type') in MOVING_TYPES)
+    keep = {chain.base_link} | {child_link(j) for j in path}
+    stack = [child_link(j) for j in path[first:]]
+    while stack:
+        for joint in tree.children.get(stack.pop(), []):
+            child = child_link(joint)
+            if child not in keep:
+                keep.add(child)
+                stack.append(child)
+    return keep
+
+
+def _plant_link(link, exact):
+    """Return the <link> for MuJoCo: the URDF inertial, or a placeholder noted in exact."""
+    name = link.get('name')
+    element = ET.Element('link', name=name)
+    inertial = link_inertial(link)
+    if needs_placeholder(inertial):     # also every link without <inertial> (mass 0)
+        exact[name] = inertial
+        element.append(_placeholder(inertial))
+    else:
+        element.append(link.find('inertial'))
+    return element
+
+
+def _joint_element(joint, jtype, tags):
+    """Return a <joint> of the same name and type jtype holding joint's children of tags."""
+    element = ET.Element('joint', name=joint.get('name'), type=jtype)
+    for tag in tags:
+        if joint.find(tag) is not None:
+            element.append(joint.find(tag))
+    return element
+
+
+def _plant_joint(joint, chain, locked):
+    """
+    Return the <joint> for MuJoCo: a chain joint as given (no <limit>), else a fixed joint.
+
+    Off the chain: at its locked position (locked: {name: rad or m}), floating and planar
+    joints at their zero configuration.
+    """
+    name, jtype = joint.get('name'), joint.get('type')
+    if name in chain.joint_names:
+        return _joint_element(joint, jtype, CHAIN_JOINT_CHILDREN)
+    if jtype == 'fixed':
+        return _joint_element(joint, 'fixed', ('parent', 'child', 'origin'))
+    T = origin_transform(joint)
+    if jtype in MOVING_TYPES:
+        if name not in locked:
+            raise PlantError(f'joint {name!r} moves with the chain but has no locked '
+                             'position in the controller model')
+        T = T @ joint_motion(joint, locked[name])
+    element = _joint_element(joint, 'fixed', ('parent', 'child'))
+    _set_origin(element, T)
+    return element
+
+
 def plant_urdf(urdf_text, chain):
     """
-    Return (URDF text for MuJoCo, {link: exact Inertial} of the placeholder links).
+    Return (URDF text for MuJoCo, {link: exact `Inertial`} of the placeholder links).
 
     chain: the `ChainModel` of the same text (`load_chain`), whose locked joints give the
     positions of the joints off the chain. See the module docstring for what is kept.
     """
-    robot, links, joints = parse_urdf(urdf_text)
-    parent_joint = {j.find('child').get('link'): j for j in joints}
-    children = {}
-    for j in joints:
-        children.setdefault(j.find('parent').get('link'), []).append(j)
-    path, link = [], chain.tip_link
-    while link != chain.base_link:
-        path.append(parent_joint[link])
-        link = path[-1].find('parent').get('link')
-    path.reverse()
-    first = next(i for i, j in enumerate(path) if j.get('type') in MOVING_TYPES)
-    keep = {chain.base_link} | {j.find('child').get('link') for j in path}
-    stack = [j.find('child').get('link') for j in path[first:]]
-    while stack:
-        for j in children.get(stack.pop(), []):
-            child = j.find('child').get('link')
-            if child not in keep:
-                keep.add(child)
-                stack.append(child)
-    locked = {j.name: j.value for j in chain.locked_joints}
+    robot, tree = read_tree(urdf_text)
+    keep = _kept_links(tree, chain)
     out = ET.Element('robot', name=robot or 'robot')
     exact = {}
-    for name, link in links.items():
-        if name not in keep:
-            continue
-        element = ET.SubElement(out, 'link', name=name)
+    for name, link in tree.links.items():
         if name == chain.base_link:
-            continue
-        inertial = link_inertial(link)
-        if needs_placeholder(inertial):     # also every link without <inertial> (mass 0)
-            exact[name] = inertial
-            element.append(_placeholder(inertial))
-        else:
-            element.append(link.find('inertial'))
-    for joint in joints:
-        child = joint.find('child').get('link')
-        if child not in keep or child == chain.base_link:
-            continue
-        name, jtype = joint.get('name'), joint.get('type')
-        element = ET.SubElement(out, 'joint', name=name, type=jtype)
-        for tag in JOINT_CHILDREN:
-            if joint.find(tag) is not None:
-                element.append(joint.find(tag))
-        if name in chain.joint_names:
-            continue
-        element.set('type', 'fixed')
-        for tag in ('axis', 'limit', 'dynamics'):
-            for old in element.findall(tag):
-                element.remove(old)
-        T = _origin(joint)
-        if jtype in MOVING_TYPES:
-            if name not in locked:
-                raise PlantError(f'joint {name!r} moves with the chain but has no locked '
-                                 'position in the controller model')
-            T = T @ _locked_motion(joint, locked[name])
-        if jtype != 'fixed':
-            _set_origin(element, T)
+            ET.SubElement(out, 'link', name=name)
+        elif name in keep:
+            out.append(_plant_link(link, exact))
+    locked = {j.name: j.value for j in chain.locked_joints}
+    for joint in tree.joints.values():
+        child = child_link(joint)
+        if child in keep and child != chain.base_link:
+            out.append(_plant_joint(joint, chain, locked))
     ET.indent(out)
     return ET.tostring(out, encoding='unicode') + '\n', exact
 
@@ -304,29 +268,13 @@ def build_plant(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.
     chain = load_chain(urdf_text, base_link, tip_link, motor_inertias, gravity,
                        locked_positions)
     text, exact = plant_urdf(urdf_text, chain)
-    try:
-        spec = mujoco.MjSpec.from_string(text)
-        spec.compiler.fusestatic = False
-        spec.compiler.balanceinertia = False
-        spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-        for name, armature in zip(chain.joint_names, chain.motor_inertias):
-            spec.joint(name).armature = float(armature)
-        spec.option.gravity = [float(v) for v in chain.gravity]
-        spec.option.integrator = INTEGRATORS[integrator]
-        spec.option.timestep = 1.0 / (float(rate_hz) * int(substeps))
-        spec.option.disableflags |= (mujoco.mjtDisableBit.mjDSBL_CONTACT
-                                     | mujoco.mjtDisableBit.mjDSBL_LIMIT)
-        model = spec.compile()
-    except Exception as exc:    # ValueError of the parser and the compiler
-        raise PlantError(f'MuJoCo cannot compile the robot description: '
-                         f'{_mujoco_reason(exc)}') from None
+    model = _compile(text, chain, INTEGRATORS[integrator], 1.0 / (float(rate_hz) * int(substeps)))
     _restore(model, exact)
     joints = [model.joint(name) for name in chain.joint_names]
     plant = Plant(model=model, chain=chain, urdf=text,
                   qpos_index=np.array([int(j.qposadr[0]) for j in joints]),
                   dof_index=np.array([int(j.dofadr[0]) for j in joints]),
-                  tip_body=model.body(tip_link).id, max_step_s=float(model.opt.timestep),
-                  restored=tuple(exact))
+                  tip_body=model.body(tip_link).id, restored=tuple(exact))
     if model.nq != chain.n or model.nv != chain.n:
         raise PlantError(f'the compiled plant has {model.nv} degrees of freedom, the chain '
                          f'{chain.n}')
@@ -340,6 +288,30 @@ def build_plant(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.
                          f'eigenvalue {moments[0]:.3g}): a joint moves no inertia')
     mujoco.mj_setConst(model, mujoco.MjData(model))
     return plant
+
+
+def _compile(text, chain, integrator, timestep):
+    """
+    Return the MjModel of the plant URDF text, options set (module docstring).
+
+    integrator: an mjtIntegrator; timestep: s. Joint limits need no option: no <limit> is
+    copied, so no joint is limited.
+    """
+    try:
+        spec = mujoco.MjSpec.from_string(text)
+        spec.compiler.fusestatic = False
+        spec.compiler.balanceinertia = False
+        spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+        for name, armature in zip(chain.joint_names, chain.motor_inertias):
+            spec.joint(name).armature = float(armature)
+        spec.option.gravity = [float(v) for v in chain.gravity]
+        spec.option.integrator = integrator
+        spec.option.timestep = timestep
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        return spec.compile()
+    except Exception as exc:    # ValueError of the parser and the compiler
+        raise PlantError(f'MuJoCo cannot compile the robot description: '
+                         f'{_mujoco_reason(exc)}') from None
 
 
 def plant_from_parameters(urdf_text, params, substeps=DEFAULT_SUBSTEPS, integrator='RK4',
