@@ -73,6 +73,14 @@ def _gains(plant, name, value):
     return value
 
 
+def _held(hold, a, b, steps):
+    """Return the hold rule's values (steps, n) at the integration steps from sample a to b."""
+    if hold == 'zero':
+        return np.broadcast_to(a, (steps,) + a.shape)       # a, until the next sample
+    s = (np.arange(steps) + 0.5) / steps        # 'linear': at the step midpoints
+    return a + s[:, None] * (b - a)
+
+
 class Simulator:
     """
     A plant in motion (MuJoCo data), advanced sample by sample; what the plant node runs.
@@ -94,7 +102,6 @@ class Simulator:
         self.qi, self.vi = plant.qpos_index, plant.dof_index
         self.t_ns = None
         self.previous = None     # (effort, q_ref, dq_ref) of the last sample
-        self.dt = None           # the model's current timestep, s
 
     @property
     def started(self):
@@ -126,16 +133,17 @@ class Simulator:
         """Return the simulated q, dq (n,) now."""
         return self.data.qpos[self.qi].copy(), self.data.qvel[self.vi].copy()
 
-    def _servo(self, effort, q_ref, dq_ref):
+    def _applied(self, effort, q_ref=None, dq_ref=None, state=None):
+        """Return the applied effort (n,): the feedforward, plus the PD at state (q, dq) or now."""
         if not self.feedback:
             return effort
-        q, dq = self.state()
+        q, dq = self.state() if state is None else state
         return effort + self.kp * (q_ref - q) + self.kd * (dq_ref - dq)
 
     def _output(self):
         mujoco.mj_kinematics(self.model, self.data)
         q, dq = self.state()
-        effort = self._servo(*self.previous)
+        effort = self._applied(*self.previous, state=(q, dq))
         body = self.plant.tip_body
         return PlantSample(self.t_ns, q, dq, effort, self.data.xpos[body].copy(),
                            self.data.xmat[body].reshape(3, 3).copy())
@@ -155,29 +163,14 @@ class Simulator:
         current = self._sample(effort, q_ref, dq_ref)
         interval = (t_ns - self.t_ns) * 1e-9
         steps = max(1, math.ceil(interval / self.plant.max_step_s - 1e-9))
-        dt = interval / steps
-        if dt != self.dt:
-            self.model.opt.timestep = self.dt = dt
-        (e0, r0, v0), (e1, r1, v1) = self.previous, current
+        self.model.opt.timestep = interval / steps
+        # Per step: the feedforward (and the PD's references) by the hold rule.
+        held = [_held(self.hold, a, b, steps)
+                for a, b in zip(self.previous, current) if a is not None]
         frc = self.data.qfrc_applied
-        if self.hold == 'zero':
-            if not self.feedback:
-                frc[self.vi] = e0
-                mujoco.mj_step(self.model, self.data, nstep=steps)
-            else:
-                for _ in range(steps):
-                    frc[self.vi] = self._servo(e0, r0, v0)
-                    mujoco.mj_step(self.model, self.data)
-        else:
-            s = (np.arange(steps) + 0.5) / steps        # step midpoints, fraction of interval
-            forces = e0 + s[:, None] * (e1 - e0)
-            if self.feedback:
-                refs = r0 + s[:, None] * (r1 - r0)
-                vels = v0 + s[:, None] * (v1 - v0)
-            for k in range(steps):
-                frc[self.vi] = (self._servo(forces[k], refs[k], vels[k]) if self.feedback
-                                else forces[k])
-                mujoco.mj_step(self.model, self.data)
+        for k in range(steps):
+            frc[self.vi] = self._applied(*(values[k] for values in held))
+            mujoco.mj_step(self.model, self.data)
         if not math.isfinite(float(self.data.qpos.sum() + self.data.qvel.sum())):
             raise PlantError(f'the simulation diverged before {t_ns} ns (non-finite state)')
         self.t_ns = t_ns
