@@ -45,45 +45,28 @@ def _run_files(runs_dir):
     return sorted(str(d / f'{d.name}_0.mcap') for d in runs_dir.iterdir() if d.is_dir())
 
 
-@pytest.mark.slow
-def test_compare_run_reports_the_tracking_and_fails_on_a_heavier_plant(tmp_path, capsys):
-    heavy = tmp_path / 'heavy_payload.urdf'
-    text = paper_urdf()
-    assert text.count('<mass value="0.5"/>') == 1
-    heavy.write_text(text.replace('<mass value="0.5"/>', '<mass value="1.0"/>'))
+def _record_two_runs(tmp_path, heavy):
+    """
+    Return the run files (same plant, heavier plant) of the paper line, each by its recorder.
+
+    A first motion, recorded by no one, leaves a latched plan: a recorder that receives it
+    ('already over; not a new run') shows that the controller's planned_path writer has matched
+    the recorder's reader, which its 'subscribed to' line does not. (Once the run's plan reached
+    the recorder 3.0 s after it was published, after t_end, and no run was made: late_plan_s
+    now makes that one a run.) Then the way back with the same plant, and the line again with
+    the heavier one (URDF heavy); a recorder each, started once its plant publishes (a
+    recorder that is already running may match a new publisher late).
+    """
     controller = start_logged(tmp_path, 'controller', 'controller_node')
     codes, runs = {}, []
     try:
-        # A first motion, recorded by no one, leaves a latched plan: a recorder that receives it
-        # ('already over; not a new run') shows that the controller's planned_path writer has
-        # matched the recorder's reader, which its 'subscribed to' line does not. (Once the
-        # run's plan reached the recorder 3.0 s after it was published, after t_end, and no
-        # run was made: late_plan_s now makes that one a run.)
         _plan(['0.5', '0.3'], ['0.5', '0.5'])
         time.sleep(1.15 + 0.5)   # the motion is over
-        # The way back with the same plant, then the line again with the heavier one; a
-        # recorder each, started once its plant publishes (a recorder that is already running
-        # may match a new publisher late).
         for name, args, start, goal in (
                 ('plant', (), ['0.5', '0.5'], ['0.5', '0.3']),
                 ('heavy_plant', ('--ros-args', '-p', f'robot_description_file:={heavy}'),
                  ['0.5', '0.3'], ['0.5', '0.5'])):
-            plant = start_logged(tmp_path, name, 'plant_node', *args)
-            recorder = None
-            try:
-                _wait_for_log(tmp_path / f'{name}.log', 'plant: paper_2dof', 60.0)
-                recorder = Recorder(tmp_path / name, 'run_tail_s:=1.0')
-                for topic in ('/joint_states', '/plant/joint_states', '/plant/tip_pose'):
-                    recorder.wait_for_line(f'subscribed to {topic} ', timeout=60)
-                recorder.wait_for_line('already over; not a new run', timeout=60)
-                time.sleep(1.0)   # the stream writers' side of their matching (loaded machine)
-                _plan(start, goal)
-                recorder.wait_for_line('closed run file', timeout=30)
-            finally:
-                codes[name] = stop_logged(*plant)
-                if recorder is not None:
-                    codes[f'recorder of {name}'] = recorder.stop()
-                    runs.append(recorder.output)
+            _record_one(tmp_path, name, args, start, goal, codes, runs)
     finally:
         codes['controller'] = stop_logged(*controller)
     logs = '\n'.join((tmp_path / f'{n}.log').read_text()
@@ -91,8 +74,37 @@ def test_compare_run_reports_the_tracking_and_fails_on_a_heavier_plant(tmp_path,
     assert set(codes.values()) == {0}, (codes, logs, runs)
     for name in ('plant', 'heavy_plant'):     # sync_on_plan: the plan's first stamp was read
         assert 'plan start at ' in (tmp_path / f'{name}.log').read_text(), logs
-
     (same,), (heavier,) = _run_files(tmp_path / 'plant'), _run_files(tmp_path / 'heavy_plant')
+    return same, heavier
+
+
+def _record_one(tmp_path, name, args, start, goal, codes, runs):
+    """Start plant_node `name` (args) and a recorder, plan start -> goal, stop both (codes)."""
+    plant = start_logged(tmp_path, name, 'plant_node', *args)
+    recorder = None
+    try:
+        _wait_for_log(tmp_path / f'{name}.log', 'plant: paper_2dof', 60.0)
+        recorder = Recorder(tmp_path / name, 'run_tail_s:=1.0')
+        for topic in ('/joint_states', '/plant/joint_states', '/plant/tip_pose'):
+            recorder.wait_for_line(f'subscribed to {topic} ', timeout=60)
+        recorder.wait_for_line('already over; not a new run', timeout=60)
+        time.sleep(1.0)   # the stream writers' side of their matching (loaded machine)
+        _plan(start, goal)
+        recorder.wait_for_line('closed run file', timeout=30)
+    finally:
+        codes[name] = stop_logged(*plant)
+        if recorder is not None:
+            codes[f'recorder of {name}'] = recorder.stop()
+            runs.append(recorder.output)
+
+
+@pytest.mark.slow
+def test_compare_run_reports_the_tracking_and_fails_on_a_heavier_plant(tmp_path, capsys):
+    heavy = tmp_path / 'heavy_payload.urdf'
+    text = paper_urdf()
+    assert text.count('<mass value="0.5"/>') == 1
+    heavy.write_text(text.replace('<mass value="0.5"/>', '<mass value="1.0"/>'))
+    same, heavier = _record_two_runs(tmp_path, heavy)
     capsys.readouterr()
     report_file, plots = tmp_path / 'same.json', tmp_path / 'figures'
     assert compare_run.main([same, '--tracking-bound', str(BOUND_MM), '--json',

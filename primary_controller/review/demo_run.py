@@ -67,6 +67,7 @@ MODULES = {'controller_node': 'ros.controller_node', 'recorder_node': 'ros.recor
 
 
 def _exe(name):
+    """Return the command line of a console script (its module with this Python if absent)."""
     path = BIN / name
     return [str(path)] if path.exists() else [sys.executable, '-m',
                                               f'primary_controller.{MODULES[name]}']
@@ -111,14 +112,19 @@ def stop_nodes(procs):
     return errors
 
 
+def _check_running(procs, out):
+    """Raise StepFailed naming the first (process, name) of procs that has exited (log in out)."""
+    for proc, name in procs:
+        if proc.poll() is not None:
+            raise StepFailed(f'start {name}: exited with code {proc.returncode} '
+                             f'(see {out / (name + ".log")})')
+
+
 def _wait_ready(node, timeout, procs, out):
     """Wait until the plan service exists and the recorder listens to the stream and the plan."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        for proc, name in procs:
-            if proc.poll() is not None:
-                raise StepFailed(f'start {name}: exited with code {proc.returncode} '
-                                 f'(see {out / (name + ".log")})')
+        _check_running(procs, out)
         names = dict(node.get_topic_names_and_types())
         ready = ('/joint_states' in names
                  and node.count_subscribers('/joint_states') >= 1
@@ -131,6 +137,19 @@ def _wait_ready(node, timeout, procs, out):
         time.sleep(0.1)
     raise StepFailed('start nodes: controller_node and recorder_node not connected after '
                      f'{timeout:g} s')
+
+
+def _wait_connected(procs, timeout, out):
+    """Wait (timeout s) until both nodes are connected (`_wait_ready`) and still running."""
+    import rclpy
+    rclpy.init()
+    probe = rclpy.create_node('demo_probe')
+    try:
+        _wait_ready(probe, timeout, procs, out)
+    finally:
+        probe.destroy_node()
+        rclpy.try_shutdown()
+    _check_running(procs, out)
 
 
 def _wait_closed_file(timeout):
@@ -159,7 +178,6 @@ def _wait_closed_file(timeout):
 
 def run_demo(out_dir, timeout=60.0, update_docs=None):
     """Run every step; return the compare_run exit code. Raises StepFailed."""
-    import rclpy
     out = Path(out_dir)
     runs, figures = out / 'runs', out / 'figures'
     out.mkdir(parents=True, exist_ok=True)
@@ -171,27 +189,9 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
                                 out / 'recorder_node.log')
     procs = [(recorder, 'recorder_node'), (controller, 'controller_node')]
     try:
-        rclpy.init()
-        probe = rclpy.create_node('demo_probe')
-        try:
-            _wait_ready(probe, timeout, procs, out)
-        finally:
-            probe.destroy_node()
-            rclpy.try_shutdown()
-        for proc, name in procs:
-            if proc.poll() is not None:
-                raise StepFailed(f'start {name}: exited with code {proc.returncode} '
-                                 f'(see {out / (name + ".log")})')
+        _wait_connected(procs, timeout, out)
         print('step 1/4: controller_node and recorder_node running')
-        try:
-            call = subprocess.run(_exe('plan_trajectory') + REQUEST, capture_output=True,
-                                  text=True, timeout=timeout)
-        except subprocess.TimeoutExpired:
-            raise StepFailed(f'plan_trajectory: no outcome within {timeout:g} s') from None
-        print('  ' + (call.stdout.strip() or call.stderr.strip()))
-        if call.returncode != 0:
-            raise StepFailed(f'plan_trajectory: exit code {call.returncode}: '
-                             f'{call.stdout.strip()} {call.stderr.strip()}')
+        _send_request(timeout)
         print('step 2/4: the paper request was accepted')
         mcap_file = _wait_closed_file(timeout)
         print(f'step 3/4: run file closed: {mcap_file}')
@@ -202,6 +202,30 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
     if errors:
         raise StepFailed('; '.join(errors))
     print('step 4/4: nodes stopped cleanly; compare_run:')
+    table = _compare(mcap_file, out, figures, timeout)
+    if update_docs:
+        _update_docs(figures, Path(update_docs))
+    print(f'\nMCAP run file: {mcap_file}\nfigures:       {figures}/\n'
+          f'table:         {table} (JSON: {out / "compare.json"})\n'
+          f'node logs:     {out}/controller_node.log, {out}/recorder_node.log')
+    return 0
+
+
+def _send_request(timeout):
+    """Send the paper's request with plan_trajectory (timeout s), print its answer; or fail."""
+    try:
+        call = subprocess.run(_exe('plan_trajectory') + REQUEST, capture_output=True,
+                              text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise StepFailed(f'plan_trajectory: no outcome within {timeout:g} s') from None
+    print('  ' + (call.stdout.strip() or call.stderr.strip()))
+    if call.returncode != 0:
+        raise StepFailed(f'plan_trajectory: exit code {call.returncode}: '
+                         f'{call.stdout.strip()} {call.stderr.strip()}')
+
+
+def _compare(mcap_file, out, figures, timeout):
+    """Run compare_run --plots --json on the run file, print and keep its table; its path."""
     table = out / 'compare.txt'
     try:
         cmp = subprocess.run(_exe('compare_run') + [str(mcap_file), '--plots', str(figures),
@@ -213,17 +237,16 @@ def run_demo(out_dir, timeout=60.0, update_docs=None):
     print(cmp.stdout.rstrip())
     if cmp.returncode != 0:
         raise StepFailed(f'compare_run: exit code {cmp.returncode}: {cmp.stderr.strip()}')
-    if update_docs:
-        docs = Path(update_docs)
-        docs.mkdir(parents=True, exist_ok=True)
-        for name in ('fig3_M1m.png', 'fig4_M2m.png'):
-            shutil.copy(figures / name, docs / name)
-        (docs / 'model.sha256').write_text(model_digest() + '\n', encoding='utf-8')
-        print(f'figures 3 and 4 copied to {docs} (model digest in model.sha256)')
-    print(f'\nMCAP run file: {mcap_file}\nfigures:       {figures}/\n'
-          f'table:         {table} (JSON: {out / "compare.json"})\n'
-          f'node logs:     {out}/controller_node.log, {out}/recorder_node.log')
-    return 0
+    return table
+
+
+def _update_docs(figures, docs):
+    """Copy figures 3 and 4 into docs with the digest of the model they show."""
+    docs.mkdir(parents=True, exist_ok=True)
+    for name in ('fig3_M1m.png', 'fig4_M2m.png'):
+        shutil.copy(figures / name, docs / name)
+    (docs / 'model.sha256').write_text(model_digest() + '\n', encoding='utf-8')
+    print(f'figures 3 and 4 copied to {docs} (model digest in model.sha256)')
 
 
 def main(argv=None):

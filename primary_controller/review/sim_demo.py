@@ -111,6 +111,7 @@ class Collector:
 
 
 def _wait(condition, timeout, what, procs):
+    """Wait until condition() (timeout s); StepFailed if one of procs exits or time is up."""
     deadline = time.monotonic() + timeout
     while not condition():
         for proc, name, log in procs:
@@ -146,7 +147,6 @@ def _arrays(collector, plan_response):
 def run(robot='paper', out_dir='out/sim', timeout=60.0, plant_args=()):
     """Run every step; return (exit code, Tracking). Raises StepFailed."""
     import rclpy
-    from ..ros.plan_client import build_request
     from . import tracking
     params_file, bound = ROBOTS[robot]
     out = Path(out_dir)
@@ -154,58 +154,82 @@ def run(robot='paper', out_dir='out/sim', timeout=60.0, plant_args=()):
     localhost_dds()
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, discovery '
           f'{os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; robot {robot}; output in {out}')
-    controller_args = []
-    if params_file:
-        from ..paths import config_file
-        controller_args = ['--ros-args', '--params-file', str(config_file(params_file))]
     start, goal, duration = request_for(robot)
     logs = {name: out / f'{name}.log' for name in ('controller_node', 'plant_node')}
     context = rclpy.Context()
     rclpy.init(context=context)
-    controller, clog = start_node('controller_node', controller_args, logs['controller_node'])
-    plant, plog = start_node('plant_node', ['--ros-args'] + list(plant_args) if plant_args else [],
-                             logs['plant_node'])
-    procs = [(controller, 'controller_node', logs['controller_node']),
-             (plant, 'plant_node', logs['plant_node'])]
-    from rclpy.executors import SingleThreadedExecutor
-    collector = Collector(context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(collector.node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    procs, log_files = _start_nodes(params_file, plant_args, logs)
+    collector, executor = _start_collector(context)
     try:
-        _wait(lambda: min(collector.topics.count(k) for k in ('plan_js', 'plant_js', 'tip')) >= 50,
-              timeout, 'the plant publishing its state', procs)
-        print('step 1/3: controller_node and plant_node running, the plant follows the stream')
-        if not collector.client.wait_for_service(timeout_sec=timeout):
-            raise StepFailed('plan_trajectory: no service')
-        time.sleep(0.5)     # a fresh client's response reader needs to match (ros_harness)
-        future = collector.client.call_async(build_request(start, goal, duration))
-        _wait(future.done, timeout, 'plan_trajectory response', procs)
-        response = future.result()
-        if not response.plan.poses:
-            raise StepFailed('plan_trajectory rejected the request '
-                             f'(see {logs["controller_node"]})')
-        from ..ros.messages import stamp_ns
-        t_end = stamp_ns(response.plan.poses[-1].header.stamp)
-        print(f'step 2/3: accepted, {len(response.plan.poses)} samples, '
-              f'{duration:g} s; waiting for the plant to reach t_end')
-
-        def reached():
-            last = collector.topics.last('tip')
-            return last is not None and stamp_ns(last.header.stamp) >= t_end
-        _wait(reached, duration + timeout, 'the plant reaching t_end', procs)
-        time.sleep(0.2)
+        response = _plan_and_follow(collector, start, goal, duration, timeout, procs, logs)
     finally:
         errors = stop_nodes((proc, name) for proc, name, _ in procs)
-        clog.close()
-        plog.close()
+        for log in log_files:
+            log.close()
         executor.shutdown(timeout_sec=2.0)
         collector.node.destroy_node()
         rclpy.try_shutdown(context=context)
     if errors:
         raise StepFailed('; '.join(errors))
     report = tracking.tracking(**_arrays(collector, response))
+    return _report(report, robot, bound, out, logs, plant_args), report
+
+
+def _start_nodes(params_file, plant_args, logs):
+    """Start controller_node (params_file in config/, or its defaults) and plant_node."""
+    controller_args = []
+    if params_file:
+        from ..paths import config_file
+        controller_args = ['--ros-args', '--params-file', str(config_file(params_file))]
+    controller, clog = start_node('controller_node', controller_args, logs['controller_node'])
+    plant, plog = start_node('plant_node', ['--ros-args'] + list(plant_args) if plant_args else [],
+                             logs['plant_node'])
+    procs = [(controller, 'controller_node', logs['controller_node']),
+             (plant, 'plant_node', logs['plant_node'])]
+    return procs, (clog, plog)
+
+
+def _start_collector(context):
+    """Return the `Collector` of context and the executor that spins it (in a thread)."""
+    from rclpy.executors import SingleThreadedExecutor
+    collector = Collector(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(collector.node)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    return collector, executor
+
+
+def _plan_and_follow(collector, start, goal, duration, timeout, procs, logs):
+    """Send the request once the plant follows the stream; wait for t_end; the response."""
+    from ..ros.messages import stamp_ns
+    from ..ros.plan_client import build_request
+    _wait(lambda: min(collector.topics.count(k) for k in ('plan_js', 'plant_js', 'tip')) >= 50,
+          timeout, 'the plant publishing its state', procs)
+    print('step 1/3: controller_node and plant_node running, the plant follows the stream')
+    if not collector.client.wait_for_service(timeout_sec=timeout):
+        raise StepFailed('plan_trajectory: no service')
+    time.sleep(0.5)     # a fresh client's response reader needs to match (ros_harness)
+    future = collector.client.call_async(build_request(start, goal, duration))
+    _wait(future.done, timeout, 'plan_trajectory response', procs)
+    response = future.result()
+    if not response.plan.poses:
+        raise StepFailed('plan_trajectory rejected the request '
+                         f'(see {logs["controller_node"]})')
+    t_end = stamp_ns(response.plan.poses[-1].header.stamp)
+    print(f'step 2/3: accepted, {len(response.plan.poses)} samples, '
+          f'{duration:g} s; waiting for the plant to reach t_end')
+
+    def reached():
+        last = collector.topics.last('tip')
+        return last is not None and stamp_ns(last.header.stamp) >= t_end
+    _wait(reached, duration + timeout, 'the plant reaching t_end', procs)
+    time.sleep(0.2)
+    return response
+
+
+def _report(report, robot, bound, out, logs, plant_args):
+    """Print and write (tracking.txt, tracking.png) the `Tracking`; 0 within bound (m), else 1."""
+    from . import tracking
     text = tracking.format_tracking(report, bound)
     (out / 'tracking.txt').write_text(text + '\n', encoding='utf-8')
     feedback = any(a.startswith(('kp:=', 'kd:=')) for a in plant_args)
@@ -215,7 +239,7 @@ def run(robot='paper', out_dir='out/sim', timeout=60.0, plant_args=()):
     print(text)
     print(f'\nfigure: {figure}\ntable:  {out / "tracking.txt"}\n'
           f'logs:   {logs["controller_node"]}, {logs["plant_node"]}')
-    return (0 if tracking.tracking_ok(report, bound) else 1), report
+    return 0 if tracking.tracking_ok(report, bound) else 1
 
 
 def main(argv=None):
