@@ -340,9 +340,9 @@ BAD_PARAMS = [
 ]
 
 
-def bad_params_file(tmp_path, name, value):
+def bad_params_file(tmp_path, name, value, node='primary_controller'):
     params = tmp_path / 'bad.yaml'
-    params.write_text(f'primary_controller:\n  ros__parameters:\n    {name}: {value}\n')
+    params.write_text(f'{node}:\n  ros__parameters:\n    {name}: {value}\n')
     return params
 
 
@@ -355,9 +355,15 @@ def assert_one_line(err, value, expected):
 
 @pytest.mark.parametrize('name,value,expected', BAD_PARAMS, ids=[b[0] for b in BAD_PARAMS])
 def test_bad_params_file(tmp_path, capfd, name, value, expected):
-    """controller_node's main in this process (no stream process is started for a bad value)."""
-    code = controller_node.main(['controller_node', '--ros-args', '--params-file',
-                                 str(bad_params_file(tmp_path, name, value))])
+    """
+    controller_node's main in this process (no stream process is started for a bad value).
+
+    In a namespace of its own: a second node named primary_controller in this process (the
+    module's) would make rclpy warn "Publisher already registered" for its rosout logger.
+    """
+    params = bad_params_file(tmp_path, name, value, f'/bad_{name}/primary_controller')
+    code = controller_node.main(['controller_node', '--ros-args', '-r', f'__ns:=/bad_{name}',
+                                 '--params-file', str(params)])
     out, err = capfd.readouterr()
     assert code == 2, (out, err)
     assert_one_line(err, value, expected)

@@ -30,9 +30,9 @@ PANDA_PARAMETERS = {
 }
 
 
-def _params_file(tmp_path, values):
+def _params_file(tmp_path, values, node='primary_controller'):
     path = tmp_path / 'robot.yaml'
-    path.write_text(yaml.safe_dump({'primary_controller': {'ros__parameters': values}}))
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': values}}))
     return path
 
 
@@ -194,11 +194,16 @@ BAD = [
 
 @pytest.mark.parametrize('extra, expected', BAD, ids=[str(i) for i in range(len(BAD))])
 def test_bad_robot_parameters_give_one_line_and_exit_2(tmp_path, capfd, extra, expected):
-    """controller_node's main in this process (test_controller_node runs the executable)."""
+    """
+    controller_node's main in this process (test_controller_node runs the executable).
+
+    In a namespace of its own (one node name per rosout logger in a process).
+    """
     values = dict(PANDA_PARAMETERS)
     values.update(extra)
-    code = controller_node.main(['controller_node', '--ros-args', '--params-file',
-                                 str(_params_file(tmp_path, values))])
+    params = _params_file(tmp_path, values, '/bad_robot/primary_controller')
+    code = controller_node.main(['controller_node', '--ros-args', '-r', '__ns:=/bad_robot',
+                                 '--params-file', str(params)])
     out, err = capfd.readouterr()
     assert code == 2, (out, err)
     lines = [line for line in err.splitlines() if line.strip()]
