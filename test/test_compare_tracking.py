@@ -57,11 +57,14 @@ def _record_two_runs(tmp_path, heavy):
     the heavier one (URDF heavy); a recorder each, started once its plant publishes (a
     recorder that is already running may match a new publisher late).
     """
-    controller = start_logged(tmp_path, 'controller', 'controller_node')
+    # The plan goes out 1 s before its first sample (start_delay; 0.1 s by default): the plants
+    # reset to it (sync_on_plan) only when it arrives first, and under load it once did not.
+    controller = start_logged(tmp_path, 'controller', 'controller_node', '--ros-args', '-p',
+                              'start_delay:=1.0')
     codes, runs = {}, []
     try:
         _plan(['0.5', '0.3'], ['0.5', '0.5'])
-        time.sleep(1.15 + 0.5)   # the motion is over
+        time.sleep(1.0 + 1.15 + 0.5)   # the motion is over (start_delay + its duration)
         for name, args, start, goal in (
                 ('plant', (), ['0.5', '0.5'], ['0.5', '0.3']),
                 ('heavy_plant', ('--ros-args', '-p', f'robot_description_file:={heavy}'),

@@ -32,7 +32,7 @@ from ..core.errors import PlanRejected
 from ..core.inverse_geometry import structural_rank
 from ..core.planner import holding_torque, plan_line, PlannerSettings, tip_pose
 from ..core.sizing import motor_sizing
-from ..core.trajectory import matrix_quaternion
+from ..core.trajectory import matrix_quaternion, sample_count
 from ..core.urdf import describe_reduction
 from ..recording.model_parameters import model_parameters_yaml
 from ..stamps import format_ns
@@ -391,7 +391,7 @@ class PrimaryController(Node):
         busy = self.busy_reason()
         if busy:
             raise PlanRejected(busy)
-        self.request_samples = int(round(line.duration * self.rate_hz)) + 1
+        self.request_samples = sample_count(line.duration, self.rate_hz)
         with self.lock:
             q_now = self.held_q.copy()
         R0 = R1 = None
