@@ -1,7 +1,9 @@
 """
 The ROS 2 shell, the only rclpy users besides `review`: the nodes and what they share.
 
-`controller_node` (+ `controller_config`, `plan_request`, `stream`, `cdr_stream`),
-`recorder_node`, `plan_client` (the plan_trajectory CLI), `parameters` (one ParamSpec style for
-both nodes), `robot_description` (URDF files, package://, xacro), `messages` (types and stamps).
+`controller_node` (+ `controller_config`, `plan_request`, `stream`, `stream_link`,
+`stream_process`, `cdr_stream`), `recorder_node` (+ `recorder_config`), `plant_node`, `taken`
+(the take thread they share), `plan_client` (the plan_trajectory CLI), `parameters` (one
+ParamSpec style for every node), `robot_description` (URDF files, package://, xacro),
+`messages` (types, stamps, `RawTopics`), `node_main` (the shared main).
 """
