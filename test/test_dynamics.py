@@ -14,7 +14,7 @@ from primary_controller.core import dynamics as dyn
 from primary_controller.core import kinematics as kin
 from primary_controller.core import paper_2dof
 from primary_controller.core.fast import dynamics as fast_dyn
-from primary_controller.core.inverse_geometry import joint_motion
+from primary_controller.core.joint_motion import joint_motion
 from primary_controller.core.trajectory import straight_line
 
 MODELS = all_models()

@@ -11,6 +11,7 @@ import pytest
 
 from chains import paper_model, planar_chain, random_states, six_r_chain
 from primary_controller.core import inverse_geometry as ig
+from primary_controller.core import joint_motion as motion
 from primary_controller.core import kinematics as kin
 from primary_controller.core import paper_2dof
 from primary_controller.core.paper_2dof import PAPER
@@ -135,7 +136,7 @@ def test_paper_joint_motion_equals_closed_form():
     """joint_motion on straight_line = joint_motion_2r (closed form) for q, q', q''."""
     model = paper_model()
     path = straight_line([0.5, 0.3, 0.0], [0.5, 0.5, 0.0], 1.15, 1000.0)
-    q, dq, ddq = ig.joint_motion(model, path, paper_2dof.PAPER_INITIAL_Q)
+    q, dq, ddq = motion.joint_motion(model, path, paper_2dof.PAPER_INITIAL_Q)
     _, q_c, dq_c, ddq_c, _ = paper_2dof.paper_case()
     np.testing.assert_allclose(q, q_c, rtol=0, atol=1e-9)
     np.testing.assert_allclose(dq, dq_c, rtol=0, atol=1e-9)
@@ -148,7 +149,7 @@ def test_joint_motion_stays_on_the_branch_of_q0():
     start, goal = (0.5, 0.3), (0.5, 0.5)
     q0 = np.array(paper_2dof.inverse_geometry_2r(*start, PAPER.l1, PAPER.l2, -1))
     path = straight_line([*start, 0.0], [*goal, 0.0], 1.15, 1000.0)
-    q, dq, ddq = ig.joint_motion(model, path, q0)
+    q, dq, ddq = motion.joint_motion(model, path, q0)
     _, q_c, dq_c, ddq_c, _ = paper_2dof.paper_case(elbow=-1)
     np.testing.assert_allclose(q, q_c, rtol=0, atol=1e-9)
     np.testing.assert_allclose(ddq, ddq_c, rtol=0, atol=1e-8)
@@ -186,7 +187,7 @@ def test_six_joint_pose_path_rates_are_derivatives_of_q():
     R_f = T0[:3, :3] @ kin.rotation_about_axis(np.array([0.0, 0.6, 0.8]), 0.4)[None][0]
     rate = 1000.0
     path = straight_line(T0[:3, 3], T0[:3, 3] + [0.05, -0.04, 0.03], 1.0, rate, T0[:3, :3], R_f)
-    q, dq, ddq = ig.joint_motion(model, path, q0)
+    q, dq, ddq = motion.joint_motion(model, path, q0)
     T = kin.tip_frame(model, q)
     assert np.max(np.linalg.norm(T[:, :3, 3] - path.x, axis=1)) <= 1e-11
     rot = rotation_log(T[:, :3, :3] @ np.swapaxes(path.R, 1, 2))
@@ -209,7 +210,7 @@ def redundant_motion():
     goal = x0 + np.array([0.12, -0.18, 0.0])
     rate = 1000.0
     path = straight_line(x0, goal, 1.0, rate)
-    q, dq, ddq = ig.joint_motion(model, path, q0)
+    q, dq, ddq = motion.joint_motion(model, path, q0)
     return model, path, q, dq, ddq, 1.0 / rate
 
 
@@ -274,7 +275,7 @@ def test_minimum_norm_path_equals_an_rk4_integration(name):
     grid = dataclasses.replace(
         line, g=s_grid, x=line.x[0] + s_grid[:, None] * d,
         R=rotation_exp(s_grid[:, None] * phi) @ line.R[0])
-    q = ig.minimum_norm_path(model, grid, q0)
+    q = motion.minimum_norm_path(model, grid, q0)
     ref = _rk4_minimum_norm(model, q0, line.displacement, 400)
     np.testing.assert_allclose(q, ref, rtol=0, atol=1e-10)
     assert np.max(np.abs(ref[-1] - ref[0])) > 0.05
@@ -307,7 +308,7 @@ def test_joint_rates_non_redundant_has_no_null_space_term():
     rng = np.random.default_rng(49)
     xd, xdd = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
     xd[:, 2] = xdd[:, 2] = 0.0
-    dq, ddq = ig.joint_rates(model, q, xd, xdd)
+    dq, ddq = motion.joint_rates(model, q, xd, xdd)
     J = kin.geometric_jacobian(model, q)[:, :2]
     np.testing.assert_allclose(np.einsum('nij,nj->ni', J, dq), xd[:, :2], atol=1e-12)
     Jd = kin.geometric_jacobian_dot(model, q, dq)[:, :2]

@@ -17,6 +17,7 @@ import pytest
 from chains import all_models, paper_model, random_states, six_r_chain
 from primary_controller.core import dynamics as dyn
 from primary_controller.core import inverse_geometry as ig
+from primary_controller.core import joint_motion as motion
 from primary_controller.core import kinematics as kin
 from primary_controller.core.fast import dynamics as fast_dyn
 from primary_controller.core.fast import kinematics as fast_kin
@@ -190,8 +191,8 @@ def test_joint_rates_equal_the_pseudo_inverse_formulation(name):
     xd, xdd = rng.normal(size=(40, m)), rng.normal(size=(40, m))
     J = ig.task_jacobian(model, q)
     xd = np.einsum('nij,nj->ni', J, rng.normal(size=(40, model.n)))   # feasible rates
-    dq, ddq = ig.joint_rates(model, q, xd, xdd)
-    dq_ref, ddq_ref = ig._joint_rates_pinv(model, q, xd, xdd)
+    dq, ddq = motion.joint_rates(model, q, xd, xdd)
+    dq_ref, ddq_ref = motion._joint_rates_pinv(model, q, xd, xdd)
     rank = ig.structural_rank(model)
     if rank < min(m, model.n):                # rank-deficient task: pinv throughout
         np.testing.assert_array_equal(dq, dq_ref)

@@ -11,8 +11,8 @@ import numpy as np
 from .dynamics import TorqueTerms
 from .errors import PlanRejected, Unreachable
 from .fast.dynamics import generalized_forces, generalized_forces_Q
-from .inverse_geometry import (inverse_geometry, joint_motion, singular_values, structural_rank,
-                               task_jacobian)
+from .inverse_geometry import inverse_geometry, singular_values, structural_rank, task_jacobian
+from .joint_motion import joint_motion
 from .kinematics import tip_frame
 from .trajectory import rotation_log, sample_count, sample_times, straight_line
 
