@@ -10,274 +10,18 @@ as Pinocchio's `buildReducedModel` does; bodies beyond the tip fold into the tip
 fixed to the base, and joints above it, do not move with the chain and are left out (floating
 or planar joints above the base are ignored with a note: the base is fixed).
 
-Parsed with the standard library's ElementTree: the PyPI `urdf-parser-py` (0.0.4) lags the ROS 2
-release line by years, accepts negative masses and non-physical inertias without a word, and its
-errors carry no value; here every rejection names the element and the value. The URDF elements
-read are those of the ROS URDF spec (wiki.ros.org/urdf/XML): joint origin/axis/type/limit/mimic
-and link inertial origin/mass/inertia. Pure numpy + stdlib.
-
-The readers of those elements (`read_tree`, `chain_path`, `origin_transform`, `joint_motion`,
-`link_inertial`) are public: `sim.plant` rewrites the same URDF with them.
+The URDF is read by `urdf_reader` (one reader per element, also used by `sim.plant`). Pure numpy
++ stdlib.
 """
-from dataclasses import dataclass, field
-import xml.etree.ElementTree as ET
-
 import numpy as np
 
 from .errors import ModelError
+from .inertial import Inertial
 from .joint_limits import joint_limit_overrides
-from .kinematics import homogeneous, rotation_about_axis, rpy_matrix
-from .model import ChainModel, check_inertia, FoldedBody, LockedJoint
-
-MOVING_TYPES = {'revolute': 0.0, 'continuous': 0.0, 'prismatic': 1.0}    # type -> sigma
-KNOWN_TYPES = set(MOVING_TYPES) | {'fixed', 'floating', 'planar'}
-
-
-def _floats(element, attr, count, default, where):
-    """Return the `count` numbers (count,) of a space-separated attribute, default if absent."""
-    text = element.get(attr) if element is not None else None
-    if text is None:
-        return np.array(default, dtype=float)
-    try:
-        values = np.array([float(v) for v in text.split()], dtype=float)
-    except ValueError:
-        raise ModelError(f'{attr}="{text}" is not {count} numbers', element=where) from None
-    if values.size != count or not np.all(np.isfinite(values)):
-        raise ModelError(f'{attr}="{text}" must be {count} finite numbers', element=where)
-    return values
-
-
-def origin_transform(element, where=None):
-    """
-    Return the transform (4, 4) of an element's <origin> xyz (m), rpy (rad); identity if absent.
-
-    where: the element in error messages (default "joint 'NAME'", from its tag and name).
-    """
-    if where is None:
-        where = f'{element.tag} {element.get("name")!r}'
-    origin = element.find('origin')
-    xyz = _floats(origin, 'xyz', 3, [0.0, 0.0, 0.0], f'{where} <origin>')
-    rpy = _floats(origin, 'rpy', 3, [0.0, 0.0, 0.0], f'{where} <origin>')
-    return homogeneous(rpy_matrix(rpy), xyz)
-
-
-def _scalar(element, attr, where, required=True, default=None):
-    """Return the finite number of an attribute, default (or an error if required) if absent."""
-    text = element.get(attr) if element is not None else None
-    if text is None:
-        if required:
-            raise ModelError(f'attribute {attr} is missing', element=where)
-        return default
-    try:
-        value = float(text)
-    except ValueError:
-        raise ModelError(f'{attr}="{text}" is not a number', element=where) from None
-    if not np.isfinite(value):
-        raise ModelError(f'{attr}="{text}" is not a finite number', element=where)
-    return value
-
-
-@dataclass(frozen=True, eq=False)
-class Inertial:
-    """A rigid body in some frame: mass kg, com (3,) m, inertia (3, 3) kg m^2 about the com."""
-
-    mass: float = 0.0
-    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-
-    def __post_init__(self):
-        object.__setattr__(self, 'mass', float(self.mass))
-        object.__setattr__(self, 'com', np.asarray(self.com, dtype=float))
-        object.__setattr__(self, 'inertia', np.asarray(self.inertia, dtype=float))
-
-    def moved(self, T):
-        """Return this body expressed in the frame where T (4, 4) places its frame."""
-        R = T[:3, :3]
-        return Inertial(self.mass, R @ self.com + T[:3, 3], R @ self.inertia @ R.T)
-
-    def plus(self, other):
-        """Return the composite of two bodies in one frame (parallel-axis theorem)."""
-        m = self.mass + other.mass
-        if m == 0.0:
-            # Massless bodies can still carry rotational inertia (PUMA 560 link 1: m = 0,
-            # I_yy = 0.35): no centre of mass, no parallel-axis term, the tensors add.
-            return Inertial(0.0, (0.0, 0.0, 0.0), self.inertia + other.inertia)
-        c = (self.mass * self.com + other.mass * other.com) / m
-        inertia = np.zeros((3, 3))
-        for body in (self, other):
-            d = body.com - c
-            inertia += body.inertia + body.mass * (d @ d * np.eye(3) - np.outer(d, d))
-        return Inertial(m, c, inertia)
-
-
-def link_inertial(link, notes=None):
-    """
-    Return the `Inertial` of a URDF <link> in the link frame (mass 0 when it has none).
-
-    Checked (mass >= 0, inertia positive semi-definite); notes (a list) receives the remarks
-    of `model.check_inertia`, or they are dropped when it is None.
-    """
-    name = link.get('name')
-    inertial = link.find('inertial')
-    if inertial is None:
-        return Inertial()
-    where = f'link {name!r} <inertial>'
-    mass_el = inertial.find('mass')
-    if mass_el is None:
-        raise ModelError('<mass> is missing', element=where)
-    mass = _scalar(mass_el, 'value', f'{where} <mass>')
-    if not np.isfinite(mass) or mass < 0.0:
-        raise ModelError(f'value must be >= 0, got {mass}', element=f'{where} <mass>')
-    inertia_el = inertial.find('inertia')
-    if inertia_el is None:
-        raise ModelError('<inertia> is missing', element=where)
-    v = {k: _scalar(inertia_el, k, f'{where} <inertia>')
-         for k in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')}
-    inertia = np.array([[v['ixx'], v['ixy'], v['ixz']],
-                        [v['ixy'], v['iyy'], v['iyz']],
-                        [v['ixz'], v['iyz'], v['izz']]])
-    # Positive semi-definite is enough: a point mass (zero tensor) or a thin rod (one zero
-    # principal moment) is physical; whether A(q) is definite is checked on the whole chain.
-    remarks = check_inertia(f'{where} <inertia>', inertia)
-    if notes is not None:
-        notes.extend(remarks)
-    T = origin_transform(inertial, where)
-    return Inertial(mass, T[:3, 3], T[:3, :3] @ inertia @ T[:3, :3].T)
-
-
-def parse_urdf(text):
-    """Return (robot name, links {name: element}, joints [(element)]) of a URDF string."""
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise ModelError(f'robot_description: not well-formed XML ({exc})') from None
-    if root.tag != 'robot':
-        raise ModelError(f'robot_description: root element must be <robot>, got <{root.tag}>')
-    links = {}
-    for link in root.findall('link'):
-        name = link.get('name')
-        if not name:
-            raise ModelError('<link> without a name attribute')
-        if name in links:
-            raise ModelError(f'link {name!r}: defined twice')
-        links[name] = link
-    joints = root.findall('joint')
-    names = set()
-    for joint in joints:
-        name = joint.get('name')
-        if not name:
-            raise ModelError('<joint> without a name attribute')
-        if name in names:
-            raise ModelError(f'joint {name!r}: defined twice')
-        names.add(name)
-        jtype = joint.get('type')
-        if jtype not in KNOWN_TYPES:
-            raise ModelError(f'joint {name!r}: unknown type {jtype!r} (URDF types: '
-                             f'{", ".join(sorted(KNOWN_TYPES))})')
-        for tag in ('parent', 'child'):
-            el = joint.find(tag)
-            if el is None or not el.get('link'):
-                raise ModelError(f'joint {name!r}: <{tag} link="..."/> is missing')
-            if el.get('link') not in links:
-                raise ModelError(f'joint {name!r}: {tag} link {el.get("link")!r} is not defined')
-    return root.get('name', ''), links, joints
-
-
-def parent_link(joint):
-    """Return the name of a <joint>'s parent link."""
-    return joint.find('parent').get('link')
-
-
-def child_link(joint):
-    """Return the name of a <joint>'s child link."""
-    return joint.find('child').get('link')
-
-
-@dataclass(frozen=True)
-class LinkTree:
-    """The link tree of a URDF: parent joint of each link, child joints of each link."""
-
-    links: dict           # name -> element, document order
-    joints: dict          # name -> element, document order
-    parent_joint: dict    # link -> joint element
-    children: dict        # link -> [joint elements]
-
-
-def read_tree(urdf_text):
-    """Return (robot name, `LinkTree`) of a URDF string; no link has two parents, no loops."""
-    robot, links, joints = parse_urdf(urdf_text)
-    parent_joint = {}
-    children = {}
-    for joint in joints:
-        child = child_link(joint)
-        if child in parent_joint:
-            raise ModelError(f'link {child!r}: child of two joints '
-                             f'({parent_joint[child].get("name")!r}, {joint.get("name")!r})')
-        parent_joint[child] = joint
-        children.setdefault(parent_link(joint), []).append(joint)
-    _check_loops(links, parent_joint)
-    return robot, LinkTree(links, {j.get('name'): j for j in joints}, parent_joint, children)
-
-
-def _check_loops(links, parent_joint):
-    """Raise ModelError naming the joints of a kinematic loop, if any."""
-    # Following parents from any link must end at a root.
-    done = set()
-    for start in links:
-        path, link = [], start
-        while link not in done:
-            joint = parent_joint.get(link)
-            if joint is None:
-                break
-            if joint in path:
-                loop = path[path.index(joint):]
-                raise ModelError('the URDF has a kinematic loop through joints '
-                                 + ' -> '.join(repr(j.get('name')) for j in reversed(loop)))
-            path.append(joint)
-            link = parent_link(joint)
-        done.update(child_link(j) for j in path)
-        done.add(start)
-
-
-def chain_path(tree, base_link, tip_link):
-    """Return the joint elements from base_link to tip_link, in order (fixed ones included)."""
-    links = tree.links
-    if base_link not in links:
-        raise ModelError(f'link {base_link!r} is not in the URDF (links: '
-                         f'{", ".join(sorted(links))})', 'base_link')
-    if tip_link not in links:
-        raise ModelError(f'link {tip_link!r} is not in the URDF (links: '
-                         f'{", ".join(sorted(links))})', 'tip_link')
-    path = []
-    link = tip_link
-    while link != base_link:
-        joint = tree.parent_joint.get(link)
-        if joint is None:
-            raise ModelError(f'link {tip_link!r} is not a descendant of base_link '
-                             f'{base_link!r}', 'tip_link')
-        path.append(joint)
-        link = parent_link(joint)
-    return path[::-1]
-
-
-def _axis(joint):
-    """Return the unit axis (3,) of a joint's <axis> (default x)."""
-    name = joint.get('name')
-    axis = _floats(joint.find('axis'), 'xyz', 3, [1.0, 0.0, 0.0], f'joint {name!r} <axis>')
-    norm = np.linalg.norm(axis)
-    if not norm > 1e-12:
-        raise ModelError(f'joint {name!r} <axis>: xyz must be non-zero, got {axis.tolist()}')
-    return axis / norm
-
-
-def joint_motion(joint, value):
-    """Return the transform (4, 4) of a moving joint at value, rad or m (after its origin)."""
-    T = np.eye(4)
-    if joint.get('type') == 'prismatic':
-        T[:3, 3] = value * _axis(joint)
-    else:
-        T[:3, :3] = rotation_about_axis(_axis(joint), np.array([value]))[0]
-    return T
+from .model import ChainModel, FoldedBody, LockedJoint
+from .urdf_reader import (chain_path, child_link, joint_axis, joint_mimic, joint_motion,
+                          link_inertial, MOVING_TYPES, moving_names, origin_transform,
+                          parent_link, read_number, read_tree)
 
 
 def _urdf_limits(joint, notes_zero):
@@ -293,13 +37,13 @@ def _urdf_limits(joint, notes_zero):
     where = f'joint {name!r} <limit>'
     if limit is None and jtype in ('revolute', 'prismatic'):
         raise ModelError(f'joint {name!r} ({jtype}): <limit> is required by URDF')
-    effort = _scalar(limit, 'effort', where, required=limit is not None, default=np.inf)
-    velocity = _scalar(limit, 'velocity', where, required=limit is not None, default=np.inf)
+    effort = read_number(limit, 'effort', where, required=limit is not None, default=np.inf)
+    velocity = read_number(limit, 'velocity', where, required=limit is not None, default=np.inf)
     if jtype == 'continuous':
         lower, upper = -np.inf, np.inf
     else:
-        lower = _scalar(limit, 'lower', where, required=False, default=0.0)
-        upper = _scalar(limit, 'upper', where, required=False, default=0.0)
+        lower = read_number(limit, 'lower', where, required=False, default=0.0)
+        upper = read_number(limit, 'upper', where, required=False, default=0.0)
     values = {'effort': effort, 'velocity': velocity}
     for key, value in values.items():
         if value < 0.0:
@@ -349,28 +93,6 @@ def _limits_with_override(joint, urdf_limits, override):
     return _apply_override(urdf_limits, override)
 
 
-def _mimic(joint, tree):
-    """Return (leader name, multiplier, offset) of a <mimic> joint, or None."""
-    mimic = joint.find('mimic')
-    if mimic is None:
-        return None
-    name = joint.get('name')
-    where = f'joint {name!r} <mimic>'
-    leader = mimic.get('joint')
-    if not leader or leader not in tree.joints:
-        raise ModelError(f'joint={leader!r} is not a joint of the URDF', element=where)
-    if tree.joints[leader].get('type') not in MOVING_TYPES:
-        raise ModelError(f'joint={leader!r} is a {tree.joints[leader].get("type")} joint, not a '
-                         'moving one', element=where)
-    return (leader, _scalar(mimic, 'multiplier', where, False, 1.0),
-            _scalar(mimic, 'offset', where, False, 0.0))
-
-
-def _moving_names(tree):
-    """Return the names of the URDF's moving joints, document order."""
-    return [j for j in tree.joints if tree.joints[j].get('type') in MOVING_TYPES]
-
-
 class _Locks:
     """Locked positions of the off-chain joints, resolved on demand (mimic joints included)."""
 
@@ -393,7 +115,7 @@ class _Locks:
         if name in self.values:
             return self.values[name]
         joint = self.tree.joints[name]
-        mimic = _mimic(joint, self.tree)
+        mimic = joint_mimic(joint, self.tree)
         if mimic is not None:
             leader, multiplier, offset = mimic
             if leader in self.chain_joints:
@@ -423,7 +145,7 @@ class _Locks:
             where = f'locked_joint_positions.{name}'
             if name not in tree.joints:
                 raise ModelError(f'{name!r} is not a joint of the URDF (moving joints: '
-                                 f'{", ".join(_moving_names(tree))})', where)
+                                 f'{", ".join(moving_names(tree))})', where)
             if name in self.chain_joints:
                 raise ModelError(f'joint {name!r} is on the chain {base_link!r} -> {tip_link!r}: '
                                  'it moves with the plan and is not locked (see '
@@ -471,14 +193,13 @@ def _fold(tree, start, stop_joint, locks, on_path, notes):
     return body, folded
 
 
-# ------------------------------------------------------------------ the steps of load_chain
 def _limit_overrides(tree, joint_limits):
     """Return {joint name: `LimitOverride`} of joint_limits; each must name a moving joint."""
     overrides = joint_limit_overrides(joint_limits)
     for name in overrides:
         if name not in tree.joints or tree.joints[name].get('type') not in MOVING_TYPES:
             raise ModelError(f'{name!r} is not a moving joint of the URDF (moving joints: '
-                             f'{", ".join(_moving_names(tree))})', f'joint_limits.{name}')
+                             f'{", ".join(moving_names(tree))})', f'joint_limits.{name}')
     return overrides
 
 
@@ -534,7 +255,7 @@ def _chain_joints(path, overrides, notes):
             pending = pending @ T
             continue
         origins.append(pending @ T)
-        axes.append(_axis(joint))
+        axes.append(joint_axis(joint))
         sigma.append(MOVING_TYPES[joint.get('type')])
         urdf_limits = _urdf_limits(joint, zero_limits)
         limits.append(_limits_with_override(joint, urdf_limits, overrides.get(name)))

@@ -36,8 +36,9 @@ import numpy as np
 
 from ..core.kinematics import homogeneous, matrix_rpy
 from ..core.trajectory import quaternion_matrix
-from ..core.urdf import (chain_path, child_link, joint_motion, link_inertial, load_chain,
-                         MOVING_TYPES, origin_transform, read_tree)
+from ..core.urdf import load_chain
+from ..core.urdf_reader import (chain_path, child_link, joint_motion, link_inertial, MOVING_TYPES,
+                                origin_transform, read_tree)
 
 CHAIN_JOINT_CHILDREN = ('parent', 'child', 'origin', 'axis', 'dynamics')   # no <limit>
 INTEGRATORS = {'RK4': mujoco.mjtIntegrator.mjINT_RK4,
