@@ -17,80 +17,12 @@ import numpy as np
 
 from .errors import ModelError
 from .inertial import Inertial
-from .joint_limits import joint_limit_overrides
 from .model import ChainModel, FoldedBody, LockedJoint
+from .urdf_limits import (apply_override, limit_overrides, limits_with_override,
+                          off_chain_limits, read_limits)
 from .urdf_reader import (chain_path, child_link, joint_axis, joint_mimic, joint_motion,
-                          link_inertial, MOVING_TYPES, moving_names, origin_transform,
-                          parent_link, read_number, read_tree)
-
-
-def _urdf_limits(joint, notes_zero):
-    """
-    Return (lower, upper, velocity, effort) from <limit>.
-
-    effort="0" / velocity="0" (what CAD exporters write) mean "not given": inf, and the joint name
-    goes to notes_zero[key].
-    """
-    name = joint.get('name')
-    jtype = joint.get('type')
-    limit = joint.find('limit')
-    where = f'joint {name!r} <limit>'
-    if limit is None and jtype in ('revolute', 'prismatic'):
-        raise ModelError(f'joint {name!r} ({jtype}): <limit> is required by URDF')
-    effort = read_number(limit, 'effort', where, required=limit is not None, default=np.inf)
-    velocity = read_number(limit, 'velocity', where, required=limit is not None, default=np.inf)
-    if jtype == 'continuous':
-        lower, upper = -np.inf, np.inf
-    else:
-        lower = read_number(limit, 'lower', where, required=False, default=0.0)
-        upper = read_number(limit, 'upper', where, required=False, default=0.0)
-    values = {'effort': effort, 'velocity': velocity}
-    for key, value in values.items():
-        if value < 0.0:
-            raise ModelError(f'{key} must be >= 0 (0: not given), got {value}', element=where)
-        if value == 0.0:
-            notes_zero[key].append(name)
-            values[key] = np.inf
-    if lower > upper:
-        raise ModelError(f'lower={lower} > upper={upper}', element=where)
-    return lower, upper, values['velocity'], values['effort']
-
-
-def _urdf_limits_quiet(joint):
-    """Return the URDF limits of an off-chain joint (none when it has no <limit>)."""
-    if joint.find('limit') is None:
-        if joint.get('type') == 'prismatic' or joint.get('type') == 'revolute':
-            return -np.inf, np.inf, np.inf, np.inf
-    return _urdf_limits(joint, {'effort': [], 'velocity': []})
-
-
-def _apply_override(limits, override):
-    """Return (lower, upper, velocity, effort) with a `LimitOverride` (or None) applied."""
-    lower, upper, velocity, effort = limits
-    if override is None:
-        return limits
-    if override.position is not None:
-        lower, upper = override.position
-    if override.velocity is not None:
-        velocity = override.velocity
-    if override.effort is not None:
-        effort = override.effort
-    return lower, upper, velocity, effort
-
-
-def _limits_with_override(joint, urdf_limits, override):
-    """
-    Return the chain joint's limits with its joint_limits override applied.
-
-    Rejects a "keep the URDF's" flag where the URDF gives no limit.
-    """
-    name = joint.get('name')
-    if override is not None:
-        for key, index in (('velocity', 2), ('effort', 3)):
-            if getattr(override, f'keep_{key}') and not np.isfinite(urdf_limits[index]):
-                raise ModelError(f'has_{key}_limits is true but max_{key} is not given and the '
-                                 f'URDF gives none', f'joint_limits.{name}')
-    return _apply_override(urdf_limits, override)
+                          link_inertial, MOVING_TYPES, moving_names, origin_transform, parent_link,
+                          read_tree)
 
 
 class _Locks:
@@ -106,8 +38,8 @@ class _Locks:
 
     def limits(self, joint):
         """Return (lower, upper) of an off-chain joint, rad or m, overrides applied."""
-        lower, upper, _, _ = _apply_override(_urdf_limits_quiet(joint),
-                                             self.overrides.get(joint.get('name')))
+        lower, upper, _, _ = apply_override(off_chain_limits(joint),
+                                            self.overrides.get(joint.get('name')))
         return lower, upper
 
     def value(self, name, depth=0):
@@ -193,16 +125,6 @@ def _fold(tree, start, stop_joint, locks, on_path, notes):
     return body, folded
 
 
-def _limit_overrides(tree, joint_limits):
-    """Return {joint name: `LimitOverride`} of joint_limits; each must name a moving joint."""
-    overrides = joint_limit_overrides(joint_limits)
-    for name in overrides:
-        if name not in tree.joints or tree.joints[name].get('type') not in MOVING_TYPES:
-            raise ModelError(f'{name!r} is not a moving joint of the URDF (moving joints: '
-                             f'{", ".join(moving_names(tree))})', f'joint_limits.{name}')
-    return overrides
-
-
 def _moving_joints(tree, path, base_link, tip_link, notes):
     """Return the moving joints of the chain path; the path must be a serial chain."""
     for joint in path:
@@ -257,8 +179,8 @@ def _chain_joints(path, overrides, notes):
         origins.append(pending @ T)
         axes.append(joint_axis(joint))
         sigma.append(MOVING_TYPES[joint.get('type')])
-        urdf_limits = _urdf_limits(joint, zero_limits)
-        limits.append(_limits_with_override(joint, urdf_limits, overrides.get(name)))
+        urdf_limits = read_limits(joint, zero_limits)
+        limits.append(limits_with_override(joint, urdf_limits, overrides.get(name)))
         pending = np.eye(4)
     unset = []
     for key, names in zero_limits.items():
@@ -326,7 +248,7 @@ def load_chain(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.0
     (`joint_limits.joint_limit_overrides`).
     """
     robot, tree = read_tree(urdf_text)
-    overrides = _limit_overrides(tree, joint_limits)
+    overrides = limit_overrides(tree, joint_limits)
     path = chain_path(tree, base_link, tip_link)
     notes = []
     moving = _moving_joints(tree, path, base_link, tip_link, notes)

@@ -11,8 +11,8 @@ and link inertial origin/mass/inertia. Pure numpy + stdlib.
 with two parents, no kinematic loop); `chain_path` is the path base_link -> tip_link. One reader
 per element: `origin_transform` (<origin> xyz, rpy), `joint_axis` (<axis>), `joint_motion` (the
 transform of a moving joint at a value), `joint_mimic` (<mimic>), `link_inertial` (<inertial>,
-checked, as an `Inertial`). Public: `urdf.load_chain` builds the model with them, and
-`sim.plant` rewrites the same URDF with them.
+checked, as an `Inertial`); <limit> is `urdf_limits`'s. Public: `urdf.load_chain` builds the model
+with them, and `sim.plant` rewrites the same URDF with them.
 """
 from dataclasses import dataclass
 import xml.etree.ElementTree as ET
