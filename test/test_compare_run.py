@@ -9,7 +9,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from chains import planar_chain
-from primary_controller.review import compare_run
+from primary_controller.review import compare_run, run_file
 from primary_controller.review.comparison import compare, RecordedRun, reference, verdict
 from primary_controller.core.planner import plan_line, tip_pose
 
@@ -168,7 +168,7 @@ def test_a_run_marked_incomplete_by_the_recorder_says_so_first(demo, tmp_path, c
     assert out[-1].startswith('PASS')               # the recorded part still compares
     report = json.loads((tmp_path / 'r.json').read_text())
     assert report['complete'] is False and report['incomplete'].startswith('1151 of 2000')
-    assert compare_run.recorder_custom_data(mcap_file)['primary_controller.run'] == 'complete'
+    assert run_file.recorder_custom_data(mcap_file)['primary_controller.run'] == 'complete'
 
 
 def with_earlier_plan(src, dst, shift_s=10.0):
@@ -252,7 +252,7 @@ def test_the_run_file_is_opened_once(demo, tmp_path, monkeypatch, capsys):
         opened.append(str(file))
         return real_open(file, *args, **kwargs)
 
-    monkeypatch.setattr(compare_run, 'open', counting_open, raising=False)
+    monkeypatch.setattr(run_file, 'open', counting_open, raising=False)
     assert compare_run.main([str(mcap_file), '--json', str(tmp_path / 'r.json')]) == 0
     assert opened.count(str(mcap_file)) == 1, opened
 
@@ -277,7 +277,7 @@ def test_dynamics_are_decoded_once_by_joint_name(demo, tmp_path):
 
     swapped_file = tmp_path / 'swapped.mcap'
     copy_mcap(mcap_file, swapped_file, rows_of)
-    run, swapped = compare_run.load_run(str(mcap_file)), compare_run.load_run(str(swapped_file))
+    run, swapped = run_file.load_run(str(mcap_file)), run_file.load_run(str(swapped_file))
     assert run.ddq.shape == (1151, 2) and run.terms.shape == (1151, 4, 2)
     np.testing.assert_array_equal(run.ddq, run.dynamics[:, 2])
     np.testing.assert_array_equal(run.terms, run.dynamics[:, 4:])
@@ -318,12 +318,12 @@ def test_robots_of_a_file_by_namespace():
     topics = {'/joint_states', '/primary_controller/planned_path', '/diagnostics',
               '/left/primary_controller/model_parameters', '/a/b/primary_controller/planned_path',
               '/left/primary_controller/planned_path', '/other/planned_path'}
-    assert compare_run.robot_namespaces(topics) == ['/', '/a/b', '/left']
-    assert compare_run.robot_namespaces({'/joint_states'}) == []
-    assert [compare_run.normalize_namespace(n) for n in ('left', '/left/', '/', '', 'a/b')] == [
+    assert run_file.robot_namespaces(topics) == ['/', '/a/b', '/left']
+    assert run_file.robot_namespaces({'/joint_states'}) == []
+    assert [run_file.normalize_namespace(n) for n in ('left', '/left/', '/', '', 'a/b')] == [
         '/left', '/left', '/', '/', '/a/b']
-    assert compare_run.robot_topics('/left')['/joint_states'] == '/left/joint_states'
-    assert compare_run.robot_topics('/') == {t: t for t in compare_run.robot_topics('/')}
+    assert run_file.robot_topics('/left')['/joint_states'] == '/left/joint_states'
+    assert run_file.robot_topics('/') == {t: t for t in run_file.robot_topics('/')}
 
 
 def test_readme_figures_show_the_current_model():

@@ -1,0 +1,342 @@
+"""
+A recorded run file read into a `RecordedRun`, and the plant's samples into `Tracking`.
+
+`RunFile` opens the file once (one MCAP reader: its channels, the recorder's custom_data from
+the metadata.yaml next to it or the file's rosbag2 record, the messages with CRCs checked). The
+robots of a file are found by namespace (NS/primary_controller/...) and one is chosen.
+`load_run` reads the run of a plan: the recorded robot description and model parameters, the
+plan, the joint_states and ~/dynamics samples within it (a plan received after its end with
+none of its samples in the file is a latched copy, not a run: the recorder's rule).
+`load_tracking` matches the plant's samples with it. A file lacking what a run needs raises
+`RunFileError`, a robot not chosen `RobotChoiceError` (one line each); compare_run, the
+command, prints them.
+"""
+from pathlib import Path
+
+import numpy as np
+import yaml
+from mcap.reader import make_reader
+from mcap.records import Channel
+from mcap.stream_reader import StreamReader
+from rclpy.serialization import deserialize_message
+
+from ..core.errors import ModelError
+from ..recording.model_parameters import read_model_parameters
+from ..ros.messages import message_class, stamp_ns
+from .arrays import (header_stamps, in_window, joint_columns, JointNamesError, path_arrays,
+                     tracking_input)
+from .comparison import RecordedRun
+from .tracking import tracking
+
+JOINT_STATES = '/joint_states'                 # as in the root namespace; see robot_topics
+DYNAMICS = '/primary_controller/dynamics'
+PLAN = '/primary_controller/planned_path'
+MODEL_PARAMETERS = '/primary_controller/model_parameters'
+DESCRIPTION = '/robot_description'
+PLANT_JOINT_STATES = '/plant/joint_states'     # plant_node's outputs (node plant)
+PLANT_TIP = '/plant/tip_pose'
+# the rows of RecordedRun.dynamics, per joint (and compare_run's CSV columns of each joint)
+DYNAMICS_FIELDS = ('q', 'dq', 'ddq', 'Q', 'inertial', 'coriolis', 'centrifugal', 'gravity')
+
+
+class RunFileError(ValueError):
+    """The file is not a usable run file; the message says what is missing."""
+
+
+class RobotChoiceError(ValueError):
+    """The file holds several robots and none was chosen, or not the one asked for."""
+
+
+def normalize_namespace(name):
+    """Return a namespace as /a/b ('/' for the root) from 'a/b', '/a/b/' or '/'."""
+    return '/' + name.strip('/')
+
+
+def robot_topics(namespace='/'):
+    """Return {root name: name in the namespace} of the topics a run of one robot holds."""
+    prefix = '' if namespace == '/' else namespace
+    return {t: prefix + t for t in (JOINT_STATES, DYNAMICS, PLAN, MODEL_PARAMETERS,
+                                    DESCRIPTION)}
+
+
+def plant_topics(namespace='/'):
+    """Return the names in the namespace of the plant's joint states and tip pose topics."""
+    prefix = '' if namespace == '/' else namespace
+    return [prefix + PLANT_JOINT_STATES, prefix + PLANT_TIP]
+
+
+def run_topics(namespace='/'):
+    """Return every topic compare_run reads of the robot in namespace (one pass over a file)."""
+    return list(robot_topics(namespace).values()) + plant_topics(namespace)
+
+
+class RunFile:
+    """
+    A run file opened once, one MCAP reader for its channels, metadata and messages.
+
+    A file that cannot be opened or is not MCAP still gives its channels (none) and the
+    recorder's custom_data (from the metadata.yaml next to it); `messages` raises the error.
+    """
+
+    def __init__(self, path):
+        self.path = path
+        self._file = self._reader = self._error = None
+        try:
+            self._file = open(path, 'rb')
+            self._reader = make_reader(self._file, validate_crcs=True)
+        except Exception as exc:  # noqa: B902 -- raised by messages(), where the read is said
+            self._error = exc
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self.close()
+
+    def close(self):
+        """Close the file."""
+        if self._file is not None:
+            self._file.close()
+
+    def topics(self):
+        """Return the topics of the file's channels (its summary, else a pass over its records)."""
+        if isinstance(self._error, OSError):
+            raise self._error
+        try:
+            summary = None if self._reader is None else self._reader.get_summary()
+        except Exception:  # noqa: B902 -- no footer or summary (a cut file): read the records
+            summary = None
+        if summary is not None:
+            return {channel.topic for channel in summary.channels.values()}
+        self._file.seek(0)
+        topics = set()
+        try:
+            for record in StreamReader(self._file).records:
+                if isinstance(record, Channel):
+                    topics.add(record.topic)
+        except Exception:  # noqa: B902 -- a damaged tail: what was read so far
+            pass
+        return topics
+
+    def custom_data(self):
+        """
+        Return the custom_data the recorder wrote for the file ({} if none).
+
+        From the metadata.yaml next to the file if it names the file, else from the file's
+        rosbag2 metadata record (a recovered file has neither: {}).
+        """
+        path = Path(self.path)
+        try:
+            meta = yaml.safe_load((path.parent / 'metadata.yaml').read_text(encoding='utf-8'))
+            info = meta['rosbag2_bagfile_information']
+            if path.name in (info.get('relative_file_paths') or []):
+                return dict(info.get('custom_data') or {})
+        except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+            pass
+        try:
+            for record in self._reader.iter_metadata():
+                if record.name == 'rosbag2':
+                    info = yaml.safe_load(record.metadata.get('serialized_metadata', ''))
+                    return dict(info.get('custom_data') or {})
+        except Exception:  # noqa: B902 -- no readable record (or no reader): the data will tell
+            pass
+        return {}
+
+    def messages(self, topics):
+        """Return {topic: [(log_time_ns, msg)]} of the wanted topics, CRCs checked."""
+        if self._error is not None:
+            raise self._error
+        out = {t: [] for t in topics}
+        classes = {}
+        for schema, channel, message in self._reader.iter_messages(topics=list(topics)):
+            cls = classes.get(schema.name)
+            if cls is None:
+                cls = classes[schema.name] = message_class(schema.name)
+            out[channel.topic].append((message.log_time, deserialize_message(message.data, cls)))
+        return out
+
+
+def channel_topics(path):
+    """Return the topics of a file's channels (its summary, else a pass over its records)."""
+    with RunFile(path) as run_file:
+        return run_file.topics()
+
+
+def robot_namespaces(topics):
+    """Return the namespaces (sorted) of the robots in topics: NS/primary_controller/..."""
+    found = set()
+    for topic in topics:
+        for suffix in (PLAN, MODEL_PARAMETERS):
+            if topic.endswith(suffix):
+                found.add(normalize_namespace(topic[:-len(suffix)]))
+    return sorted(found)
+
+
+def choose_namespace(path, namespace=None, run_file=None):
+    """
+    Return the namespace of the robot to compare in a file.
+
+    namespace: the one asked for (None: the only robot of the file, or the root if the file
+    names none). Raises RobotChoiceError when the file holds several and none was asked for,
+    or not the one asked for; a file whose channels cannot be listed is left to load_run.
+    run_file: the file's `RunFile`, if open already.
+    """
+    asked = None if namespace is None else normalize_namespace(namespace)
+    try:
+        found = robot_namespaces(channel_topics(path) if run_file is None else run_file.topics())
+    except OSError:
+        found = []
+    if not found:
+        return asked or '/'
+    if asked is None:
+        if len(found) > 1:
+            raise RobotChoiceError(f'{path} holds {len(found)} robots, namespaces '
+                                   f'{", ".join(found)}: choose one with --namespace')
+        return found[0]
+    if asked not in found:
+        raise RobotChoiceError(f'{path}: no robot in namespace {asked} (the file holds '
+                               f'namespaces {", ".join(found)})')
+    return asked
+
+
+def read_messages(path, topics):
+    """Return {topic: [(log_time_ns, msg)]} of the wanted topics, CRCs checked."""
+    with RunFile(path) as run_file:
+        return run_file.messages(topics)
+
+
+def recorder_custom_data(path):
+    """Return the custom_data the recorder wrote for a run file ({} if none; `RunFile`)."""
+    with RunFile(path) as run_file:
+        return run_file.custom_data()
+
+
+def load_run(path, run_index=0, namespace='/', msgs=None):
+    """
+    Return the `RecordedRun` number run_index (0 = first plan) of the robot in namespace.
+
+    Plans received after their end with none of their samples in the file (latched copies of
+    earlier motions) are not counted.
+
+    msgs: `read_messages` of the file for at least robot_topics(namespace), if read already.
+    """
+    topics = robot_topics(namespace)
+    if msgs is None:
+        msgs = read_messages(path, list(topics.values()))
+    for topic in (DESCRIPTION, MODEL_PARAMETERS, PLAN, JOINT_STATES):
+        if not msgs[topics[topic]]:
+            raise RunFileError(f'{path}: no message on {topics[topic]}')
+    params, model = _recorded_model(path, msgs, topics)
+    joint_msgs = msgs[topics[JOINT_STATES]]
+    joint_stamps = header_stamps([m for _, m in joint_msgs])
+    t_ns, x, R = path_arrays(_plan_of_run(path, msgs[topics[PLAN]], joint_stamps,
+                                          run_index).poses)
+    in_plan = (joint_stamps >= t_ns[0]) & (joint_stamps <= t_ns[-1])
+    js = [pair for pair, inside in zip(joint_msgs, in_plan) if inside]
+    q, dq, Q = _joint_samples(path, [m for _, m in js], model)
+    dyn = in_window([m for _, m in msgs[topics[DYNAMICS]]], t_ns[0], t_ns[-1])
+    values = _dynamics_values(dyn, model)      # ~/dynamics decoded once: q'' and the terms too
+    return RecordedRun(
+        robot=model.name, model=model, rate_hz=params.rate_hz, plan_t_ns=t_ns, plan_x=x,
+        plan_R=R, stamps_ns=joint_stamps[in_plan],
+        receive_ns=np.array([log for log, _ in js], dtype=np.int64), q=q, dq=dq, Q=Q,
+        ddq=values[:, 2], terms=values[:, 4:], terms_stamps_ns=header_stamps(dyn),
+        dynamics=values, namespace=namespace)
+
+
+def _recorded_model(path, msgs, topics):
+    """Return (ModelParameters, ChainModel) of the last recorded parameters and description."""
+    model_topic = topics[MODEL_PARAMETERS]
+    try:
+        params = read_model_parameters(msgs[model_topic][-1][1].data)
+    except ValueError as exc:
+        raise RunFileError(f'{path}: {model_topic}: {exc}') from None
+    try:
+        model = params.chain(msgs[topics[DESCRIPTION]][-1][1].data)
+    except ModelError as exc:
+        raise RunFileError(f'{path}: the recorded robot description is invalid: {exc}') from None
+    return params, model
+
+
+def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
+    """Return the nav_msgs/Path of run run_index among (log_time ns, Path) plan_msgs."""
+    # A plan received after its last sample without any of its samples in the file (the latched
+    # plan of a motion over before the recording began) is not a run of it; one delivered late
+    # whose samples are in is (the recorder's rule, RunSplitter.new_run). joint_stamps (M,) ns.
+    plans, starts, over = [], set(), 0
+    for log_time, plan in plan_msgs:
+        if not plan.poses:
+            continue
+        t0, t1 = stamp_ns(plan.poses[0].header.stamp), stamp_ns(plan.poses[-1].header.stamp)
+        if t0 in starts:
+            continue
+        if t1 <= log_time and not np.any((joint_stamps >= t0) & (joint_stamps <= t1)):
+            over += 1
+            continue
+        plans.append(plan)
+        starts.add(t0)
+    if not 0 <= run_index < len(plans):
+        older = (f' (and {over} received after its end, none of its samples in the file: not '
+                 'a run)') if over else ''
+        raise RunFileError(f'{path}: run {run_index} requested, the file has {len(plans)} '
+                           f'plan(s){older}')
+    return plans[run_index]
+
+
+def _joint_samples(path, js, model):
+    """Return q, q', Q (M, n) of the M JointState messages js, columns in the chain's order."""
+    cols = joint_columns(js[0].name if js else model.joint_names, model.joint_names)
+    if cols is None:
+        raise RunFileError(f'{path}: the JointState names {list(js[0].name)} do not contain '
+                           f'the chain joints {list(model.joint_names)}')
+
+    def column(attr):
+        if not js:
+            return np.zeros((0, model.n))
+        return np.array([getattr(m, attr) for m in js])[:, cols]
+
+    return column('position'), column('velocity'), column('effort')
+
+
+def _dynamics_values(dyn, model):
+    """
+    Return (M', 8, n): q, q', q'', Q (points[0]) and the four terms (points[1..4].effort).
+
+    Columns in the chain's joint order (by the messages' joint_names); NaN where a message lacks
+    a field.
+    """
+    out = np.full((len(dyn), len(DYNAMICS_FIELDS), model.n), np.nan)
+    fields = [(0, 'positions'), (0, 'velocities'), (0, 'accelerations'), (0, 'effort'),
+              (1, 'effort'), (2, 'effort'), (3, 'effort'), (4, 'effort')]
+    for i, msg in enumerate(dyn):
+        names = list(msg.joint_names) or list(model.joint_names)
+        cols = joint_columns(names, model.joint_names)
+        if cols is None:
+            continue
+        for f, (point, attr) in enumerate(fields):
+            if point < len(msg.points):
+                values = getattr(msg.points[point], attr)
+                if len(values) == len(names):
+                    out[i, f] = np.asarray(values, dtype=float)[cols]
+    return out
+
+
+def load_tracking(path, run, msgs=None):
+    """
+    Return the `Tracking` of the run's plan by the plant recorded with it, or None.
+
+    None when the file holds no plant sample (NS/plant/joint_states and NS/plant/tip_pose,
+    matched by stamp) within the plan; the planned q are the recorded joint_states positions.
+    msgs: `read_messages` of the file for at least those two topics, if read already.
+    """
+    joint_topic, tip_topic = plant_topics(run.namespace)
+    if msgs is None:
+        msgs = read_messages(path, [joint_topic, tip_topic])
+    six = run.model.task_dim == 6       # a position-only chain plans no orientation
+    try:
+        arrays = tracking_input(run.plan_t_ns, run.plan_x, run.plan_R if six else None, run.q,
+                                run.stamps_ns, [m for _, m in msgs[joint_topic]],
+                                [m for _, m in msgs[tip_topic]], run.model.joint_names)
+    except JointNamesError as exc:
+        raise RunFileError(f'{path}: {joint_topic} {exc}') from None
+    return tracking(**arrays) if len(arrays['plant_t_ns']) else None
