@@ -33,7 +33,7 @@ from ..core.inverse_geometry import structural_rank
 from ..core.planner import holding_torque, plan_line, PlannerSettings, tip_pose
 from ..core.sizing import motor_sizing
 from ..core.trajectory import matrix_quaternion, sample_count
-from ..core.urdf import describe_reduction
+from ..core.urdf_reduction import describe_reduction
 from ..recording.model_parameters import model_parameters_yaml
 from ..stamps import format_ns
 from .cdr_stream import FixedLayout, PathLayout, TrajectoryLayout
