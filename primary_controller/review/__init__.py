@@ -1,7 +1,8 @@
 """
 Offline review of recorded runs and the paper's case: comparison, figures, the demo.
 
-`comparison` (a run against an independent reference, numpy), `compare_run` (the CLI), `plots`,
+`comparison` (a run against an independent reference, numpy), `run_file` (a recorded run file
+read into arrays), `compare_run` (the CLI), `plots`,
 `tracking` (plan vs plant), `arrays` (recorded messages -> arrays, the tracking input),
 `demo_run` (`make demo`), `sim_demo` (`make sim`), `paper_demo` (the paper's case from the
 engine alone).
