@@ -1,18 +1,25 @@
 """
 The executables' entry points: a Ctrl-C while a node is still importing ends it quietly.
 
-The console scripts import this light module, then the node's module inside a guard: a SIGINT
-that arrives during the imports (numpy, rclpy: up to a second) would otherwise print a
-KeyboardInterrupt traceback. Exit code 0, as for a Ctrl-C of a running node.
+The console scripts import this light module, then the node's module with SIGINT only noted: a
+SIGINT during the imports (numpy, rclpy: up to a second, more on a loaded machine) raised
+KeyboardInterrupt inside them, and numpy turns that into an ImportError ("PyCapsule_Import
+could not import module datetime"): a traceback and exit 1. A SIGINT noted meanwhile ends the
+process with 0, as a Ctrl-C of a running node does.
 """
 import importlib
+import signal
 import sys
 
 
 def _run(module, function='main'):
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
     try:
         main = getattr(importlib.import_module(module), function)
-    except KeyboardInterrupt:
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
         return 0
     try:
         return main()
