@@ -32,8 +32,10 @@ lint: $(STAMP)
 	$(VENV)/bin/flake8 primary_controller test scripts launch setup.py
 	$(VENV)/bin/ament_pep257 primary_controller test scripts launch setup.py
 
+# Two pytest-xdist workers (this machine's 2 cores; each its own DDS domain, test/conftest.py):
+# most of a test's time is waiting on processes and DDS, and one worker left a core idle.
 test: $(STAMP) lint
-	$(VENV)/bin/pytest -q test
+	$(VENV)/bin/pytest -q -n 2 --dist worksteal test
 
 demo: $(STAMP)
 	$(PY) -m primary_controller.review.demo_run --out out

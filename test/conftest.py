@@ -4,9 +4,14 @@ import sys
 from pathlib import Path
 
 # Discovery on localhost only (Fast DDS multicasts on every interface otherwise), and a domain id
-# chosen per pytest session so that concurrent sessions on one machine do not see each other.
+# chosen per pytest session so that concurrent sessions on one machine do not see each other:
+# 10-99 from the session's pid (or PC_TEST_DOMAIN_ID), and for pytest-xdist's worker gwK (make
+# test runs two) that + 110 K modulo 233, so that the workers do not see each other either.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = os.environ.get('PC_TEST_DOMAIN_ID', str(os.getpid() % 90 + 10))
+_WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')     # gw0, gw1, ... under pytest-xdist
+_SESSION = int(os.environ.get('PC_TEST_DOMAIN_ID')
+               or (os.getppid() if _WORKER else os.getpid()) % 90 + 10)
+os.environ['ROS_DOMAIN_ID'] = str((_SESSION + 110 * (int(_WORKER[2:]) if _WORKER else 0)) % 233)
 os.environ.pop('ROS_STATIC_PEERS', None)
 
 # ament_index look-ups (installed message definitions, our share directory) need the venv prefix.
