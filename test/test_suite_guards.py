@@ -74,17 +74,17 @@ def test_the_suite_has_both_limits_and_the_hard_one_is_the_longer():
 
 
 def test_a_test_stuck_in_python_fails_alone_with_its_stacks(tmp_path):
-    out, _ = run_session(tmp_path, STUCK_IN_PYTHON, 2, 30)
+    out, _ = run_session(tmp_path, STUCK_IN_PYTHON, 1, 30)
     assert out.returncode == 1, out.stdout + out.stderr
-    assert 'Timeout (>2.0s) from pytest-timeout' in out.stdout, out.stdout
+    assert 'Timeout (>1.0s) from pytest-timeout' in out.stdout, out.stdout
     assert 'test_case.py:12' in out.stdout                 # where the test is stuck
     assert 'in executor_thread' in out.stdout              # and the other threads' stacks
     assert '1 failed, 1 passed' in out.stdout, out.stdout  # and the suite went on
 
 
 def test_a_test_stuck_in_c_with_the_gil_ends_the_session_with_its_stacks(tmp_path):
-    out, took = run_session(tmp_path, STUCK_IN_C, 2, 5)
+    out, took = run_session(tmp_path, STUCK_IN_C, 1, 3)
     assert out.returncode != 0
-    assert 'Timeout (0:00:05)!' in out.stderr, out.stderr   # faulthandler's dump
+    assert 'Timeout (0:00:03)!' in out.stderr, out.stderr   # faulthandler's dump
     assert 'in test_deadlock' in out.stderr
     assert took < 30.0, took
