@@ -459,13 +459,13 @@ def throughput_rows():
     for rate in (1000.0, 10000.0):
         t, q, dq, ddq, _ = paper_2dof.paper_case(rate)
         r = bench_core.torque_throughput(paper, paper_urdf, q, dq, ddq)
-        closed = bench_core._best(lambda: paper_2dof.motor_torques(q, dq, ddq), 20) / len(q)
+        closed = bench_core.best_time(lambda: paper_2dof.motor_torques(q, dq, ddq), 20) / len(q)
         rows.append({'robot': 'paper 2-DOF', 'samples': len(q),
                      'ours_ns': r['ours_ns_per_sample'], 'pin_ns': r['pin_ns_per_sample'],
                      'ratio': r['ratio'], 'target': 10, 'closed_form_ns': closed * 1e9,
                      'max_abs_diff_vs_pin': r['max_abs_diff_vs_pin']})
     puma, urdf, request = bench_core.puma560()
-    plan = bench_core._plan(puma, request)
+    plan = bench_core.plan_request(puma, request)
     r = bench_core.torque_throughput(puma, urdf, plan.q, plan.dq, plan.ddq)
     rows.append({'robot': 'PUMA 560 (6R)', 'samples': len(plan.q),
                  'ours_ns': r['ours_ns_per_sample'], 'pin_ns': r['pin_ns_per_sample'],

@@ -70,13 +70,14 @@ def six_r_request(model, duration=10.0):
                 duration=duration, start_R=T0[:3, :3], goal_R=T0[:3, :3] @ turn, rank=6)
 
 
-def _plan(model, request):
+def plan_request(model, request):
+    """Return planner.plan_line of a request dict (q_now, start, goal, duration, ...)."""
     request = dict(request)
     return planner.plan_line(model, request.pop('q_now'), request.pop('start'),
                              request.pop('goal'), request.pop('duration'), **request)
 
 
-def _best(fn, repeats, min_time=2e-3):
+def best_time(fn, repeats, min_time=2e-3):
     """Return the smallest mean time (s) of fn over `repeats` batches of >= min_time each."""
     t0 = time.perf_counter()
     fn()
@@ -101,7 +102,7 @@ def torque_throughput(model, urdf, q, dq, ddq, repeats=20):
     |Q - I_m q'' - rnea| (N m).
     """
     N = len(q)
-    ours = _best(lambda: dynamics.generalized_forces(model, q, dq, ddq), repeats) / N * 1e9
+    ours = best_time(lambda: dynamics.generalized_forces(model, q, dq, ddq), repeats) / N * 1e9
     out = {'samples': N, 'joints': model.n, 'ours_ns_per_sample': ours}
     try:
         import pinocchio as pin
@@ -121,8 +122,8 @@ def torque_throughput(model, urdf, q, dq, ddq, repeats=20):
         for a, b, c in rows:
             pin.rnea(pm, pd, a, b, c)
 
-    pin_ns = _best(indexed, max(3, repeats // 4)) / N * 1e9
-    pin_call_ns = _best(sliced, max(3, repeats // 4)) / N * 1e9
+    pin_ns = best_time(indexed, max(3, repeats // 4)) / N * 1e9
+    pin_call_ns = best_time(sliced, max(3, repeats // 4)) / N * 1e9
     ref = np.array([pin.rnea(pm, pd, a, b, c) for a, b, c in rows])
     Q = dynamics.generalized_forces(model, q, dq, ddq).Q - model.motor_inertias * ddq
     return dict(out, pin_ns_per_sample=pin_ns, pin_call_ns_per_sample=pin_call_ns,
@@ -138,12 +139,12 @@ def plan_latency(model, request, calls=50):
     fresh model.
     """
     t0 = time.perf_counter()
-    plan = _plan(model, request)
+    plan = plan_request(model, request)
     first = time.perf_counter() - t0
     times = []
     for _ in range(calls):
         t0 = time.perf_counter()
-        _plan(model, request)
+        plan_request(model, request)
         times.append(time.perf_counter() - t0)
     times = np.array(times) * 1e3
     return {'samples': len(plan.t), 'calls': calls, 'p50_ms': float(np.percentile(times, 50)),
@@ -155,7 +156,7 @@ def paper_figures(calls=50, repeats=20):
     """Return {'torques': ..., 'plan': ...} of the paper's arm (its planned 1151 samples)."""
     model, urdf = paper_model()
     plan_stats = plan_latency(model, PAPER_REQUEST, calls)
-    plan = _plan(model, PAPER_REQUEST)
+    plan = plan_request(model, PAPER_REQUEST)
     torques = torque_throughput(model, urdf, plan.q, plan.dq, plan.ddq, repeats)
     return {'torques': torques, 'plan': plan_stats}
 
@@ -163,7 +164,7 @@ def paper_figures(calls=50, repeats=20):
 def _figures(model, urdf, request, calls, repeats):
     """Return plan latency and torque throughput (whole plan and its first 1151 samples)."""
     plan_stats = plan_latency(model, request, calls)
-    plan = _plan(model, request)
+    plan = plan_request(model, request)
     torques = torque_throughput(model, urdf, plan.q, plan.dq, plan.ddq, repeats)
     short = torque_throughput(model, urdf, plan.q[:1151], plan.dq[:1151], plan.ddq[:1151],
                               repeats)
@@ -224,14 +225,14 @@ def catalogue_throughput(samples=10000, repeats=5):
         ref = pinocchio_reference(urdf, model)
         model = model.with_extras(gravity=ref.gravity_in_base)
         q, dq, ddq = random_states(model, samples, seed=1)
-        q_only = _best(lambda: dynamics.generalized_forces_Q(model, q, dq, ddq), repeats)
-        terms = _best(lambda: dynamics.generalized_forces(model, q, dq, ddq), repeats)
+        q_only = best_time(lambda: dynamics.generalized_forces_Q(model, q, dq, ddq), repeats)
+        terms = best_time(lambda: dynamics.generalized_forces(model, q, dq, ddq), repeats)
         rows_pin = [(ref.configuration(a), b, c) for a, b, c in zip(q, dq, ddq)]
 
         def loop():
             for a, b, c in rows_pin:
                 pin.rnea(ref.model, ref.data, a, b, c)
-        pin_time = _best(loop, max(2, repeats // 2))
+        pin_time = best_time(loop, max(2, repeats // 2))
         error = np.max(np.abs(dynamics.generalized_forces_Q(model, q[:200], dq[:200], ddq[:200])
                               - ref.rnea(q[:200], dq[:200], ddq[:200])))
         rows.append({'robot': chain.name, 'joints': model.n, 'samples': samples,

@@ -28,11 +28,11 @@ def test_a_sigint_during_the_imports_ends_quietly_without_running_the_node(tmp_p
                                                                            monkeypatch):
     (tmp_path / 'interrupted_node.py').write_text(INTERRUPTED_IMPORT)
     monkeypatch.syspath_prepend(str(tmp_path))
-    assert entry_points._run('interrupted_node') == 0   # not an ImportError traceback
+    assert entry_points.run_guarded('interrupted_node') == 0   # not an ImportError traceback
     assert sys.modules['interrupted_node'].ran == []     # and the node did not start
 
 
 def test_without_a_signal_the_node_runs(tmp_path, monkeypatch):
     (tmp_path / 'plain_node.py').write_text('def main():\n    return 7\n')
     monkeypatch.syspath_prepend(str(tmp_path))
-    assert entry_points._run('plain_node') == 7
+    assert entry_points.run_guarded('plain_node') == 7

@@ -12,7 +12,8 @@ import signal
 import sys
 
 
-def _run(module, function='main'):
+def run_guarded(module, function='main'):
+    """Import module with SIGINT noted, then return module.function() (0 after a SIGINT)."""
     interrupted = []
     previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
     try:
@@ -29,19 +30,19 @@ def _run(module, function='main'):
 
 def controller_node():
     """Run `controller_node` (primary_controller.ros.controller_node.main)."""
-    sys.exit(_run('primary_controller.ros.controller_node'))
+    sys.exit(run_guarded('primary_controller.ros.controller_node'))
 
 
 def recorder_node():
     """Run `recorder_node` (primary_controller.ros.recorder_node.main)."""
-    sys.exit(_run('primary_controller.ros.recorder_node'))
+    sys.exit(run_guarded('primary_controller.ros.recorder_node'))
 
 
 def plan_trajectory():
     """Run `plan_trajectory` (primary_controller.ros.plan_client.main)."""
-    sys.exit(_run('primary_controller.ros.plan_client'))
+    sys.exit(run_guarded('primary_controller.ros.plan_client'))
 
 
 def plant_node():
     """Run `plant_node` (primary_controller.ros.plant_node.main)."""
-    sys.exit(_run('primary_controller.ros.plant_node'))
+    sys.exit(run_guarded('primary_controller.ros.plant_node'))
