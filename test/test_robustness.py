@@ -217,20 +217,35 @@ def test_sigint_always_exits_0_quietly():
     """
     Ctrl-C at different moments of the start-up and of the run: exit 0, no traceback.
 
-    The six nodes start together and each is interrupted at its own delay (one after the other
-    took the sum of the delays).
+    The six nodes start together and each is interrupted at its own delay after it runs the
+    package's code (numpy mapped: its first imports, under the entry point's guard); 0 is during
+    those imports. Before that the interpreter initializes itself (up to 0.3 s here under a
+    parallel run), where no Python code can take a SIGINT: Python ends with its own message.
     """
-    delays = (0.3, 0.8, 1.5, 2.5, 4.0, 6.0)
+    delays = (0.0, 0.3, 0.8, 1.5, 2.5, 4.0)
     procs = [start_process('controller_node', '--ros-args', '-r', f'__ns:=/sigint{k}')
              for k in range(len(delays))]
-    started = time.monotonic()
-    for proc, delay in zip(procs, delays):
-        time.sleep(max(0.0, started + delay - time.monotonic()))
+    started = [running_package_code(proc) for proc in procs]
+    for proc, start, delay in sorted(zip(procs, started, delays), key=lambda p: p[1] + p[2]):
+        time.sleep(max(0.0, start + delay - time.monotonic()))
         proc.send_signal(signal.SIGINT)
     for proc, delay in zip(procs, delays):
         out, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, (delay, err[-2000:])
         assert 'Traceback' not in err and 'RCLError' not in err, (delay, err[-2000:])
+
+
+def running_package_code(proc, timeout=30.0):
+    """Return the monotonic time at which the process has numpy mapped (our imports began)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if 'numpy' in Path(f'/proc/{proc.pid}/maps').read_text():
+                return time.monotonic()
+        except OSError:
+            pass
+        time.sleep(0.002)
+    raise AssertionError(f'process {proc.pid} did not import numpy within {timeout:g} s')
 
 
 # 10 -------------------------------------------------------------------------------------------
