@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from primary_controller.ros.messages import RawTopics
+from primary_controller.ros.messages import RawTopics, stamp_ns  # noqa: F401 (tests import it)
 from primary_controller.ros.plan_client import build_request
 
 STREAM_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -171,10 +171,6 @@ class Listener:
                 raise AssertionError('no rejection status on /diagnostics')
             time.sleep(0.01)
         return self.rejection_reasons()[-1]
-
-
-def stamp_ns(stamp):
-    return stamp.sec * 10 ** 9 + stamp.nanosec
 
 
 def start_process(executable, *args, env=None):

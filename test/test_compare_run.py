@@ -12,6 +12,7 @@ from chains import planar_chain
 from primary_controller.review import compare_run, run_file
 from primary_controller.review.comparison import compare, RecordedRun, reference, verdict
 from primary_controller.core.planner import plan_line, tip_pose
+from primary_controller.ros.messages import stamp_ns
 
 
 @pytest.fixture(scope='module')
@@ -68,10 +69,6 @@ def copy_mcap(src, dst, rows_of):
         writer.finish()
 
 
-def stamp_of(stamp):
-    return stamp.sec * 10 ** 9 + stamp.nanosec
-
-
 def doctor(src, dst, change=None, drop=None, cut=None):
     """
     Copy an MCAP file.
@@ -86,12 +83,12 @@ def doctor(src, dst, change=None, drop=None, cut=None):
         plan_t0 = None
         for _, channel, message in messages:
             if channel.topic == '/primary_controller/planned_path':
-                plan_t0 = stamp_of(deserialize_message(message.data, Path).poses[0].header.stamp)
+                plan_t0 = stamp_ns(deserialize_message(message.data, Path).poses[0].header.stamp)
         for schema, channel, message in messages:
             data = message.data
             if channel.topic == '/joint_states':
                 msg = deserialize_message(data, JointState)
-                k = round((stamp_of(msg.header.stamp) - plan_t0) / 1e6)
+                k = round((stamp_ns(msg.header.stamp) - plan_t0) / 1e6)
                 if k == drop or cut is not None and k >= cut:
                     touched['drop'] = k
                     continue
@@ -181,7 +178,7 @@ def with_earlier_plan(src, dst, shift_s=10.0):
             if channel.topic == '/primary_controller/planned_path':
                 old = deserialize_message(message.data, Path)
                 for stamp in [old.header.stamp] + [pose.header.stamp for pose in old.poses]:
-                    stamp.sec, stamp.nanosec = divmod(stamp_of(stamp) - int(shift_s * 1e9),
+                    stamp.sec, stamp.nanosec = divmod(stamp_ns(stamp) - int(shift_s * 1e9),
                                                       10 ** 9)
                 yield schema, channel, first_log, serialize_message(old), first_log, 0
             yield schema, channel, message.log_time, message.data, message.publish_time, \
@@ -221,7 +218,7 @@ def test_a_plan_delivered_after_its_end_is_a_run_when_its_samples_are_in(demo, t
             log_time = message.log_time
             if channel.topic == '/primary_controller/planned_path':
                 plan = deserialize_message(message.data, Path)
-                log_time = stamp_of(plan.poses[-1].header.stamp) + 1_800_000_000
+                log_time = stamp_ns(plan.poses[-1].header.stamp) + 1_800_000_000
             yield schema, channel, log_time, message.data, message.publish_time, \
                 message.sequence
 

@@ -20,13 +20,10 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from primary_controller.review import compare_run
+from primary_controller.ros.messages import stamp_ns
 
 JOINTS = ('joint1', 'joint2')
 FIELDS = ('q', 'dq', 'ddq', 'Q', 'inertial', 'coriolis', 'centrifugal', 'gravity')
-
-
-def stamp(s):
-    return s.sec * 10 ** 9 + s.nanosec
 
 
 def run_messages(mcap_file):
@@ -35,12 +32,12 @@ def run_messages(mcap_file):
         messages = [(c.topic, m.data) for _, c, m in make_reader(f).iter_messages()]
     (plan,) = [deserialize_message(d, Path) for t, d in messages
                if t == '/primary_controller/planned_path']
-    t0, t1 = stamp(plan.poses[0].header.stamp), stamp(plan.poses[-1].header.stamp)
+    t0, t1 = stamp_ns(plan.poses[0].header.stamp), stamp_ns(plan.poses[-1].header.stamp)
 
     def window(topic, cls):
         msgs = [deserialize_message(d, cls) for t, d in messages if t == topic]
-        return sorted((m for m in msgs if t0 <= stamp(m.header.stamp) <= t1),
-                      key=lambda m: stamp(m.header.stamp))
+        return sorted((m for m in msgs if t0 <= stamp_ns(m.header.stamp) <= t1),
+                      key=lambda m: stamp_ns(m.header.stamp))
     dynamics = window('/primary_controller/dynamics', JointTrajectory)
     return t0, window('/joint_states', JointState), dynamics
 
@@ -61,7 +58,7 @@ def test_motor_sizing_of_the_recorded_paper_run_by_hand(paper_run, tmp_path, cap
     assert sizing['samples'] == 1151
     rows = {row['joint']: row for row in sizing['joints']}
     assert list(rows) == list(JOINTS)
-    t = [(stamp(m.header.stamp) - t0) / 1e9 for m in js]
+    t = [(stamp_ns(m.header.stamp) - t0) / 1e9 for m in js]
     duration = t[-1] - t[0]
     assert duration == 1.15
     for j, name in enumerate(JOINTS):
@@ -113,7 +110,7 @@ def test_csv_round_trip_is_bit_for_bit(paper_run, tmp_path, capsys):
     assert header == ['t'] + [f'{j}.{field}' for j in JOINTS for field in FIELDS]
     assert len(rows) == len(dyn) == 1151
     for row, msg in zip(rows, dyn):
-        t = (stamp(msg.header.stamp) - t0) / 1e9
+        t = (stamp_ns(msg.header.stamp) - t0) / 1e9
         assert float(row[0]) == t and row[0] == repr(t)
         state, terms = msg.points[0], msg.points[1:5]
         expected = []

@@ -24,6 +24,7 @@ from test_recorder_support import (
 from primary_controller.review import compare_run
 from primary_controller.recording.lanes import bag_name
 from primary_controller.ros import recorder_config
+from primary_controller.ros.messages import stamp_ns
 
 URDF = '<robot name="fake"><link name="base_link"/></robot>'
 PREFIX = 'primary_controller.'
@@ -32,7 +33,7 @@ ROBOT_TOPICS = ('/joint_states', '/robot_description', '/primary_controller/dyna
 
 
 def stamp_of(msg):
-    return msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+    return stamp_ns(msg.header.stamp)
 
 
 def check_run(items, topic, t_start, n):

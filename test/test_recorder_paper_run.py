@@ -16,12 +16,9 @@ from sensor_msgs.msg import JointState
 
 from chains import paper_model
 from primary_controller.core.planner import plan_line
+from primary_controller.ros.messages import stamp_ns
 
 N_SAMPLES = round(1.15 * 1000) + 1
-
-
-def stamp(s):
-    return s.sec * 10 ** 9 + s.nanosec
 
 
 def run_window(mcap_file):
@@ -30,7 +27,7 @@ def run_window(mcap_file):
     with open(mcap_file, 'rb') as f:
         (msg,) = [deserialize_message(m.data, Path) for _, _, m in
                   make_reader(f).iter_messages(topics=['/primary_controller/planned_path'])]
-    return stamp(msg.poses[0].header.stamp), stamp(msg.poses[-1].header.stamp)
+    return stamp_ns(msg.poses[0].header.stamp), stamp_ns(msg.poses[-1].header.stamp)
 
 
 def test_three_readers_agree_bit_for_bit(demo_run_dir):
@@ -55,13 +52,14 @@ def test_three_readers_agree_bit_for_bit(demo_run_dir):
             bits = np.array(getattr(a, field)).tobytes()
             assert np.array(getattr(b, field)).tobytes() == bits
             assert np.array(getattr(c, field)).tobytes() == bits
-        assert stamp(a.header.stamp) == stamp(b.header.stamp)
+        assert stamp_ns(a.header.stamp) == stamp_ns(b.header.stamp)
         assert a.header.stamp.sec == c.header.stamp.sec
         assert a.header.stamp.nanosec == c.header.stamp.nanosec
-    run = [m for m in ours if t0 <= stamp(m.header.stamp) <= t1]
+    run = [m for m in ours if t0 <= stamp_ns(m.header.stamp) <= t1]
     # Every sample the controller published for the plan, once, in order, on the grid.
     assert len(run) == N_SAMPLES
-    assert [stamp(m.header.stamp) for m in run] == [t0 + k * 1_000_000 for k in range(N_SAMPLES)]
+    assert [stamp_ns(m.header.stamp) for m in run] == [t0 + k * 1_000_000
+                                                       for k in range(N_SAMPLES)]
     # Bit for bit the controller's values: the planner is deterministic, so recompute them.
     plan = plan_line(paper_model(), np.array([0.0, math.pi / 2]), (0.5, 0.3, 0.0),
                      (0.5, 0.5, 0.0), 1.15)

@@ -10,6 +10,8 @@ import threading
 import time
 from pathlib import Path
 
+from primary_controller.ros.messages import time_msg
+
 REPO = Path(__file__).resolve().parents[1]
 RECORDER = Path(sys.prefix) / 'bin' / 'recorder_node'
 RECOVER = Path(sys.prefix) / 'bin' / 'recover'
@@ -273,8 +275,7 @@ class FakeController:
 
 
 def _stamp(t_ns):
-    from builtin_interfaces.msg import Time
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+    return time_msg(t_ns)
 
 
 def read_mcap(path, topic=None):

@@ -10,13 +10,14 @@ from primary_controller.review.arrays import (header_stamps, in_window, joint_co
                                               JointNamesError, path_arrays, positions,
                                               rotations, tracking_input)
 from primary_controller.review.tracking import tracking, tracking_failure
+from primary_controller.ros.messages import time_msg
 
 T0 = 1_700_000_000_000_000_000
 MS = 1_000_000
 
 
 def _stamp(msg, ns):
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 10 ** 9)
+    msg.header.stamp = time_msg(ns)
     return msg
 
 
