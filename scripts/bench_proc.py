@@ -47,3 +47,21 @@ def schedstat(pid):
     except (OSError, ValueError):    # the process has ended, or no schedstats in this kernel
         return None
     return on_cpu, waiting
+
+
+def main_thread(pid):
+    """
+    Return what Linux counted so far of a process's main thread (the stream's tick thread).
+
+    Preemptions (involuntary context switches: a higher priority took its CPU), the time it was
+    runnable but waited for a CPU and its CPU time, ms; None where unknown (no pid, ended).
+    """
+    sched = schedstat(pid) if pid else None
+    return {'preempted': status_field(pid, 'nonvoluntary_ctxt_switches') if pid else None,
+            'runqueue_wait_ms': sched[1] * 1e-6 if sched else None,
+            'on_cpu_ms': sched[0] * 1e-6 if sched else None}
+
+
+def since(before, after):
+    """Return after - before of each count of two main_thread() results (None if unknown)."""
+    return {k: None if None in (v, after[k]) else after[k] - v for k, v in before.items()}

@@ -14,7 +14,8 @@ subscriber processes is the benchmarks' listener (scripts/bench_listener.py, its
 minus the header stamp) is seen as the stream's listener sees the stream's; the others are
 plain raw subscribers. Prints one JSON line: the publish call's p50 / p99 / max (us), what
 Fast DDS and the machine cost per publish, and this process's own publish lateness (deadline
--> publish returned, as the stream's StreamStatus counts it).
+-> publish returned, as the stream's StreamStatus counts it) and what Linux counted of its
+publishing thread meanwhile (preemptions, time waiting for a CPU).
 """
 import argparse
 import json
@@ -32,6 +33,8 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 100))
 
 import numpy as np  # noqa: E402
+
+from bench_proc import main_thread, since  # noqa: E402
 
 TOPIC = '/bench_floor'
 PERIOD_NS = 1_000_000
@@ -111,13 +114,16 @@ def main(argv=None):
             time.sleep(0.05)
         time.sleep(1.0)     # past Fast DDS's hold of a writer after a reader matched
         scheduling, _ = configure_realtime(50)
+        counts = main_thread(os.getpid())
         cost, late = publish_on_deadlines(pub.publish, row, args.samples,
                                           int(args.spin_margin_us * 1e3))
+        counts = since(counts, main_thread(os.getpid()))
         time.sleep(0.1)     # the last samples reach the listener
         out = {'readers': args.readers, 'samples': args.samples, 'bytes': len(data),
                'scheduling': scheduling} | percentiles_us(cost)
         out['publish_lateness_us'] = percentiles_us(late)
         out['spin_margin_us'] = args.spin_margin_us
+        out['tick_thread'] = counts
         out['listener_npz'] = listener_out
     finally:
         for r in readers:
