@@ -704,10 +704,13 @@ def fifo_row(label, run, timer):
             f'normal listener {_three(normal)}) | {rival} | |')
 
 
-def bounds_cell(tb):
-    """Return what tail_bounds measured, as table text."""
+def bounds_cell(tb, thread):
+    """Return what tail_bounds and a thread's counts (bench_proc.since) measured, as text."""
+    wait = thread.get('runqueue_wait_ms')
+    counted = (f'; preempted {thread.get("preempted", "?")} times, '
+               f'{"?" if wait is None else f"{wait:.1f}"} ms run-queue delay')
     if not tb or 'error' in tb:
-        return (tb or {}).get('error', 'n/a')
+        return (tb or {}).get('error', 'n/a') + counted
     worst = tb['worst'][0] if tb['worst'] else {}
     return (f'{tb["late_samples"]} of {tb["samples"]} samples written > '
             f'{tb["late_threshold_us"]:.0f} µs late in {tb["late_episodes"]} episodes, '
@@ -715,7 +718,8 @@ def bounds_cell(tb):
             f'episodes with steal within {tb["near_ms"]:.0f} ms (by chance: '
             f'{100 * tb["all_with_steal_near_share"]:.0f} % of all samples); the latest '
             f'{worst.get("lateness_us", float("nan")):.0f} µs with '
-            f'{worst.get("steal_ms_within_50ms", float("nan")):.0f} ms steal within 50 ms')
+            f'{worst.get("steal_ms_within_50ms", float("nan")):.0f} ms steal within 50 ms'
+            + counted)
 
 
 def bounds_rows(label, run):
@@ -723,25 +727,22 @@ def bounds_rows(label, run):
     tb = run.get('tail_bounds')
     if tb is None:
         return []
-    tt = run.get('stream_tick_thread', {})
-    wait = tt.get('runqueue_wait_ms')
     rows = [f'| what the writer-side tail met ({label}, measurement window): hypervisor steal '
-            f'(/proc/stat, both CPUs); late samples and steal near them; inside the guest, the '
-            f'stream tick thread preempted, and waiting for a CPU | '
+            f'(/proc/stat, both CPUs); late samples and steal near them; the stream tick '
+            f'thread preempted (a higher priority took its CPU), its run-queue delay | '
             f'{run["window_steal_ms"]:.0f} ms steal ({100 * run["window_steal_share"]:.1f} % of '
-            f'the CPUs\' time); {bounds_cell(tb)}; preempted {tt.get("preempted", "?")} times, '
-            f'{"?" if wait is None else f"{wait:.1f}"} ms waiting | | |']
-    diag = run.get('diagnostics', {})
-    more = [f'{k} {v}' for k, v in sorted(diag.items())
-            if any(w in k for w in ('skip', 'stall', 'watchdog', 'missed'))]
+            f'the CPUs\' time); {bounds_cell(tb, run.get("stream_tick_thread", {}))} | | |']
+    # Keys the controller may add (skipped samples, stalls): shown as they come.
+    more = {k: v for k, v in sorted(run.get('diagnostics', {}).items())
+            if any(w in k for w in ('skip', 'stall', 'watchdog', 'missed'))}
+    maxima = (run['wake_lateness_max_us_at_window_start'], run['wake_lateness_max_us'],
+              run['publish_lateness_max_us_at_window_start'], run['publish_lateness_us']['max'])
+    names = ''.join(f'; {k}' for k in more)
+    values = ''.join(f'; {v}' for v in more.values())
     rows.append(f"| the stream's own view ({label}; StreamStatus on /diagnostics, every tick "
                 f"since the start): wake / publish lateness max at the window's start → end"
-                f'{"; " + ", ".join(k.split()[0] for k in more) if more else ""} | '
-                f'{run["wake_lateness_max_us_at_window_start"]:.0f} → '
-                f'{run["wake_lateness_max_us"]:.0f} µs / '
-                f'{run["publish_lateness_max_us_at_window_start"]:.0f} → '
-                f'{run["publish_lateness_us"]["max"]:.0f} µs'
-                f'{"; " + ", ".join(more) if more else ""} | | |')
+                f'{names} | ' + '{:.0f} → {:.0f} µs / {:.0f} → {:.0f} µs'.format(*maxima)
+                + f'{values} | | |')
     return rows
 
 
@@ -807,13 +808,11 @@ def floor_rows(floor):
                     f'(deadline → returned) | {_three(floor["writer_lateness_us"])}; '
                     f'{_three(floor["publish_lateness_us"])} | | what the stream\'s writer-side '
                     'lateness is held to |')
-        tb, tt = floor['tail_bounds'], floor.get('tick_thread', {})
-        wait = tt.get('runqueue_wait_ms')
+        tb = floor['tail_bounds']
         rows.append(f'| floor: what its tail met: steal meanwhile; late samples and steal near '
-                    f'them; its publishing thread preempted, and waiting for a CPU | '
-                    f'{tb.get("steal_ms", 0):.0f} ms steal; {bounds_cell(tb)}; preempted '
-                    f'{tt.get("preempted", "?")} times, '
-                    f'{"?" if wait is None else f"{wait:.1f}"} ms waiting | | |')
+                    f'them; its publishing thread preempted, its run-queue delay | '
+                    f'{tb.get("steal_ms", 0):.0f} ms steal; '
+                    f'{bounds_cell(tb, floor.get("tick_thread", {}))} | | |')
     return rows
 
 
@@ -932,7 +931,7 @@ def main(argv=None):
         CONTROLLER_ARGS.extend(['--ros-args'] + [x for a in args.controller_arg
                                                  for x in ('-p', a)])
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    (out / 'bench_logs').mkdir(parents=True, exist_ok=True)     # every part writes its logs here
     localhost_dds()     # before rclpy starts: DDS on localhost, a domain of our own (inherited)
     import numpy
     res = {'date': time.strftime('%Y-%m-%d'), 'machine': {
