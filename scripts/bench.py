@@ -534,6 +534,8 @@ def writer_targets(res):
                                'ratio': plans['p99'] / idle['p99']}}
     for t in targets.values():
         t['pass'] = bool(t['value_us'] <= t['limit_us'])
+    # Skipped samples are not in the lateness figures: how many the plans window lacks.
+    targets['missing_in_plans_window'] = res['plan_run']['stream_window'].get('missing')
     return targets
 
 
@@ -667,9 +669,11 @@ def writer_rows(label, run, floor, timer_window):
             f'{_three(timer_window.get("writer_period_error_us"))} | |']
     wl, fl = win.get('writer_lateness_us'), (floor or {}).get('writer_lateness_us')
     ratio = f'p99 {wl["p99"] / fl["p99"]:.2f}× the floor\'s' if wl and fl else ''
+    # A sample the stream skips (too late to send) is missing here, not late: both are shown.
     rows.append(f'| writer-side lateness, deadline (header stamp) → written (source timestamp), '
-                f'{label}, measurement window: p50 / p99 / max | {_three(wl)} | floor: '
-                f'{_three(fl)} | {ratio} |')
+                f'{label}, measurement window: p50 / p99 / max; samples missing in the window | '
+                f'{_three(wl)}; {win.get("missing", "?")} missing | floor: {_three(fl)} | '
+                f'{ratio} |')
     return rows
 
 
