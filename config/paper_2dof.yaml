@@ -83,3 +83,12 @@ primary_controller:
     # Earliest start of a "start now" request after its plan is computed, s: time to publish
     # the plan (~/planned_path) and answer the caller before the first sample.
     start_delay: 0.1
+    # The watchdog: no tick of the stream for longer than this (s) is a stall: an ERROR status
+    # 'primary_controller: stream' on /diagnostics at once, plans refused while it lasts, a WARN
+    # with the stall count and the longest stall when ticks come back.
+    stream_stall_s: 0.05
+    # After a stall, a sample whose deadline passed more than this many periods ago is
+    # skipped, not published late (no burst of stale torques): the stream goes on with the
+    # sample due now, on the same grid; the skip is reported on /diagnostics and the run
+    # recorded meanwhile is incomplete. 100 = 0.1 s at 1 kHz. (read-only)
+    max_late_periods: 100

@@ -173,6 +173,37 @@ class Listener:
         return self.rejection_reasons()[-1]
 
 
+def wait_for(predicate, timeout, what):
+    """Wait until predicate() is true; fail with what after timeout s."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
+
+
+def controller_status(listener):
+    """Return the KeyValues of the last controller status the listener got ({} before one)."""
+    with listener.lock:
+        found = [s for s in listener.diag if s.name.endswith(': controller')]
+    return {kv.key: kv.value for kv in found[-1].values} if found else {}
+
+
+def stream_pid(listener, timeout=20.0):
+    """Return the pid of the controller's stream process, from its status."""
+    wait_for(lambda: 'stream_pid' in controller_status(listener), timeout, 'no status')
+    return int(controller_status(listener)['stream_pid'])
+
+
+def gone(pid):
+    """Return True once process pid has ended (a zombie counts as ended)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    with open(f'/proc/{pid}/stat') as f:   # a zombie awaiting its parent counts as gone
+        return f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+
+
 def start_process(executable, *args, env=None):
     """Start an installed console script of the venv (as ros2 run would) and return it."""
     full_env = dict(os.environ)

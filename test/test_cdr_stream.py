@@ -96,7 +96,7 @@ def test_every_stream_row_is_what_an_rclpy_publisher_sends():
     """
     from types import SimpleNamespace
     from trajectory_msgs.msg import JointTrajectory
-    from primary_controller.ros.controller_node import sample_layouts
+    from primary_controller.ros.stream_rows import sample_layouts
     rng = np.random.default_rng(5)
     ours, messages = [], []
     for n in (1, 2, 6, 7, 12):

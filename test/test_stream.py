@@ -61,6 +61,7 @@ class FakeWorld:
         self.until = None
         self.scheduler = None
         self.actions = {}
+        self.stalls = {}    # sample count -> ns: the wait after that many samples ends so late
 
     def clock_ns(self):
         return self.now
@@ -77,6 +78,7 @@ class FakeWorld:
             command()
             return False
         extra = int(self.rng.integers(0, self.late + 1)) if self.rng is not None else self.late
+        extra += self.stalls.pop(len(self.samples), 0)     # the process was frozen meanwhile
         self.now = max(self.now, deadline + extra)
         return True
 
@@ -87,11 +89,15 @@ class FakeWorld:
         return True
 
 
-def scheduler(until, late=0, rng=None, first=None):
+def scheduler(until, late=0, rng=None, first=None, max_late_periods=None):
     world = FakeWorld(T0 - 300_000, late, rng)
     world.until = until
+    world.holds, world.skips = [], []
     s = StreamScheduler(PERIOD, first or hold(1, anchor=T0), [STAMP_AT], [world.publish],
-                        world.clock_ns)
+                        world.clock_ns, max_late_periods=max_late_periods,
+                        monotonic_ns=world.clock_ns,
+                        on_hold=lambda stream, t: world.holds.append((stream.generation, t)),
+                        on_skip=lambda *skip: world.skips.append(skip))
     world.scheduler = s
     return s, world
 
@@ -310,3 +316,120 @@ def test_status_snapshot_while_the_stream_process_writes(tmp_path):
             writer.join(10.0)
             del status
     assert not errors, f'{len(errors)} of {snapshots} snapshots failed: {errors[0]}'
+
+
+# ------------------------------------------------------------------ late samples: the skip rule
+LIMIT = 10       # max_late_periods of these tests
+
+
+def stamps_of(world):
+    return np.array([stamp for _, _, stamp in world.samples])
+
+
+def test_after_a_stall_the_idle_stream_skips_to_now_instead_of_replaying():
+    """
+    A 13 s stall while idle: no 13 000 samples back to back.
+
+    The first sample after it is the first due after the wake-up, at its own deadline, on the
+    same grid; the skipped ones are counted once (status, on_skip: how many, how late, which).
+    """
+    s, world = scheduler(20, max_late_periods=LIMIT)
+    world.stalls[5] = 13_000 * PERIOD
+    s.run(world.wait_until)
+    stamps = stamps_of(world)
+    gaps = np.diff(stamps)
+    assert np.all(gaps % PERIOD == 0) and np.count_nonzero(gaps != PERIOD) == 1
+    k = int(np.argmax(gaps))
+    assert k == 4                                       # after sample 5 (index 4)
+    resumed_at = T0 + 4 * PERIOD + PERIOD + 13_000 * PERIOD     # the clock when it woke
+    assert resumed_at < stamps[k + 1] <= resumed_at + PERIOD
+    ((samples, late, first, last),) = world.skips
+    assert samples == gaps[k] // PERIOD - 1 and first == stamps[k] + PERIOD
+    assert last == stamps[k + 1] - PERIOD and late == 13_000 * PERIOD
+    status = s.status.snapshot()
+    assert status['skipped_samples'] == samples and status['skips'] == 1
+    assert status['ticks'] == 20               # every published sample, none twice
+
+
+def test_a_stall_within_the_limit_is_caught_up_and_skips_nothing():
+    s, world = scheduler(40, max_late_periods=LIMIT)
+    world.stalls[5] = (LIMIT - 1) * PERIOD
+    s.run(world.wait_until)
+    assert_grid(world.samples)
+    assert world.skips == [] and s.status.snapshot()['skipped_samples'] == 0
+
+
+def test_a_stall_in_a_plan_skips_its_late_samples_and_the_rest_follows_on_the_grid():
+    s, world = scheduler(300, max_late_periods=LIMIT)
+    world.actions[3] = lambda: s.offer(plan(2, 200), 0, 2 * PERIOD)
+    world.stalls[60] = 50 * PERIOD          # 60 samples out: the plan's 55th or so
+    s.run(world.wait_until)
+    planned = [(k, stamp) for tag, k, stamp in world.samples if tag == 2]
+    ks = [k for k, _ in planned]
+    (samples, _, first, last), = world.skips
+    assert ks == sorted(ks) and len(ks) == 200 - samples     # each kept sample once, in order
+    assert ks[-1] == 199                                     # and the plan ends as planned
+    missing = sorted(set(range(200)) - set(ks))
+    assert missing == list(range(missing[0], missing[0] + samples))   # one hole
+    t_start = planned[0][1]
+    assert first == t_start + missing[0] * PERIOD and last == t_start + missing[-1] * PERIOD
+    assert all(stamp == t_start + k * PERIOD for k, stamp in planned)
+    assert set(tags(world)[tags(world).index(2) + len(ks):]) == {102}
+    assert s.status.active_end_ns() == 0
+
+
+def test_a_stall_over_a_plans_start_and_end_goes_on_with_its_hold():
+    """The stall covers the whole plan (20 samples): none replayed, the hold after it follows."""
+    s, world = scheduler(30, max_late_periods=LIMIT)
+    world.actions[3] = lambda: s.offer(plan(2, 20), 0, 2 * PERIOD)
+    world.stalls[3] = 100 * PERIOD
+    released = []
+    s.released = released.append
+    s.run(world.wait_until)
+    assert 2 not in tags(world) and tags(world)[3:] == [102] * 27
+    ((samples, _, first, last),) = world.skips
+    assert samples == world.samples[3][2] // PERIOD - world.samples[2][2] // PERIOD - 1
+    assert len(released) == 1 and s.busy_reason() == ''
+
+
+def test_hold_reports_name_what_is_held_once_its_first_sample_is_out():
+    first = hold(1, anchor=T0)
+    first.generation = 0
+    after = hold(102)
+    after.generation = 7
+    s, world = scheduler(40, first=first)
+    world.actions[5] = lambda: s.offer(plan(2, 10, after=after), 0, 2 * PERIOD)
+    s.run(world.wait_until)
+    start_of_after = next(stamp for tag, _, stamp in world.samples if tag == 102)
+    assert world.holds == [(0, T0), (7, start_of_after)]
+
+
+def test_a_withdrawn_plan_never_starts_and_a_started_one_cannot_be_withdrawn():
+    s, world = scheduler(40)
+    queued, late = plan(2, 10), plan(3, 10)
+    answers = []
+    world.actions[3] = lambda: s.offer(queued, 0, 5 * PERIOD)
+    world.actions[5] = lambda: answers.append(s.withdraw(queued))
+    world.actions[10] = lambda: s.offer(late, 0, PERIOD)
+    world.actions[15] = lambda: answers.append(s.withdraw(late))
+    s.run(world.wait_until)
+    assert answers == [True, False]
+    assert 2 not in tags(world) and tags(world).count(3) == 10
+    assert_grid(world.samples)
+
+
+def test_a_reset_is_withdrawn_only_before_its_first_sample():
+    s, world = scheduler(30)
+    early, later = hold(7), hold(8)
+    answers = []
+
+    def reset_then_withdraw():
+        s.reset(early)
+        answers.append(s.withdraw_reset(early))
+    world.actions[5] = reset_then_withdraw
+    world.actions[10] = lambda: s.reset(later)
+    world.actions[12] = lambda: answers.append(s.withdraw_reset(later))
+    s.run(world.wait_until)
+    assert answers == [True, False]
+    assert 7 not in tags(world) and tags(world)[10:] == [8] * 20
+    assert_grid(world.samples)

@@ -11,34 +11,19 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from ros_harness import BIN, Harness, Listener, start_process
+from ros_harness import (BIN, controller_status, gone, Harness, Listener, stamp_ns,
+                         start_process, stream_pid, wait_for)
 
 
-def wait_for(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, what
-        time.sleep(0.05)
+# What the watchdog says of a loaded machine (a stall: no tick for 50 ms, a skip), not of the
+# behaviour under test.
+WATCHDOG = ('stream stalled for ', 'stream recovered after a stall', 'samples after a stall of')
 
 
-def controller_status(listener):
-    with listener.lock:
-        found = [s for s in listener.diag if s.name.endswith(': controller')]
-    return {kv.key: kv.value for kv in found[-1].values} if found else {}
-
-
-def stream_pid(listener, timeout=20.0):
-    wait_for(lambda: 'stream_pid' in controller_status(listener), timeout, 'no status')
-    return int(controller_status(listener)['stream_pid'])
-
-
-def gone(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    with open(f'/proc/{pid}/stat') as f:   # a zombie awaiting its parent counts as gone
-        return f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+def lines_at(level, text):
+    """Return the log lines at level ('ERROR', 'WARN') of text, but the watchdog's."""
+    return [line for line in text.splitlines()
+            if level in line and not any(w in line for w in WATCHDOG)]
 
 
 def run_controller(ns, *ros_args, prefix=()):
@@ -89,7 +74,7 @@ def test_a_signal_to_the_controller_stops_both_processes(harness, signum):
     out, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
     wait_for(lambda: gone(pid), 5.0, 'the stream process outlived the controller')
-    assert 'Traceback' not in err + out and 'ERROR' not in err + out
+    assert 'Traceback' not in err + out and not lines_at('ERROR', err + out), err + out
 
 
 def test_killed_stream_process_is_reported_and_the_controller_exits_1(harness):
@@ -100,11 +85,14 @@ def test_killed_stream_process_is_reported_and_the_controller_exits_1(harness):
     os.kill(pid, signal.SIGKILL)
     out, err = proc.communicate(timeout=20)
     assert proc.returncode == 1, err
-    errors = [line for line in (err + out).splitlines() if 'ERROR' in line]
+    errors = lines_at('ERROR', err + out)
     assert len(errors) == 1 and f'pid {pid}) was killed by SIGKILL' in errors[0], errors
     wait_for(lambda: any(s.level == DiagnosticStatus.ERROR and s.name.endswith(': stream')
                          for s in listener.diag), 5.0, 'no ERROR status on /diagnostics')
     assert 'Traceback' not in err + out
+    # A status timer that published once the context was down left 'The following exception
+    # was never retrieved: Failed to publish: publisher's context is invalid'.
+    assert 'never retrieved' not in err + out and 'context is invalid' not in err + out, err
 
 
 def test_killed_controller_takes_the_stream_process_with_it(harness):
@@ -134,14 +122,17 @@ def test_refused_real_time_is_one_warning_and_the_stream_runs(harness):
         listener.wait_for_stream(timeout=20.0)
         start = listener.count()
         time.sleep(1.0)
-        assert 800 <= listener.count() - start <= 1200
+        # On the grid for the second (a loaded machine may delay, even skip, samples of a
+        # stream on normal scheduling: the stamps, not the count).
+        stamps = [stamp_ns(m.header.stamp) for m in listener.joint_states(start)]
+        assert 0.8e9 <= stamps[-1] - stamps[0] <= 1.2e9, (stamps[0], stamps[-1])
         wait_for(lambda: 'stream_scheduling' in controller_status(listener), 5.0, 'no status')
         assert controller_status(listener)['stream_scheduling'] == 'normal scheduling'
     finally:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
-    warnings = [line for line in (err + out).splitlines() if 'WARN' in line]
+    warnings = lines_at('WARN', err + out)
     assert len(warnings) == 1, warnings
     assert 'SCHED_FIFO priority 50 refused (Operation not permitted)' in warnings[0]
     assert 'memory not locked' in warnings[0] and 'limits.conf' in warnings[0]

@@ -30,3 +30,13 @@ class Unreachable(ValueError):
 
 class PlanRejected(ValueError):
     """A trajectory request that cannot be executed; str() is the specific reason."""
+
+
+class Interrupted(PlanRejected):
+    """Planning was asked to stop (the caller's `cancelled()` became true) before it ended."""
+
+
+def stop_if(cancelled):
+    """Raise Interrupted if cancelled (a callable, or None: never) says so."""
+    if cancelled is not None and cancelled():
+        raise Interrupted('planning interrupted')

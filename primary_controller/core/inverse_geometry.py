@@ -16,7 +16,7 @@ its derivative) and the minimum-norm path of redundant chains are `joint_motion`
 """
 import numpy as np
 
-from .errors import Unreachable
+from .errors import stop_if, Unreachable
 from .fast.kinematics import ik_kernel, ik_layout, tip_kernel
 from .trajectory import rotation_log
 
@@ -425,12 +425,12 @@ def _one_step(model, six, d2):
 # ------------------------------------------------------ every sample of a path, on one branch
 
 
-def inverse_geometry_path(model, path, q0, R, spacing=64):
+def inverse_geometry_path(model, path, q0, R, spacing=64, cancelled=None):
     """
     Return q (N, n) at every sample of the `CartesianPath` [orientations R], on the branch of q0.
 
     A sequential pass over every spacing-th sample seeds a vectorised solve of all samples; the
-    spacing shrinks where a seed was too far off.
+    spacing shrinks where a seed was too far off. cancelled() -> True ends it (Interrupted).
     """
     N = len(path.t)
     while True:
@@ -438,6 +438,8 @@ def inverse_geometry_path(model, path, q0, R, spacing=64):
         seeds = np.empty((len(coarse), model.n))
         seed, state = q0, None
         for i, k in enumerate(coarse):
+            if i % 256 == 0:
+                stop_if(cancelled)
             try:
                 # = inverse_geometry(model, path.x[k:k + 1], seed, R[k:k + 1])[0] (defaults),
                 # its first evaluation re-targeted from the last one at the seed.

@@ -18,7 +18,7 @@ samples.
 """
 import numpy as np
 
-from .errors import Unreachable
+from .errors import stop_if, Unreachable
 from .fast.kinematics import jacobian_dot_kernel, rates_kernel, tip_kernel
 from .inverse_geometry import (inverse_geometry_path, structural_rank, task_error, task_jacobian,
                                tip_and_jacobian, unreachable)
@@ -151,23 +151,23 @@ def _task_rates(model, path):
     return path.dx, path.ddx
 
 
-def joint_motion(model, path, q0, rank=None):
+def joint_motion(model, path, q0, rank=None, cancelled=None):
     """
     Return q, q', q'' (N, n) along the straight-line `CartesianPath`, from q0 (its start).
 
     Non-redundant chains (task rank = n): each sample's q solved by inverse_geometry, seeded by
     continuation from q0 along the path. Redundant chains: q follows the minimum-norm velocity,
     q' = J+ x' (`minimum_norm_path`), so q' and q'' are the exact derivatives of q up to the
-    integration error.
+    integration error. cancelled() -> True stops the long loops (`errors.Interrupted`).
     """
     rank = structural_rank(model) if rank is None else rank
     q0 = np.asarray(q0, dtype=float)
     R = path.R if model.task_dim == 6 else None
     xdot, xddot = _task_rates(model, path)
     if rank >= model.n:
-        q = inverse_geometry_path(model, path, q0, R)
+        q = inverse_geometry_path(model, path, q0, R, cancelled=cancelled)
     else:
-        q = minimum_norm_path(model, path, q0)
+        q = minimum_norm_path(model, path, q0, cancelled=cancelled)
     dq, ddq = joint_rates(model, q, xdot, xddot)
     return q, dq, ddq
 
@@ -230,7 +230,7 @@ def _min_norm_rates(model, q, v, m):
     return np.einsum('kij,j->ki', pseudo_inverse(J), v[:m])
 
 
-def minimum_norm_path(model, path, q0, tol=1e-13, max_iter=60):
+def minimum_norm_path(model, path, q0, tol=1e-13, max_iter=60, cancelled=None):
     """
     Return q (N, n) of the minimum-norm velocity q' = J+ x' along the line, q[0] = q0.
 
@@ -245,6 +245,7 @@ def minimum_norm_path(model, path, q0, tol=1e-13, max_iter=60):
     q = np.empty((len(s_samples), model.n))
     a, q_a, width = 0.0, np.array(q0, dtype=float), 0.25
     while a < 1.0:
+        stop_if(cancelled)
         b = min(1.0, a + width)
         if 1.0 - b < 0.25 * width:
             b = 1.0

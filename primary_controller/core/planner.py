@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import TorqueTerms
-from .errors import PlanRejected, Unreachable
+from .errors import PlanRejected, stop_if, Unreachable
 from .fast.dynamics import generalized_forces, generalized_forces_Q
 from .inverse_geometry import inverse_geometry, singular_values, structural_rank, task_jacobian
 from .joint_motion import joint_motion
@@ -27,6 +27,7 @@ class PlannerSettings:
     singularity_threshold: float = 1e-3
     max_memory_bytes: float = float('inf')   # a plan needing more is rejected before planning
     extra_bytes_per_sample: float = 0.0      # what the caller keeps per sample (messages)
+    cancelled: object = None   # () -> True to stop between steps: Interrupted (None: never)
 
 
 # Peak memory of plan_line per sample, bytes: BASE + PER_JOINT n. Measured with tracemalloc on
@@ -125,9 +126,13 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     _check_goal(model, goal, q_now, goal_R if six else None)
     # Start from the exact current pose, so the stream is continuous.
     R_start, R_goal = (R_now, goal_R) if six else (None, None)
-    line = _Line(model, q_now, x_now, goal, R_start, R_goal, settings.rate_hz, rank)
+    line = _Line(model, q_now, x_now, goal, R_start, R_goal, settings.rate_hz, rank,
+                 settings.cancelled)
+    stop_if(settings.cancelled)
     path, q, dq, ddq = _checked_motion(line, t[-1])
+    stop_if(settings.cancelled)
     _check_path(model, path, q, dq, rank, settings.singularity_threshold)
+    stop_if(settings.cancelled)
     return _within_limits(line, path, q, dq, ddq, float(t[-1]), tuple(notes))
 
 
@@ -143,11 +148,12 @@ class _Line:
     R_goal: np.ndarray
     rate_hz: float
     rank: int
+    cancelled: object = None
 
     def motion(self, T, path=None):
         """Return (path, q, dq, ddq) (N, n) of the line in T s, unchecked (`line_motion`)."""
         return line_motion(self.model, self.q_now, self.x_now, self.goal, T, self.rate_hz,
-                           self.R_start, self.R_goal, self.rank, path)
+                           self.R_start, self.R_goal, self.rank, path, self.cancelled)
 
     def replan(self, T):
         """Return (q', Q) (N, n) of the same line and start in T s, unchecked (duration hints)."""
@@ -262,6 +268,7 @@ def _within_limits(line, path, q, dq, ddq, duration, notes):
     """Return the `Plan` of q, q', q'' (N, n) once within the velocity and effort limits."""
     model, period = line.model, 1.0 / line.rate_hz
     _check_velocity_limits(model, path, dq, line.replan, period)
+    stop_if(line.cancelled)
     terms = generalized_forces(model, q, dq, ddq)
     plan = Plan(path.t, path.x, path.R, q, dq, ddq, terms, duration, notes)
     _check_effort_limits(model, plan, line.replan, period)
@@ -269,17 +276,18 @@ def _within_limits(line, path, q, dq, ddq, duration, notes):
 
 
 def line_motion(model, q0, start, goal, duration, rate_hz, R_start=None, R_goal=None,
-                rank=None, path=None):
+                rank=None, path=None, cancelled=None):
     """
     Return (path, q, dq, ddq) of the line of eq. (14)-(15) from q0, without any check.
 
     R_start, R_goal: orientations for a pose task (None: position only). Raises Unreachable
-    where the inverse geometry fails. path: the same line already sampled.
+    where the inverse geometry fails. path: the same line already sampled; cancelled: as
+    `PlannerSettings.cancelled`.
     """
     rank = structural_rank(model) if rank is None else rank
     if path is None:
         path = straight_line(start, goal, duration, rate_hz, R_start, R_goal)
-    q, dq, ddq = joint_motion(model, path, q0, rank=rank)
+    q, dq, ddq = joint_motion(model, path, q0, rank=rank, cancelled=cancelled)
     return path, q, dq, ddq
 
 

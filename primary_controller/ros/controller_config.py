@@ -92,6 +92,14 @@ PARAMETERS = (
     ParamSpec('start_delay',
               'lead time of a "start now" motion after its plan is computed, s',
               read_only=False, low=0.0, high=10.0),
+    ParamSpec('stream_stall_s',
+              'the watchdog reports the stream stalled (ERROR on /diagnostics, plans refused) '
+              'when it has not ticked for longer than this, s',
+              read_only=False, low=0.001, high=60.0),
+    ParamSpec('max_late_periods',
+              'a sample whose deadline passed more than this many periods ago (after a stall) '
+              'is skipped, not published late: the stream goes on with the sample due now',
+              low=1, high=1000000),
 )
 PARAMETER_NAMES = frozenset(spec.name for spec in PARAMETERS)
 
@@ -224,7 +232,7 @@ def load_config(get, prefixed=lambda prefix: {}):
             value = [float(v) for v in value]
         raise ConfigError(f'parameter {exc.parameter}={value!r}: {exc.reason}') from None
     for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay',
-                'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb'):
+                'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb', 'stream_stall_s'):
         finite_number(key, get(key))
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')),
                   command_order(model, string_list('command_joints', get('command_joints'))))

@@ -15,7 +15,6 @@ import traceback
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
@@ -23,71 +22,64 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import PlanRejected
 from ..core.inverse_geometry import structural_rank
-from ..core.planner import holding_torque, plan_line, PlannerSettings, tip_pose
+from ..core.planner import plan_line, PlannerSettings, tip_pose
 from ..core.sizing import motor_sizing
 from ..core.trajectory import matrix_quaternion, sample_count
 from ..core.urdf_reduction import describe_reduction
 from ..recording.model_parameters import model_parameters_yaml
 from ..stamps import format_ns
-from .cdr_stream import FixedLayout, PathLayout, TrajectoryLayout
+from .cdr_stream import PathLayout, TrajectoryLayout
 from .controller_config import (default_parameters, load_config, NODE_NAME, PARAMETERS,
                                 PREFIXED_PARAMETERS)
+from . import name_claim
 from .node_main import spin_node
 from .parameters import ConfigError, declare, declare_prefixed
 from .plan_request import clip, orientations, parse_request, PathResponse
 from .stream import busy_message
-from .stream_link import SharedRows, StreamLink, StreamLost
+from .stream_health import StreamHealth
+from .stream_link import StreamLink, StreamLost
+from .stream_rows import StreamRows
 
 STREAM_DEPTH = 1000   # history of the stream publishers (reliable, volatile)
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 BIG_PLAN = 100_000    # samples: after a request this long, memory is handed back to the OS
 RESPONSE_BYTES_PER_POSE = 500   # a PoseStamped of the response, in Python and converted
-
-
-def sample_layouts(model):
-    """Return the CDR layouts of a JointState and a dynamics JointTrajectory sample."""
-    n, names, base = model.n, list(model.joint_names), model.base_link
-
-    def joint_state(values, times):
-        msg = JointState(name=names, position=values[:n], velocity=values[n:2 * n],
-                         effort=values[2 * n:3 * n])
-        msg.header.stamp = Time(sec=times[0][0], nanosec=times[0][1])
-        return msg
-
-    def dynamics(values, times):
-        msg = JointTrajectory(joint_names=names)
-        msg.header.stamp = Time(sec=times[0][0], nanosec=times[0][1])
-        msg.header.frame_id = base
-        rel = Duration(sec=times[1][0], nanosec=times[1][1])
-        state = JointTrajectoryPoint(positions=values[:n], velocities=values[n:2 * n],
-                                     accelerations=values[2 * n:3 * n],
-                                     effort=values[3 * n:4 * n], time_from_start=rel)
-        terms = [JointTrajectoryPoint(effort=values[(4 + i) * n:(5 + i) * n],
-                                      time_from_start=rel) for i in range(4)]
-        msg.points = [state] + terms
-        return msg
-
-    return FixedLayout(joint_state, 3 * n, 1), FixedLayout(dynamics, 8 * n, 2)
-
-
-def _effort_layout(count):
-    """Return the CDR layout of a std_msgs/Float64MultiArray of count efforts (no stamp)."""
-    return FixedLayout(lambda values, times: Float64MultiArray(data=values), count, 0)
+WATCH_PERIOD_S = 0.01           # the watchdog reads the stream's last tick this often
+STALL_REPEAT_S = 1.0            # while a stall lasts, its ERROR is repeated this often
+HOLD_REPORT_WAIT_S = 0.5        # a plan's hold is reported a period after its last sample
 
 
 class PrimaryController(Node):
-    """ROS shell: parameters, the plan services, the stream process and diagnostics."""
+    """ROS shell: parameters, the plan services, the stream process and its watchdog."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        values = self._configure()
+        self.stopping = threading.Event()      # set by stop(): planning ends at its next step
+        self._name_lock = self._claim_name()
+        self._make_publishers(values)
+        self.stream = self._start_stream(values)
+        # Every caller gets an answer: the default service QoS keeps the last 10 requests only.
+        self.create_service(GetPlan, '~/plan_trajectory', self.on_plan, qos_profile=SERVICE_QOS)
+        self.create_service(GetPlan, '~/check_trajectory', self.on_check,
+                            qos_profile=SERVICE_QOS)
+        self.create_service(Trigger, '~/reset', self.on_reset, qos_profile=SERVICE_QOS)
+        self.create_timer(1.0, self.publish_status)
+        self._watchdog = threading.Thread(target=self._watch, name='stream_watchdog',
+                                          daemon=True)
+        self._watchdog.start()
+        self._warm_up()
+        self._log_start()
+
+    def _configure(self):
+        """Declare the parameters, build the model and what follows from it; return the values."""
         values = declare(self, PARAMETERS, default_parameters())
         prefixed = {prefix: declare_prefixed(self, prefix, description)
                     for prefix, description in PREFIXED_PARAMETERS.items()}
@@ -99,16 +91,14 @@ class PrimaryController(Node):
         self.rate_hz = self.config.rate_hz
         self.period_ns = 1e9 / self.rate_hz
         self.rank = structural_rank(self.model)
-        self.layouts = list(sample_layouts(self.model))
         self.effort_topic = values['effort_command_topic']
-        self.command_order = list(self.config.command_order)
-        if self.effort_topic:
-            self.layouts.append(_effort_layout(len(self.command_order)))
+        self.rows = StreamRows(self.model, self.period_ns,
+                               self.config.command_order if self.effort_topic else None)
         # What the node keeps per planned sample besides the planner's arrays: the value rows,
         # their serialized rows and the response's pose (a 120 s check of the paper arm peaked
         # at ~1.5 kB per sample in all, planner included).
         self.bytes_per_sample = (88 * self.model.n + sum(len(layout.template)
-                                                         for layout in self.layouts)
+                                                         for layout in self.rows.layouts)
                                  + RESPONSE_BYTES_PER_POSE)
         self.path_layout = PathLayout(self.model.base_link)
         self.path_response = PathResponse(self.model.base_link)
@@ -118,9 +108,21 @@ class PrimaryController(Node):
         self.request_samples = 0   # of the request being answered (services run one at a time)
         self.release_memory = False
         self.lock = threading.Lock()   # the held configuration and the counters
-        self.held_q = self.config.initial_positions.copy()
+        self.held_q = self.config.initial_positions.copy()   # what the controller believes
+        self.expected_generation = 0   # the command whose hold the stream should report
+        self.health = StreamHealth(int(values['stream_stall_s'] * 1e9), self.held_q.copy())
         self.counts = {'accepted': 0, 'rejected': 0}
+        return values
 
+    def _claim_name(self):
+        """Refuse to start when a node of this name runs already (`name_claim`)."""
+        try:
+            return name_claim.claim(self.get_fully_qualified_name())
+        except name_claim.NameTaken as exc:
+            raise ConfigError(str(exc)) from None
+
+    def _make_publishers(self, values):
+        """Create the latched, trajectory and diagnostics publishers; publish the latched ones."""
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              history=HistoryPolicy.KEEP_LAST)
@@ -140,14 +142,9 @@ class PrimaryController(Node):
         # What the URDF cannot carry, so that a recording is self-contained (compare_run).
         self.pub_model = self.create_publisher(String, '~/model_parameters', latched)
         self.pub_model.publish(String(data=model_parameters_yaml(self.model, self.rate_hz)))
-        self.stream = self._start_stream(values)
-        # Every caller gets an answer: the default service QoS keeps the last 10 requests only.
-        self.create_service(GetPlan, '~/plan_trajectory', self.on_plan, qos_profile=SERVICE_QOS)
-        self.create_service(GetPlan, '~/check_trajectory', self.on_check,
-                            qos_profile=SERVICE_QOS)
-        self.create_service(Trigger, '~/reset', self.on_reset, qos_profile=SERVICE_QOS)
-        self.create_timer(1.0, self.publish_status)
-        self._warm_up()
+
+    def _log_start(self):
+        """Say what was built: notes on the description, what was locked, the chain, the stream."""
         for note in self.model.notes:
             self.get_logger().warning(f'robot description: {note}')
         reduction = describe_reduction(self.model)
@@ -172,9 +169,10 @@ class PrimaryController(Node):
         config = {
             'node_name': f'{self.get_name()}_stream', 'namespace': self.get_namespace(),
             'topics': topics, 'period_ns': self.period_ns,
-            'row_sizes': [len(layout.template) for layout in self.layouts],
-            'stamp_offsets': [_stamp_offsets(layout) for layout in self.layouts],
-            'hold': self._hold_rows(self.config.initial_positions),
+            'row_sizes': self.rows.row_sizes(), 'stamp_offsets': self.rows.stamp_offsets(),
+            'hold': self.rows.hold_rows(self.config.initial_positions),
+            'q': [float(v) for v in self.config.initial_positions],
+            'max_late_periods': values['max_late_periods'],
             'spin_margin_ns': int(min(values['spin_margin_us'] * 1e3, self.period_ns / 4)),
             'realtime': {'priority': values['realtime_priority'],
                          'lock_memory': values['lock_memory'],
@@ -182,7 +180,7 @@ class PrimaryController(Node):
             'log_level': _log_level(self.get_logger()),
         }
         try:
-            return StreamLink(config, self._on_stream_lost)
+            return StreamLink(config, self._on_stream_lost, self._on_stream_event)
         except StreamLost as exc:
             raise StreamStartError(str(exc)) from None
 
@@ -198,8 +196,8 @@ class PrimaryController(Node):
         try:
             plan = plan_line(self.model, q, x, x, 10.0 / self.rate_hz,
                              PlannerSettings(rate_hz=self.rate_hz), R, R, self.rank)
-            rel = self._offsets_ns(len(plan.t))
-            self._plan_rows(plan, rel, shared=False)
+            rel = self.rows.offsets_ns(len(plan.t))
+            self.rows.plan_rows(plan, rel, shared=False)
             # rclpy loads the conversion functions of Path's nested types on first use (~25 ms).
             response = GetPlan.Response(plan=self.path_response.message(
                 plan.x, matrix_quaternion(plan.R), rel))
@@ -211,64 +209,92 @@ class PrimaryController(Node):
     def _on_stream_lost(self, reason):
         """Report the unasked end of the stream process on /diagnostics and stop (exit 1)."""
         self.stream_failure = reason
+        self.stopping.set()      # the watchdog: no stall to report of a process that is gone
         message = f'{reason}: no torque stream; the controller stops'
         self.get_logger().error(message)
         status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=f'{self.status_name}: stream',
                                   message=message, hardware_id=self.model.name)
-        try:
-            self.pub_diag.publish(DiagnosticArray(header=self._header_now(), status=[status]))
-            self.pub_diag.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
-        except Exception:   # the context is shutting down already
-            pass
+        if self._publish_diag(status):
+            try:
+                self.pub_diag.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
+            except Exception:  # noqa: B902 -- the context is shutting down already
+                pass
         self.context.try_shutdown()
 
-    def _hold_rows(self, q):
-        """Return the bytes, per topic, of the sample that holds q: q' = 0, torque G(q)."""
-        n = self.model.n
-        q = np.array(q, dtype=float)
-        G = holding_torque(self.model, q)[None]
-        values = self._topic_values(q[None], np.zeros((1, n)), np.zeros((1, n)), G, G * 0, G * 0,
-                                    G * 0, G)
-        zero = np.zeros((1, 2), dtype=np.int64)
-        return [layout.encode(v, zero[:, :len(layout.time_offsets)]).tobytes()
-                for layout, v in zip(self.layouts, values)]
-
-    def _topic_values(self, q, dq, ddq, Q, inertial, coriolis, centrifugal, gravity):
-        """Return the (N, width) float values of each stream topic's samples."""
-        values = [np.concatenate([q, dq, Q], axis=1),
-                  np.concatenate([q, dq, ddq, Q, inertial, coriolis, centrifugal, gravity],
-                                 axis=1)]
-        if self.effort_topic:
-            values.append(Q[:, self.command_order])
-        return values
-
-    def _offsets_ns(self, n):
-        return np.round(np.arange(n) * self.period_ns).astype(np.int64)
-
-    def _plan_rows(self, plan, rel, shared=True):
+    def _publish_diag(self, *statuses):
         """
-        Return the plan's serialized samples per topic (`SharedRows` if shared, else arrays).
+        Publish statuses on /diagnostics; return False when the context is down already.
 
-        Times from the start (rel, ns per sample) are written; header stamps are written by the
-        stream process when it publishes a sample.
+        From the executor, the watchdog and the stream link's threads alike: once the stream
+        process is lost the context goes down under them ("publisher's context is invalid"
+        came out of the status timer as a task exception nobody retrieved).
         """
-        T = plan.terms
-        values = self._topic_values(plan.q, plan.dq, plan.ddq, T.Q, T.inertial, T.coriolis,
-                                    T.centrifugal, T.gravity)
-        times = [np.repeat(rel[:, None], len(layout.time_offsets), axis=1)
-                 for layout in self.layouts]
-        if not shared:
-            return [layout.encode(v, t) for layout, v, t in zip(self.layouts, values, times)]
-        out = []
+        if not self.context.ok():
+            return False
         try:
-            for layout, v, t in zip(self.layouts, values, times):
-                out.append(SharedRows(len(rel), len(layout.template)))
-                layout.encode(v, t, out[-1].rows)
-        except BaseException:
-            for rows in out:
-                rows.close()
-            raise
-        return out
+            self.pub_diag.publish(DiagnosticArray(header=self._header_now(),
+                                                  status=list(statuses)))
+        except Exception:  # noqa: B902 -- RCLError, InvalidHandle: the context went down
+            return False
+        return True
+
+    def _on_stream_event(self, message):
+        """Take an event of the stream process (its reader thread): what it holds, skips."""
+        if message['event'] == 'held':
+            self.health.on_held(message['q'], message['generation'])
+        elif message['event'] == 'skipped':
+            self.health.on_skipped(message['samples'])
+            text = (f'skipped {message["samples"]} samples after a stall of '
+                    f'{message["late_ns"] * 1e-6:.0f} ms (stamps {format_ns(message["first_ns"])}'
+                    f' to {format_ns(message["last_ns"])})')
+            self.get_logger().warning(text)
+            self._stream_status(DiagnosticStatus.WARN, text, {
+                'skipped_samples': message['samples'], 'stall_ms': message['late_ns'] * 1e-6,
+                'first_skipped_ns': message['first_ns'], 'last_skipped_ns': message['last_ns']})
+
+    def _stream_status(self, level, message, values=None):
+        """Publish a `<node>: stream` status on /diagnostics (no-op once the context is down)."""
+        figures = dict(self.health.figures(), **(values or {}))
+        status = DiagnosticStatus(
+            level=level, name=f'{self.status_name}: stream', message=message,
+            hardware_id=self.model.name,
+            values=[KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
+                    for k, v in figures.items()])
+        self._publish_diag(status)
+
+    def _watch(self):
+        """Watch the stream: a stall starts (ERROR at once, then every second) and ends (WARN)."""
+        said = 0.0
+        while not self.stopping.wait(WATCH_PERIOD_S):
+            if self.stream.closed:      # gone, not stalled: _on_stream_lost says it
+                return
+            self.health.stall_ns = int(self.get_parameter('stream_stall_s').value * 1e9)
+            now = time.monotonic_ns()
+            report = self.health.check(now, self.stream.status.last_tick_ns())
+            if report is not None and not report.started:
+                text = (f'stream recovered after a stall of {report.duration_ns * 1e-6:.0f} ms '
+                        f'({report.stalls} stalls so far, the longest '
+                        f'{report.longest_ns * 1e-6:.0f} ms)')
+                self.get_logger().warning(text)
+                self._stream_status(DiagnosticStatus.WARN, text,
+                                    {'stall_ms': report.duration_ns * 1e-6})
+            stalled = self.stall_reason(now)
+            if stalled and (report is not None or time.monotonic() - said >= STALL_REPEAT_S):
+                said = time.monotonic()
+                if report is not None:
+                    self.get_logger().error(stalled)
+                self._stream_status(DiagnosticStatus.ERROR, stalled)
+
+    def stall_reason(self, now_ns=None):
+        """Return 'stream stalled for N ms since T' while the stream stalls, else ''."""
+        now_ns = time.monotonic_ns() if now_ns is None else now_ns
+        stalled = self.health.stalled(now_ns)
+        if not stalled:
+            return ''
+        since = time.time_ns() - (time.monotonic_ns() - now_ns) - stalled
+        return (f'stream stalled for {stalled * 1e-6:.0f} ms since {format_ns(since)} s (no '
+                f'tick for longer than stream_stall_s '
+                f'{self.get_parameter("stream_stall_s").value:g} s)')
 
     # ---------------------------------------------------------------- services
     def on_plan(self, request, response):
@@ -310,11 +336,12 @@ class PrimaryController(Node):
         plan, requested_start = self._plan(request)
         t1 = time.perf_counter()
         lead_ns = int(self.get_parameter('start_delay').value * 1e9)
-        rel = self._offsets_ns(len(plan.t))
-        t_start = self.stream.offer(self._plan_rows(plan, rel), requested_start, lead_ns,
-                                    self._hold_rows(plan.q[-1]))
+        rel = self.rows.offsets_ns(len(plan.t))
+        t_start, command = self.stream.offer(self.rows.plan_rows(plan, rel), requested_start,
+                                             lead_ns, self.rows.hold_rows(plan.q[-1]), plan.q[-1])
         with self.lock:
             self.held_q = plan.q[-1].copy()
+            self.expected_generation = command
             self.counts['accepted'] += 1
         t2 = time.perf_counter()
         stamps = t_start + rel
@@ -322,7 +349,7 @@ class PrimaryController(Node):
         self.pub_path.publish(self.path_layout.encode(plan.x, quat, stamps, stamps[0]))
         if self.pub_trajectory is not None:
             self.pub_trajectory.publish(self._trajectory_bytes(plan, rel, t_start))
-        response.plan = self.path_response.message(plan.x, quat, stamps)
+        response.plan = self.path_response.message(plan.x, quat, stamps, self.stopping.is_set)
         sizing = motor_sizing(plan.t, plan.dq, plan.terms.Q)
         self.get_logger().info(
             f'accepted: {len(plan.t)} samples at {self.rate_hz:g} Hz, {plan.duration:.6g} s from '
@@ -337,11 +364,11 @@ class PrimaryController(Node):
         t0 = time.perf_counter()
         plan, requested_start = self._plan(request)
         t1 = time.perf_counter()
-        rel = self._offsets_ns(len(plan.t))
-        self._plan_rows(plan, rel, shared=False)   # the same work as an accepted plan, dropped
+        rel = self.rows.offsets_ns(len(plan.t))
+        self.rows.plan_rows(plan, rel, shared=False)   # the same work as an accepted plan, dropped
         t_start = requested_start or self.get_clock().now().nanoseconds
         response.plan = self.path_response.message(plan.x, matrix_quaternion(plan.R),
-                                                   t_start + rel)
+                                                   t_start + rel, self.stopping.is_set)
         sizing = motor_sizing(plan.t, plan.dq, plan.terms.Q)
         summary = f'check passed: {len(plan.t)} samples, {plan.duration:.6g} s'
         self._publish_sizing(summary, sizing)
@@ -368,7 +395,7 @@ class PrimaryController(Node):
         status = DiagnosticStatus(level=DiagnosticStatus.OK,
                                   name=f'{self.status_name}: check_trajectory', message=message,
                                   hardware_id=self.model.name, values=values)
-        self.pub_diag.publish(DiagnosticArray(header=self._header_now(), status=[status]))
+        self._publish_diag(status)
 
     def _trajectory_bytes(self, plan, rel, t_start):
         """Return the plan as a serialized JointTrajectory (every stride-th sample, the last)."""
@@ -380,9 +407,31 @@ class PrimaryController(Node):
                                              plan.terms.Q[keep], from_start, t_start)
 
     def busy_reason(self):
-        """Return why a new plan cannot start now ('' when idle), from the stream's status."""
+        """Return why a new plan cannot start now ('' when idle): a stall, or a plan running."""
+        stalled = self.stall_reason()
+        if stalled:
+            return stalled
         end_ns = self.stream.status.active_end_ns()
         return busy_message(end_ns) if end_ns else ''
+
+    def _stream_holds(self):
+        """
+        Return the configuration the stream holds (its own report): the one truth to plan from.
+
+        When the controller believed another, the stream's wins and a WARN says so.
+        """
+        q, generation = self.health.held(self.expected_generation, HOLD_REPORT_WAIT_S)
+        if generation < self.expected_generation:
+            raise PlanRejected('the stream has not reported what it holds since the last '
+                               f'command (command {self.expected_generation}, reported '
+                               f'{generation}): try again')
+        with self.lock:
+            believed, self.held_q = self.held_q, q.copy()
+        if not np.allclose(believed, q, rtol=0.0, atol=1e-12):
+            self.get_logger().warning(
+                f'the stream holds q = {_numbers(q)}, the controller believed '
+                f'{_numbers(believed)}: planning from what the stream holds')
+        return q
 
     def _plan(self, request):
         """Return (the checked plan of a request, its requested start ns); PlanRejected."""
@@ -392,8 +441,7 @@ class PrimaryController(Node):
         if busy:
             raise PlanRejected(busy)
         self.request_samples = sample_count(line.duration, self.rate_hz)
-        with self.lock:
-            q_now = self.held_q.copy()
+        q_now = self._stream_holds()
         R0 = R1 = None
         if self.model.task_dim == 6:
             R0, R1 = orientations(line, tip_pose(self.model, q_now)[1])
@@ -403,7 +451,7 @@ class PrimaryController(Node):
             max_duration=p('max_duration').value,
             singularity_threshold=p('singularity_threshold').value,
             max_memory_bytes=p('max_plan_memory_mb').value * 2 ** 20,
-            extra_bytes_per_sample=self.bytes_per_sample)
+            extra_bytes_per_sample=self.bytes_per_sample, cancelled=self.stopping.is_set)
         plan = plan_line(self.model, q_now, line.start, line.goal, line.duration, settings, R0,
                          R1, self.rank)
         return plan, line.start_ns
@@ -415,7 +463,7 @@ class PrimaryController(Node):
         status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
                                   name=f'{self.status_name}: {service}', message=reason,
                                   hardware_id=self.model.name)
-        self.pub_diag.publish(DiagnosticArray(header=self._header_now(), status=[status]))
+        self._publish_diag(status)
 
     def _header_now(self):
         msg = DiagnosticArray().header
@@ -426,10 +474,13 @@ class PrimaryController(Node):
         """Handle ~/reset (std_srvs/srv/Trigger): when idle, hold initial_positions."""
         q = self.config.initial_positions
         # The stream switches to it at its next tick (no stamp twice).
-        busy = self.busy_reason() or self.stream.reset(self._hold_rows(q))
+        busy = self.busy_reason()
+        if not busy:
+            busy, command = self.stream.reset(self.rows.hold_rows(q), q)
         if not busy:
             with self.lock:
                 self.held_q = q.copy()
+                self.expected_generation = command
         response.success = not busy
         response.message = busy or f'holding initial_positions {q.tolist()}'
         # rclpy ties a severity to a call site: one call per severity.
@@ -461,12 +512,25 @@ class PrimaryController(Node):
         status = DiagnosticStatus(level=DiagnosticStatus.OK,
                                   name=f'{self.status_name}: controller', message=message,
                                   hardware_id=self.model.name, values=values)
-        self.pub_diag.publish(DiagnosticArray(header=self._header_now(), status=[status]))
+        self._publish_diag(status)
+        if not self.stall_reason():      # while stalled the watchdog says it (ERROR)
+            figures = self.health.figures()
+            self._stream_status(DiagnosticStatus.OK, f'streaming at {self.rate_hz:g} Hz; '
+                                f'{figures["stalls"]} stalls so far (the longest '
+                                f'{figures["longest_stall_ms"]:.0f} ms), '
+                                f'{figures["skipped_samples"]} samples skipped')
 
     def stop(self):
-        """Stop the stream process and wait for it."""
+        """Stop planning (at its next step), the watchdog and the stream process."""
+        if getattr(self, 'stopping', None) is not None:
+            self.stopping.set()
         if getattr(self, 'stream', None) is not None:
             self.stream.stop()
+
+
+def _numbers(values):
+    """Return values as '(a, b, ...)' with 6 significant digits."""
+    return '(' + ', '.join(f'{float(v):.6g}' for v in values) + ')'
 
 
 def _release_memory():
@@ -480,16 +544,6 @@ def _release_memory():
 
 class StreamStartError(RuntimeError):
     """The stream process could not be started."""
-
-
-def _stamp_offsets(layout):
-    """Return the offsets of the header stamp (time group 0) of a layout's rows ([]: none)."""
-    if not layout.time_offsets:
-        return []
-    sec_at, nanosec_at = layout.time_offsets[0]
-    if [a + 4 for a in sec_at] != list(nanosec_at):
-        raise RuntimeError('stamp layout: nanosec does not follow sec')
-    return list(sec_at)
 
 
 def _log_level(logger):

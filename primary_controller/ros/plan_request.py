@@ -12,7 +12,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 
-from ..core.errors import PlanRejected
+from ..core.errors import PlanRejected, stop_if
 from ..core.trajectory import quaternion_matrix
 from ..stamps import format_ns, NS_PER_S, split_ns
 from .messages import stamp_ns, time_msg
@@ -113,10 +113,16 @@ class PathResponse:
         self.frame_id = frame_id
         self._poses = []
 
-    def message(self, x, quat, stamps):
-        """Return the Path of positions x (N, 3), quaternions (N, 4) x y z w, stamps (N,) ns."""
+    def message(self, x, quat, stamps, cancelled=None):
+        """
+        Return the Path of positions x (N, 3), quaternions (N, 4) x y z w, stamps (N,) ns.
+
+        cancelled() -> True stops it (`errors.Interrupted`): 600 001 poses take ~10 s here.
+        """
         poses = self._poses if len(stamps) <= self.MAX_CACHED else []
         while len(poses) < len(stamps):
+            if len(poses) % 10_000 == 0:
+                stop_if(cancelled)
             pose = PoseStamped()
             pose.header.frame_id = self.frame_id
             poses.append(pose)
@@ -126,7 +132,9 @@ class PathResponse:
         sec, nanosec = split_ns(np.asarray(stamps))
         rows = zip(poses, sec.tolist(), nanosec.tolist(),
                    np.concatenate([x, quat], axis=1).tolist())
-        for pose, s, ns, (px, py, pz, ox, oy, oz, ow) in rows:
+        for k, (pose, s, ns, (px, py, pz, ox, oy, oz, ow)) in enumerate(rows):
+            if k % 10_000 == 0:
+                stop_if(cancelled)
             stamp = pose.header.stamp
             stamp.sec, stamp.nanosec = s, ns
             position, orientation = pose.pose.position, pose.pose.orientation

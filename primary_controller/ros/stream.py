@@ -4,9 +4,16 @@ The fixed-rate stream: one pre-serialized sample per topic and tick, against abs
 No rclpy and no threads: the clock, the wait and the publish calls are given to the
 `StreamScheduler`, so its rules are tested with a fake clock (deadlines t = anchor + round(k
 period), never "sleep one period"; a plan handed over starts on the right tick; a reset takes
-over from the next one; no stamp is published twice or skipped). It runs in the stream process
-(`stream_process`), where commands (a plan, a reset) are handled between two ticks, on the tick
-thread itself: nothing is shared, so nothing is locked.
+over from the next one; no stamp is published twice). It runs in the stream process
+(`stream_process`), where commands (a plan, a reset, a withdrawal) are handled between two
+ticks, on the tick thread itself: nothing is shared, so nothing is locked.
+
+Late samples are not replayed: after a stall (the process frozen, or starved by the machine),
+when the next sample's deadline passed more than `max_late_periods` periods ago, every sample
+already due is skipped and the stream goes on with the next one at its own deadline, on the same
+grid, as ros2_control's joint_trajectory_controller samples its trajectory at the current time.
+The skip is counted and reported (`on_skip`): a consumer that applies each command as it
+arrives never gets seconds of stale torques in a burst. A shorter lateness is caught up.
 
 A sample's stamp is written into its serialized bytes when it is published (the deadline is the
 stamp), so a plan is handed over unstamped and "start now" is decided here, at the first tick
@@ -32,7 +39,8 @@ class Stream:
 
     buffers: per topic, a writable buffer of count rows of row_sizes[t] bytes (an mmap, so
     that a slice is the bytes a publisher takes); hold: the hold stream that follows a plan,
-    None for a hold stream (one sample, repeated with a new stamp at every tick).
+    None for a hold stream (one sample, repeated with a new stamp at every tick); q and
+    generation: what a hold stream holds and which command made it (reported by `on_hold`).
     """
 
     buffers: list
@@ -40,6 +48,8 @@ class Stream:
     count: int = 1
     anchor_ns: int = 0
     hold: 'Stream' = None
+    q: tuple = ()          # a hold stream's configuration (rad or m), as the controller sent it
+    generation: int = 0    # the command that made it (its id): the controller's bookkeeping
 
     @property
     def is_hold(self):
@@ -52,13 +62,17 @@ class StreamStatus:
     Counters and histograms of the stream, in a buffer the controller reads (int64 slots).
 
     Slots: ticks, late ticks (woke more than a period late), the largest wake and publish
-    lateness (ns), the end stamp of the active or queued plan (0 when idle), then two
-    histograms of 1 us bins (the last bin holds everything above): publish lateness (deadline
-    -> the last publish call of the tick returned) and tick cost (woke -> published).
+    lateness (ns), the end stamp of the active or queued plan (0 when idle), the monotonic time
+    of the last tick (CLOCK_MONOTONIC ns, the controller's watchdog reads it), the samples
+    skipped after stalls and the skips, then two histograms of 1 us bins (the last bin holds
+    everything above): publish lateness (deadline -> the last publish call of the tick
+    returned) and tick cost (woke -> published). Each slot is one aligned 8-byte word, written
+    by the stream process only.
     """
 
-    TICKS, LATE_TICKS, MAX_WAKE_NS, MAX_PUBLISH_NS, ACTIVE_END_NS = range(5)
-    HEADER = 8
+    (TICKS, LATE_TICKS, MAX_WAKE_NS, MAX_PUBLISH_NS, ACTIVE_END_NS, LAST_TICK_NS, SKIPPED,
+     SKIPS) = range(8)
+    HEADER = 16
     BINS = 10_000
 
     def __init__(self, buffer=None):
@@ -74,9 +88,10 @@ class StreamStatus:
         """Return the bytes of the buffer."""
         return 8 * (cls.HEADER + 2 * cls.BINS)
 
-    def record_tick(self, wake_ns, publish_ns, cost_ns, period_ns):
+    def record_tick(self, wake_ns, publish_ns, cost_ns, period_ns, monotonic_ns=0):
         """Count one tick: woke wake_ns and returned publish_ns after its deadline."""
         slots = self.slots
+        slots[self.LAST_TICK_NS] = monotonic_ns
         slots[0] += 1
         if wake_ns > period_ns:
             slots[1] += 1
@@ -86,6 +101,15 @@ class StreamStatus:
             slots[3] = publish_ns
         slots[self._publish_at + min(max(publish_ns, 0) // 1000, self.BINS - 1)] += 1
         slots[self._cost_at + min(max(cost_ns, 0) // 1000, self.BINS - 1)] += 1
+
+    def record_skip(self, samples):
+        """Count a skip of `samples` late samples."""
+        self.slots[self.SKIPPED] += samples
+        self.slots[self.SKIPS] += 1
+
+    def last_tick_ns(self):
+        """Return the CLOCK_MONOTONIC time (ns) of the last tick, 0 before the first."""
+        return self.slots[self.LAST_TICK_NS]
 
     def set_active_end(self, end_ns):
         """Publish the end stamp of the active or queued plan (0: idle)."""
@@ -107,7 +131,8 @@ class StreamStatus:
         values = np.frombuffer(self.buffer, dtype=np.int64,
                                count=self.HEADER + 2 * self.BINS).copy()
         out = {'ticks': int(values[self.TICKS]), 'late_ticks': int(values[self.LATE_TICKS]),
-               'max_lateness_us': float(values[self.MAX_WAKE_NS] * 1e-3)}
+               'max_lateness_us': float(values[self.MAX_WAKE_NS] * 1e-3),
+               'skipped_samples': int(values[self.SKIPPED]), 'skips': int(values[self.SKIPS])}
         for name, start, peak in (('publish_lateness', self._publish_at, self.MAX_PUBLISH_NS),
                                   ('tick_cost', self._cost_at, None)):
             hist = values[start:start + self.BINS]
@@ -130,24 +155,36 @@ def busy_message(end_ns):
 
 class StreamScheduler:
     """
-    Publishes one sample per tick of the grid; takes plans and resets between two ticks.
+    Publishes one sample per tick of the grid; takes plans, resets and withdrawals between ticks.
 
     period_ns: float; hold: the first (idle) Stream; stamp_offsets[t]: the offsets in a row of
     topic t where its stamp goes; publishers[t](data) publishes a row of topic t (returns False
-    when publishing is over); clock_ns() -> int (system time, ns); released(stream) is called
-    when a plan's buffers are no longer needed; status: a `StreamStatus`.
+    when publishing is over); clock_ns() -> int (system time, ns); monotonic_ns() -> int (the
+    watchdog's clock); released(stream) is called when a plan's buffers are no longer needed;
+    status: a `StreamStatus`; max_late_periods: when the next sample is due more than this many
+    periods ago, every sample due is skipped (None: never); on_hold(stream, stamp_ns) when a
+    hold stream's first sample is out (its q and generation: what the stream holds from then
+    on); on_skip(samples, late_ns, first_ns, last_ns) after late samples were skipped.
     """
 
     def __init__(self, period_ns, hold, stamp_offsets, publishers, clock_ns=time.time_ns,
-                 released=None, status=None):
+                 released=None, status=None, max_late_periods=None,
+                 monotonic_ns=time.monotonic_ns, on_hold=None, on_skip=None):
         self.period_ns = float(period_ns)
         self.stream, self.k = hold, 0
         self.pending = None          # an accepted plan that has not started yet
         self.stamp_offsets = [tuple(offsets) for offsets in stamp_offsets]
         self.publishers = list(publishers)
         self.clock_ns = clock_ns
+        self.monotonic_ns = monotonic_ns
         self.released = released or (lambda stream: None)
         self.status = status or StreamStatus()
+        self.late_limit_ns = (None if max_late_periods is None
+                              else int(round(max_late_periods * self.period_ns)))
+        self.on_hold = on_hold or (lambda stream, stamp_ns: None)
+        self.on_skip = on_skip or (lambda samples, late_ns, first_ns, last_ns: None)
+        self._reported_hold = None   # the hold stream last reported by on_hold
+        self._reset_undo = None      # (hold, stream, k) of a reset whose first tick is not out
         self.running = True
 
     def tick_ns(self, stream, k):
@@ -201,13 +238,31 @@ class StreamScheduler:
         self.status.set_active_end(end_ns)
         return t_start
 
+    def withdraw(self, plan):
+        """Drop a queued plan before its first sample; return False if it started (or is gone)."""
+        if self.pending is not plan:
+            return False
+        self.pending = None
+        self.status.set_active_end(0)
+        self.released(plan)
+        return True
+
     def reset(self, hold):
         """Hold a new stream from the next tick on (return ''), or return why not (busy)."""
         busy = self.busy_reason()
         if not busy:
             hold.anchor_ns = self.next_deadline()
+            self._reset_undo = (hold, self.stream, self.k)
             self.stream, self.k = hold, 0
         return busy
+
+    def withdraw_reset(self, hold):
+        """Undo a reset whose first sample is not out yet; return False if it is (or unknown)."""
+        if self._reset_undo is None or self._reset_undo[0] is not hold:
+            return False
+        _, self.stream, self.k = self._reset_undo
+        self._reset_undo = None
+        return True
 
     def stop(self):
         """Make run() return before its next tick."""
@@ -227,9 +282,20 @@ class StreamScheduler:
                 return
 
     def publish_due(self, deadline):
-        """Publish the sample due at deadline (the clock reached it); return False to stop."""
+        """
+        Publish the sample due at deadline (the clock reached it); return False to stop.
+
+        A deadline more than the late limit ago is not published: every sample due by now is
+        skipped (counted, on_skip) and the next one goes out at its own deadline.
+        """
         woke = time.perf_counter_ns()
-        wake_late = self.clock_ns() - deadline
+        now = self.clock_ns()
+        wake_late = now - deadline
+        if self.late_limit_ns is not None and wake_late > self.late_limit_ns:
+            samples, first_ns, last_ns = self._skip_late(now + 1)
+            self.status.record_skip(samples)
+            self.on_skip(samples, wake_late, first_ns, last_ns)
+            return True
         pending = self.pending
         if pending is not None and pending.anchor_ns <= deadline:
             # The plan's first sample is due at or before this tick: it replaces the hold
@@ -246,14 +312,56 @@ class StreamScheduler:
                 return False
         done = time.perf_counter_ns()
         self.status.record_tick(wake_late, self.clock_ns() - deadline, done - woke,
-                                self.period_ns)
+                                self.period_ns, self.monotonic_ns())
+        self._reset_undo = None      # its first sample is out: the reset stands
         if stream.is_hold:
+            if stream is not self._reported_hold:
+                self._reported_hold = stream
+                self.on_hold(stream, deadline)
             self.k = k + 1
         elif k + 1 < stream.count:
             self.k = k + 1
         else:
-            # Last planned sample sent: hold the final configuration on the grid.
-            self.stream, self.k = stream.hold, 0
-            self.status.set_active_end(0)
-            self.released(stream)
+            self._finish_plan(stream)
         return True
+
+    def _finish_plan(self, plan):
+        """Hold a plan's final configuration on the grid: its last sample is out (or skipped)."""
+        self.stream, self.k = plan.hold, 0
+        self.status.set_active_end(0)
+        self.released(plan)
+
+    def _first_at_or_after(self, stream, k, t_ns):
+        """Return the first sample index >= k of stream whose tick is at or after t_ns."""
+        j = max(k, int(np.ceil((t_ns - stream.anchor_ns) / self.period_ns)) - 1)
+        while self.tick_ns(stream, j) < t_ns:
+            j += 1
+        return j
+
+    def _skip_late(self, limit_ns):
+        """
+        Skip every sample due before limit_ns; return (samples, first stamp, last stamp).
+
+        Through a plan's start (the hold samples before it, then its own) and its end (then the
+        hold after it), as publishing them would have gone; arithmetic, not sample by sample.
+        """
+        samples, first_ns, last_ns = 0, None, None
+        self._reset_undo = None
+        while True:
+            stream, k, pending = self.stream, self.k, self.pending
+            starts = pending is not None and pending.anchor_ns < limit_ns
+            until = pending.anchor_ns if starts else limit_ns
+            j = self._first_at_or_after(stream, k, until)
+            ends = not stream.is_hold and j >= stream.count
+            j = min(j, stream.count) if not stream.is_hold else j
+            if j > k:
+                first_ns = self.tick_ns(stream, k) if first_ns is None else first_ns
+                last_ns = self.tick_ns(stream, j - 1)
+                samples += j - k
+            self.k = j
+            if ends:
+                self._finish_plan(stream)
+            elif starts:
+                self.stream, self.k, self.pending = pending, 0, None
+            else:
+                return samples, first_ns, last_ns

@@ -7,7 +7,13 @@ tick thread needs. The two talk over a Unix SOCK_SEQPACKET socket pair (one pick
 message; file descriptors ride along with SCM_RIGHTS): a plan's serialized rows are written by
 the controller into memfd files, one per topic, whose descriptors are sent, so the stream maps
 the very pages the controller wrote (no copy, no name to clean up; the memory is freed when the
-stream unmaps it). Counters and histograms come back through a shared `StreamStatus` block.
+stream unmaps it). Counters and histograms come back through a shared `StreamStatus` block, and
+events (what the stream holds, samples it skipped) as messages on the same socket.
+
+A command cannot outlive its answer: it carries an id and a deadline, the stream refuses it
+after the deadline, and when no answer came the controller withdraws it (the withdrawal is
+handled before the stream's next tick) and reports what the stream says of it; if the stream
+says nothing, it is frozen, and will refuse or withdraw the command before it ticks again.
 
 Python's multiprocessing offers none of this as one piece (its shared_memory needs names and a
 resource tracker, its Connection no descriptor passing), hence these hundred lines.
@@ -19,6 +25,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 
@@ -28,7 +35,9 @@ from .stream import StreamStatus
 MAX_MESSAGE = 1 << 20
 MAX_FDS = 8
 READY_TIMEOUT_S = 60.0
-REPLY_TIMEOUT_S = 10.0
+REPLY_TIMEOUT_S = 2.0      # a command's deadline: the stream refuses it after that
+REPLY_GRACE_S = 0.2        # then its answer (it was being handled) may still come this long
+WITHDRAW_WAIT_S = 1.0      # the stream's answer to a withdrawal, if it runs at all
 
 
 class StreamLost(RuntimeError):
@@ -88,16 +97,21 @@ class StreamLink:
     """
     Starts the stream process with config (a dict), then offers it plans and resets.
 
-    on_lost(reason) is called once, from the reader thread, when the process ends unasked.
+    on_lost(reason) is called once, from the reader thread, when the process ends unasked;
+    on_event(message) for each event the stream sends ('held': q, generation, stamp_ns;
+    'skipped': samples, late_ns, first_ns, last_ns), from the reader thread.
     """
 
-    def __init__(self, config, on_lost):
+    def __init__(self, config, on_lost, on_event=None):
         self.on_lost = on_lost
+        self.on_event = on_event or (lambda message: None)
         self.stopping = False
         self._replies = {}
         self._next_id = 0
         self._cond = threading.Condition()
+        self._commands = threading.Lock()   # one command (and its withdrawal) at a time
         self._gone = None
+        self.closed = False        # the stream's end of the socket closed: it ended or died
         self.sock, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         status_fd = os.memfd_create('primary_controller_status', os.MFD_CLOEXEC)
         os.ftruncate(status_fd, StreamStatus.size())
@@ -130,9 +144,13 @@ class StreamLink:
             try:
                 message, fds = receive(self.sock)
             except (EOFError, OSError):
+                self.closed = True
                 break
             for fd in fds:
                 os.close(fd)
+            if 'event' in message:
+                self.on_event(message)
+                continue
             with self._cond:
                 self._replies[message.get('id')] = message
                 self._cond.notify_all()
@@ -146,34 +164,70 @@ class StreamLink:
         if not self.stopping:
             self.on_lost(self._gone)
 
-    def request(self, message, fds=()):
-        """Send a command and return its reply; StreamLost when the process is gone."""
+    def _send(self, message, fds=(), deadline_s=None):
+        """Send a command (an id and, with deadline_s, a deadline); return its id."""
         with self._cond:
             if self._gone:
                 raise StreamLost(self._gone)
             self._next_id += 1
             message = dict(message, id=self._next_id)
+            if deadline_s is not None:
+                message['deadline_ns'] = time.monotonic_ns() + int(deadline_s * 1e9)
             send(self.sock, message, fds)
-            if not self._cond.wait_for(
-                    lambda: message['id'] in self._replies or self._gone, REPLY_TIMEOUT_S):
-                raise StreamLost(f'the stream process (pid {self.pid}) did not answer in '
-                                 f'{REPLY_TIMEOUT_S:g} s')
-            if message['id'] not in self._replies:
-                raise StreamLost(self._gone)
-            return self._replies.pop(message['id'])
+            return message['id']
 
-    def offer(self, rows, requested_start, lead_ns, hold):
+    def _reply(self, command_id, timeout_s):
+        """Return the reply to a command within timeout_s, or None; StreamLost if gone."""
+        with self._cond:
+            self._cond.wait_for(lambda: command_id in self._replies or self._gone, timeout_s)
+            if command_id in self._replies:
+                return self._replies.pop(command_id)
+            if self._gone:
+                raise StreamLost(self._gone)
+            return None
+
+    def request(self, message, fds=()):
         """
-        Hand a plan over; return its t_start (ns) or raise PlanRejected.
+        Send a command and return its reply; StreamLost when the process is gone or silent.
+
+        No reply by the deadline: the command is withdrawn. The stream's answer to that comes
+        back as the reply ({'withdrawn': False, 'state': 'running' or 'in effect'} when it took
+        effect all the same); with no answer either, StreamLost says that it was withdrawn.
+        """
+        with self._commands:
+            command_id = self._send(message, fds, REPLY_TIMEOUT_S)
+            reply = self._reply(command_id, REPLY_TIMEOUT_S + REPLY_GRACE_S)
+            if reply is not None and not reply.get('expired'):
+                return reply
+            if reply is not None:
+                raise StreamLost(f'the stream process (pid {self.pid}) took the command too '
+                                 f'late ({reply["reason"]})')
+            withdrawal = self._send({'cmd': 'withdraw', 'target': command_id})
+            answer = self._reply(withdrawal, WITHDRAW_WAIT_S)
+            with self._cond:     # its own reply, sent before the stream read the withdrawal
+                reply = self._replies.pop(command_id, None)
+            silence = (f'the stream process (pid {self.pid}) did not answer in '
+                       f'{REPLY_TIMEOUT_S:g} s')
+            if answer is None:
+                raise StreamLost(f'{silence}; the command was withdrawn: the stream refuses or '
+                                 'drops it before it ticks again')
+            if answer['withdrawn'] or reply is None:
+                raise StreamLost(f'{silence} ({answer["state"]}): withdrawn, no effect')
+            return dict(reply, late=f'{silence}; it took effect ({answer["state"]})')
+
+    def offer(self, rows, requested_start, lead_ns, hold, q_end):
+        """
+        Hand a plan over; return (its t_start ns, its command id) or raise PlanRejected.
 
         rows[t]: the `SharedRows` of topic t (unstamped; closed here); hold[t]: the bytes of the
-        hold sample after the plan.
+        hold sample after the plan, which holds q_end (n,): the stream reports it ('held', with
+        the command id as generation) once the plan is over.
         """
         try:
             reply = self.request({'cmd': 'plan', 'count': rows[0].count,
                                   'requested_start': int(requested_start),
-                                  'lead_ns': int(lead_ns), 'hold': list(hold)},
-                                 [r.fd for r in rows])
+                                  'lead_ns': int(lead_ns), 'hold': list(hold),
+                                  'q': [float(v) for v in q_end]}, [r.fd for r in rows])
         except StreamLost as exc:
             raise PlanRejected(f'no stream: {exc}') from None
         finally:
@@ -181,14 +235,16 @@ class StreamLink:
                 r.close()
         if not reply['accepted']:
             raise PlanRejected(reply['reason'])
-        return reply['t_start']
+        return reply['t_start'], reply['id']
 
-    def reset(self, hold):
-        """Hold a new configuration from the next tick; return '' or why not."""
+    def reset(self, hold, q):
+        """Hold q (its sample's bytes hold[t]) from the next tick; return ('' or why not, id)."""
         try:
-            return self.request({'cmd': 'reset', 'hold': list(hold)})['reason']
+            reply = self.request({'cmd': 'reset', 'hold': list(hold),
+                                  'q': [float(v) for v in q]})
         except StreamLost as exc:
-            return f'no stream: {exc}'
+            return f'no stream: {exc}', None
+        return reply['reason'], reply['id']
 
     def stop(self, timeout=3.0):
         """Stop the stream process and wait for it (killed after timeout s)."""

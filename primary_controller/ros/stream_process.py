@@ -24,6 +24,7 @@ import time
 
 from ..core.errors import PlanRejected
 from .realtime import configure_realtime
+from ..stamps import format_ns
 from .stream import Stream, StreamScheduler, StreamStatus
 from .stream_link import receive, send
 
@@ -35,8 +36,10 @@ def _anonymous(data):
     return out
 
 
-def _hold_stream(rows, sizes):
-    return Stream([_anonymous(r) for r in rows], list(sizes))
+def _hold_stream(message, sizes):
+    """Return the hold Stream of a command's 'hold' rows, 'q' and id (its generation)."""
+    return Stream([_anonymous(r) for r in message['hold']], list(sizes),
+                  q=tuple(message.get('q', ())), generation=message.get('id') or 0)
 
 
 def _plan_stream(message, fds, sizes):
@@ -47,8 +50,8 @@ def _plan_stream(message, fds, sizes):
     finally:
         for fd in fds:
             os.close(fd)
-    return Stream(buffers, list(sizes), message['count'],
-                  hold=_hold_stream(message['hold'], sizes))
+    return Stream(buffers, list(sizes), message['count'], generation=message['id'],
+                  hold=_hold_stream(message, sizes))
 
 
 def _release(stream):
@@ -57,7 +60,15 @@ def _release(stream):
 
 
 class Commands:
-    """Waits for a deadline or a command of the controller; handles the command."""
+    """
+    Waits for a deadline or a command of the controller; handles the command.
+
+    Every command carries an id and a deadline (CLOCK_MONOTONIC ns): one handled after its
+    deadline is refused and changes nothing, so a command the controller gave up on cannot
+    take effect later (the process was frozen with it in the socket). A plan or a reset the
+    controller gave up on while it was being handled is withdrawn by a 'withdraw' command,
+    which comes before any later tick: commands are always handled before the next tick.
+    """
 
     def __init__(self, sock, scheduler, sizes, spin_margin_ns, logger):
         self.sock = sock
@@ -65,6 +76,7 @@ class Commands:
         self.sizes = sizes
         self.spin_margin_ns = spin_margin_ns
         self.logger = logger
+        self.taken = {}      # id -> the plan or reset hold a command queued (for a withdrawal)
 
     def wait_until(self, deadline):
         """Return True at the deadline, False after handling a command."""
@@ -82,7 +94,7 @@ class Commands:
         return True
 
     def handle(self):
-        """Handle one command: plan, reset, stop; stop when the controller is gone."""
+        """Handle one command: plan, reset, withdraw, stop; stop when the controller is gone."""
         try:
             message, fds = receive(self.sock)
         except (EOFError, OSError):
@@ -90,23 +102,70 @@ class Commands:
             self.scheduler.stop()
             return
         command, reply = message.get('cmd'), {'id': message.get('id')}
-        if command == 'plan':
-            plan = _plan_stream(message, fds, self.sizes)
-            try:
-                reply['t_start'] = self.scheduler.offer(plan, message['requested_start'],
-                                                        message['lead_ns'])
-                reply['accepted'] = True
-            except PlanRejected as exc:
-                _release(plan)
-                reply.update(accepted=False, reason=str(exc))
-        elif command == 'reset':
-            reply['reason'] = self.scheduler.reset(_hold_stream(message['hold'], self.sizes))
-        elif command == 'stop':
+        if command == 'stop':
             self.scheduler.stop()
             return
+        late_ns = time.monotonic_ns() - message.get('deadline_ns', float('inf'))
+        if late_ns > 0:
+            for fd in fds:
+                os.close(fd)
+            reply.update(expired=True, reason=f'the command came {late_ns * 1e-6:.0f} ms after '
+                                              'its deadline: not taken')
+        elif command == 'plan':
+            self._plan(message, fds, reply)
+        elif command == 'reset':
+            hold = _hold_stream(message, self.sizes)
+            reply['reason'] = self.scheduler.reset(hold)
+            if not reply['reason']:
+                self.taken = {message['id']: hold}
+        elif command == 'withdraw':
+            reply['withdrawn'], reply['state'] = self._withdraw(message['target'])
         else:
             reply['error'] = f'unknown command {command!r}'
         send(self.sock, reply)
+
+    def _plan(self, message, fds, reply):
+        plan = _plan_stream(message, fds, self.sizes)
+        try:
+            reply['t_start'] = self.scheduler.offer(plan, message['requested_start'],
+                                                    message['lead_ns'])
+            reply['accepted'] = True
+            self.taken = {message['id']: plan}
+        except PlanRejected as exc:
+            _release(plan)
+            reply.update(accepted=False, reason=str(exc))
+
+    def _withdraw(self, target):
+        """Withdraw command target; return (True if it will have no effect, what it is now)."""
+        taken = self.taken.pop(target, None)
+        if taken is None:
+            return True, 'not taken'
+        if taken.is_hold:
+            return (True, 'withdrawn') if self.scheduler.withdraw_reset(taken) else (
+                False, 'in effect')
+        if self.scheduler.withdraw(taken):
+            return True, 'withdrawn'
+        return False, 'running'
+
+
+def _events(sock, logger):
+    """Return on_hold, on_skip: tell the controller what the stream holds and what it skipped."""
+    def tell(event):
+        try:
+            send(sock, event)
+        except OSError:        # the controller is gone: the next command read ends the stream
+            pass
+
+    def on_hold(stream, stamp_ns):
+        tell({'event': 'held', 'q': list(stream.q), 'generation': stream.generation,
+              'stamp_ns': stamp_ns})
+
+    def on_skip(samples, late_ns, first_ns, last_ns):
+        logger.warning(f'skipped {samples} samples after a stall of {late_ns * 1e-6:.0f} ms '
+                       f'(stamps {format_ns(first_ns)} to {format_ns(last_ns)} s)')
+        tell({'event': 'skipped', 'samples': samples, 'late_ns': late_ns, 'first_ns': first_ns,
+              'last_ns': last_ns})
+    return on_hold, on_skip
 
 
 def run(sock, config, status_buffer):
@@ -129,9 +188,12 @@ def run(sock, config, status_buffer):
             publishers.append(node.create_publisher(message_class(type_name), name, qos).publish)
         sizes = config['row_sizes']
         period_ns = config['period_ns']
-        hold = _hold_stream(config['hold'], sizes)
+        hold = _hold_stream({'hold': config['hold'], 'q': config['q'], 'id': 0}, sizes)
+        on_hold, on_skip = _events(sock, logger)
         scheduler = StreamScheduler(period_ns, hold, config['stamp_offsets'], publishers,
-                                    released=_release, status=StreamStatus(status_buffer))
+                                    released=_release, status=StreamStatus(status_buffer),
+                                    max_late_periods=config['max_late_periods'],
+                                    on_hold=on_hold, on_skip=on_skip)
         realtime = config['realtime']
         held, warning = configure_realtime(realtime['priority'], realtime['lock_memory'],
                                            realtime['cpu_affinity'])
