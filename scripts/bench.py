@@ -34,8 +34,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 BIN = Path(sys.executable).parent
 sys.path.insert(0, str(HERE))
-from bench_proc import (cpu_seconds, main_thread, since, status_field,  # noqa: E402
-                        steal_ticks, ticks_ms)
+from bench_proc import (cpu_seconds, load_now, load_since, main_thread, since,  # noqa: E402
+                        status_field, steal_ticks, ticks_ms)
 CONTROLLER_ARGS = []     # --controller-arg NAME:=VALUE adds -p NAME:=VALUE
 PARTS = ('throughput', 'sim', 'arms', 'stream', 'wait', 'fast', 'long', 'floor', 'timer',
          'puma')
@@ -204,6 +204,10 @@ class Listeners:
         return {'priority': self.priority, 'scheduling': str(np.load(self.fifo_npz)['scheduling']),
                 'window': stream_figures(self.fifo_npz, rate, t_from, t_to, grid)}
 
+    def pids(self):
+        """Return the process ids of the listeners that run."""
+        return [self.normal.pid] + ([self.fifo.pid] if self.fifo is not None else [])
+
     def steal_file(self):
         """Return the file with the steal timeline: the chrt listener's (woken on time) if any."""
         return self.fifo_npz if self.fifo_npz.exists() else self.npz
@@ -303,7 +307,11 @@ def bench_stream_and_latency(out, seconds, plan_calls, tag='', rate=1000.0, extr
             client.spin_for(0.2)
             ticks0 = int(client.status['ticks']) if 'ticks' in client.status else None
         status0 = dict(client.status)
-        tick_thread0 = main_thread(int(status0.get('stream_pid', 0)))
+        stream_pid = int(status0.get('stream_pid', 0))
+        tick_thread0 = main_thread(stream_pid)
+        ours = [os.getpid(), ctrl.pid, rec.pid] + listeners.pids() + [stream_pid] * bool(
+            stream_pid)
+        load0 = load_now(ours)
         latencies, conversions, accepted = [], [], 0
         t_end_wall = time.monotonic() + max(seconds, plan_calls * 1.45 + 1.0)
         forward = True
@@ -330,7 +338,9 @@ def bench_stream_and_latency(out, seconds, plan_calls, tag='', rate=1000.0, extr
         wall = time.monotonic() - wall0
         cpu = cpu_seconds(rec.pid) - cpu0
         steal1 = steal_ticks()
-        tick_thread1 = main_thread(int(status0.get('stream_pid', 0)))
+        tick_thread1 = main_thread(stream_pid)
+        result['window_load'] = load_since(load0, ours) | {
+            'window': 'from the first diagnostics of the window'}
         window_end_ns = time.time_ns()
         result['plan_latency_paper_ms'] = percentiles(np.array(latencies) * 1e3)
         result['plan_latency_paper_ms']['calls'] = len(latencies)
@@ -704,8 +714,9 @@ def fifo_row(label, run, timer):
         return f'{head} not run: {fifo.get("error", "?")} | | |'
     rival = (f'plain timer, same listener: {_three(tfifo["window"]["period_error_us"])}'
              if 'window' in tfifo else '')
-    return (f'{head} {_three(fifo["window"]["period_error_us"])} ({fifo["scheduling"]}; the '
-            f'normal listener {_three(normal)}) | {rival} | |')
+    return (f'{head} {_three(fifo["window"]["period_error_us"])} ({fifo["scheduling"]}, '
+            f'{fifo["window"].get("missing", "?")} missing; the normal listener {_three(normal)}, '
+            f'{run.get("stream_window", {}).get("missing", "?")} missing) | {rival} | |')
 
 
 def bounds_cell(tb, thread):
@@ -726,6 +737,14 @@ def bounds_cell(tb, thread):
             + counted)
 
 
+def load_text(load):
+    """Return '; the CPUs N % busy, M % by processes outside this run' ('' without figures)."""
+    if not load:
+        return ''
+    return (f'; the CPUs {100 * load["busy_share"]:.0f} % busy, '
+            f'{100 * load["others_share"]:.0f} % by processes outside this run')
+
+
 def bounds_rows(label, run):
     """Return what the run measured about its tail: steal, preemption, the stream's own view."""
     tb = run.get('tail_bounds')
@@ -733,9 +752,11 @@ def bounds_rows(label, run):
         return []
     rows = [f'| what the writer-side tail met ({label}, measurement window): hypervisor steal '
             f'(/proc/stat, both CPUs); late samples and steal near them; the stream tick '
-            f'thread preempted (a higher priority took its CPU), its run-queue delay | '
-            f'{run["window_steal_ms"]:.0f} ms steal ({100 * run["window_steal_share"]:.1f} % of '
-            f'the CPUs\' time); {bounds_cell(tb, run.get("stream_tick_thread", {}))} | | |']
+            f'thread preempted (a higher priority took its CPU), its run-queue delay; the '
+            f'machine\'s load | {run["window_steal_ms"]:.0f} ms steal '
+            f'({100 * run["window_steal_share"]:.1f} % of the CPUs\' time); '
+            f'{bounds_cell(tb, run.get("stream_tick_thread", {}))}'
+            f'{load_text(run.get("window_load"))} | | |']
     # Keys the controller may add (skipped samples, stalls): shown as they come.
     more = {k: v for k, v in sorted(run.get('diagnostics', {}).items())
             if any(w in k for w in ('skip', 'stall', 'watchdog', 'missed'))}
@@ -814,9 +835,10 @@ def floor_rows(floor):
                     'lateness is held to |')
         tb = floor['tail_bounds']
         rows.append(f'| floor: what its tail met: steal meanwhile; late samples and steal near '
-                    f'them; its publishing thread preempted, its run-queue delay | '
-                    f'{tb.get("steal_ms", 0):.0f} ms steal; '
-                    f'{bounds_cell(tb, floor.get("tick_thread", {}))} | | |')
+                    'them; its publishing thread preempted, its run-queue delay; the load of '
+                    f'the CPUs | {tb.get("steal_ms", 0):.0f} ms steal; '
+                    f'{bounds_cell(tb, floor.get("tick_thread", {}))}'
+                    f'{load_text(floor.get("load"))} | | |')
     return rows
 
 

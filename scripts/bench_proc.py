@@ -28,10 +28,26 @@ def status_field(pid, key):
     return None
 
 
+def cpu_ticks():
+    """
+    Return the machine's CPU time since boot, all CPUs, in clock ticks (/proc/stat).
+
+    (busy, all): busy is user + nice + system + irq + softirq; all adds idle, iowait and steal.
+    """
+    user, nice, system, idle, iowait, irq, softirq, steal = _all_cpus()
+    busy = user + nice + system + irq + softirq
+    return busy, busy + idle + iowait + steal
+
+
 def steal_ticks():
     """Return the hypervisor's steal time of all CPUs since boot, in clock ticks (/proc/stat)."""
+    return _all_cpus()[7]
+
+
+def _all_cpus():
+    """Return the first 8 counts of /proc/stat's 'cpu' line (user ... steal), clock ticks."""
     with open('/proc/stat') as f:
-        return int(f.readline().split()[8])
+        return [int(v) for v in f.readline().split()[1:9]]
 
 
 def ticks_ms(ticks):
@@ -65,3 +81,24 @@ def main_thread(pid):
 def since(before, after):
     """Return after - before of each count of two main_thread() results (None if unknown)."""
     return {k: None if None in (v, after[k]) else after[k] - v for k, v in before.items()}
+
+
+def load_now(pids):
+    """Return what load_since needs: the machine's CPU ticks now and the CPU s of pids."""
+    return cpu_ticks(), sum(cpu_seconds(pid) for pid in pids)
+
+
+def load_since(before, pids):
+    """
+    Return the machine's CPU load since before = load_now(pids).
+
+    The share of all CPUs' time busy, and the share taken by processes other than pids (busy
+    minus theirs: a test suite running meanwhile, say), from /proc/stat and /proc/PID/stat.
+    """
+    (busy0, all0), ours0 = before
+    busy1, all1 = cpu_ticks()
+    total_s = ticks_ms(all1 - all0) * 1e-3
+    busy_s = ticks_ms(busy1 - busy0) * 1e-3
+    ours_s = sum(cpu_seconds(pid) for pid in pids) - ours0
+    return {'busy_share': busy_s / total_s, 'others_share': max(busy_s - ours_s, 0.0) / total_s,
+            'ours_cpu_s': ours_s}

@@ -15,7 +15,8 @@ minus the header stamp) is seen as the stream's listener sees the stream's; the 
 plain raw subscribers. Prints one JSON line: the publish call's p50 / p99 / max (us), what
 Fast DDS and the machine cost per publish, and this process's own publish lateness (deadline
 -> publish returned, as the stream's StreamStatus counts it) and what Linux counted of its
-publishing thread meanwhile (preemptions, time waiting for a CPU).
+publishing thread meanwhile (preemptions, time waiting for a CPU), and the machine's load
+(how busy the CPUs were, and how much of it processes other than these).
 """
 import argparse
 import json
@@ -34,7 +35,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 100))
 
 import numpy as np  # noqa: E402
 
-from bench_proc import main_thread, since  # noqa: E402
+from bench_proc import load_now, load_since, main_thread, since  # noqa: E402
 
 TOPIC = '/bench_floor'
 PERIOD_NS = 1_000_000
@@ -114,16 +115,18 @@ def main(argv=None):
             time.sleep(0.05)
         time.sleep(1.0)     # past Fast DDS's hold of a writer after a reader matched
         scheduling, _ = configure_realtime(50)
-        counts = main_thread(os.getpid())
+        ours = [os.getpid(), listener.pid] + [r.pid for r in readers]
+        counts, load = main_thread(os.getpid()), load_now(ours)
         cost, late = publish_on_deadlines(pub.publish, row, args.samples,
                                           int(args.spin_margin_us * 1e3))
-        counts = since(counts, main_thread(os.getpid()))
+        counts, load = since(counts, main_thread(os.getpid())), load_since(load, ours)
         time.sleep(0.1)     # the last samples reach the listener
         out = {'readers': args.readers, 'samples': args.samples, 'bytes': len(data),
                'scheduling': scheduling} | percentiles_us(cost)
         out['publish_lateness_us'] = percentiles_us(late)
         out['spin_margin_us'] = args.spin_margin_us
         out['tick_thread'] = counts
+        out['load'] = load
         out['listener_npz'] = listener_out
     finally:
         for r in readers:
