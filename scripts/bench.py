@@ -103,9 +103,9 @@ class Client:
     def wait_subscribers(self, topic, n, timeout=30.0):
         """Wait for n subscribers (n: an int, or a callable asked again at every look)."""
         deadline = time.monotonic() + timeout
-        while self.node.count_subscribers(topic) < (n() if callable(n) else n):
+        while self.node.count_subscribers(topic) < (need := n() if callable(n) else n):
             if time.monotonic() > deadline:
-                raise RuntimeError(f'{topic}: fewer than {n} subscribers')
+                raise RuntimeError(f'{topic}: fewer than {need} subscribers')
             self.spin_for(0.1)
 
     def close(self):
