@@ -30,8 +30,14 @@ primary_controller:
     # adds I_mi to A_ii); write zeros for none. Paper: I_m1 = 1.8e-2, I_m2 = 4.7605e-2.
     # (read-only)
     motor_inertias: [1.8e-2, 4.7605e-2]
-    # Gravity in the base frame, m/s^2. The paper's arm moves in the horizontal plane: G = 0.
-    gravity: [0.0, 0.0, 0.0]
+    # Gravity in the base frame, m/s^2, 3 values. [] = not given: [0, 0, 0] for the built-in
+    # paper arm (it moves in the horizontal plane: G = 0), standard gravity [0, 0, -9.81] along
+    # -z of the base frame for any other robot description; the start-up log says which.
+    gravity: []
+    # A chain on which no moving link carries mass is refused (its torques would be the motor
+    # inertias' I_m q'' alone: a description without <inertial>); true accepts it, for a study
+    # of the motor inertias alone. (read-only)
+    allow_massless_chain: false
     # Rate of the joint_states / dynamics stream and of the planned samples, Hz. (read-only)
     rate_hz: 1000.0
     # Configuration at start-up and after ~/reset, rad or m; [0, pi/2] puts O_s at (0.5, 0.3) m.

@@ -35,9 +35,10 @@ class Harness:
     a SingleThreadedExecutor of their own, so that the plan callback never delays them.
     """
 
-    def __init__(self):
+    def __init__(self, args=None):
+        """Start a context; args: a command line for it (['--ros-args', '--params-file', F])."""
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(args=args, context=self.context)
         self.spinning = []
 
     def add(self, node, events=False):

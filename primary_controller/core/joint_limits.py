@@ -125,15 +125,35 @@ def joint_limit_overrides(data, parameter='joint_limits'):
     return out
 
 
+def _planning_parameters(document):
+    """
+    Return the joint_limits document inside a params file of MoveIt 2's parameter form, or None.
+
+    `NODE or /**: ros__parameters: robot_description_planning: joint_limits: ...` (a MoveIt
+    config's joint_limits.yaml loaded as node parameters, e.g. ICube's KUKA configs), with the
+    same keys as the plain form; None when the document is not of that form.
+    """
+    if not isinstance(document, dict) or len(document) != 1:
+        return None
+    (section,) = document.values()
+    planning = (section.get('ros__parameters') or {}).get('robot_description_planning') \
+        if isinstance(section, dict) else None
+    return planning if isinstance(planning, dict) and 'joint_limits' in planning else None
+
+
 def joint_limits_document(document, source):
     """
     Return the `joint_limits` mapping of a parsed joint_limits.yaml document.
 
-    source names the document in messages; MoveIt's top-level scaling factors are ignored.
+    source names the document in messages; MoveIt's top-level scaling factors are ignored. The
+    plain form (joint_limits: at the top) and MoveIt 2's parameter form (NODE or /**:
+    ros__parameters: robot_description_planning: joint_limits:) are read alike.
     """
+    document = _planning_parameters(document) or document
     if not isinstance(document, dict) or 'joint_limits' not in document:
         raise ModelError('expected a YAML mapping with a top-level key joint_limits (the shape '
-                         "of MoveIt's config/joint_limits.yaml)", source)
+                         "of MoveIt's config/joint_limits.yaml), or its parameter form NODE: "
+                         'ros__parameters: robot_description_planning: joint_limits:', source)
     unknown = sorted(str(k) for k in document if k not in ('joint_limits',) + IGNORED_TOP_LEVEL)
     if unknown:
         raise ModelError(f'unknown top-level key(s) {", ".join(unknown)} (expected joint_limits'

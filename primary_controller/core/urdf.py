@@ -117,6 +117,10 @@ def load_chain(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.0
                   overrides)
     joints = _chain_joints(path, overrides, notes)
     bodies = chain_bodies(tree, path, moving, locks, base_link, notes)
+    if not np.any(bodies['masses'] > 0.0):
+        notes.append(f'no link that moves with the chain {base_link!r} -> {tip_link!r} carries '
+                     "mass (no <inertial> with a mass > 0): Q is the motor inertias' I_m q'' "
+                     'and nothing else')
     locks.check_given(base_link, tip_link)
     motor_inertias, gravity = _chain_arguments(moving, motor_inertias, gravity)
     return ChainModel(

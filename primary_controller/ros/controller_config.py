@@ -24,6 +24,7 @@ from .parameters import (config_defaults, ConfigError, finite_number, number_lis
 from .robot_description import read_description, read_joint_limits_file
 
 NODE_NAME = 'primary_controller'
+STANDARD_GRAVITY = (0.0, 0.0, -9.81)   # m/s^2 in the base frame: a robot's, unless given
 DEFAULTS_FILE = 'paper_2dof.yaml'
 
 # Every parameter, in one place; config/paper_2dof.yaml holds the defaults, one to one.
@@ -44,7 +45,13 @@ PARAMETERS = (
     ParamSpec('tip_link', 'end-effector link of the chain'),
     ParamSpec('motor_inertias',
               'rotor inertia per joint, kg m^2, added to A_ii (eq. (20), (22))'),
-    ParamSpec('gravity', 'gravity in the base frame, m/s^2 (3 values)'),
+    ParamSpec('gravity',
+              'gravity in the base frame, m/s^2 (3 values); [] = not given: [0, 0, 0] for the '
+              'built-in paper arm (horizontal), [0, 0, -9.81] for any other robot',
+              dynamic_typing=True),
+    ParamSpec('allow_massless_chain',
+              'accept a chain on which no moving link carries mass (a study of the motor '
+              'inertias alone); false: such a description is refused'),
     ParamSpec('rate_hz', 'stream and sample rate, Hz', low=1.0, high=10000.0),
     ParamSpec('initial_positions',
               'configuration at start-up and after ~/reset, rad or m (one per joint)'),
@@ -130,6 +137,7 @@ class Config:
     urdf: str
     cpu_affinity: tuple = ()
     command_order: tuple = ()   # chain indices of command_joints
+    gravity_note: str = 'given'   # how the gravity in use was chosen (the start-up log says it)
 
 
 def config_from_file(params_file=None):
@@ -189,42 +197,23 @@ def load_config(get, prefixed=lambda prefix: {}):
                 return values[parameter[len(prefix):]]
         return get(parameter) if parameter in PARAMETER_NAMES else _NO_VALUE
 
-    source = 'robot_description'
+    source = ['robot_description']     # what a ModelError about the description is said of
     try:
-        urdf = get('robot_description')
-        xacro_arguments = string_list('xacro_arguments', get('xacro_arguments'))
-        if not urdf:
-            path = get('robot_description_file') or str(config_file('paper_2dof.urdf'))
-            source = f'robot_description_file={path!r}'
-            urdf = read_description(path, xacro_arguments)
-        elif xacro_arguments:
-            raise ModelError('given, but robot_description is URDF text, not a .xacro file',
-                             'xacro_arguments')
-        limits = {}
-        if get('joint_limits_file'):
-            limits = read_joint_limits_file(get('joint_limits_file'))
-        limits = merge_limits(limits, _nested(inline_limits))
+        urdf = _description(get, source)
+        limits = _limits(get, inline_limits)
         rate = float(get('rate_hz'))
         if not (math.isfinite(rate) and 1.0 <= rate <= 10000.0):
             raise ConfigError(f'parameter rate_hz={rate!r}: must be in [1, 10000] Hz')
         motor = number_list('motor_inertias', get('motor_inertias') or [])
-        gravity = number_list('gravity', get('gravity'), 3)
+        gravity, gravity_note = _gravity(get('gravity'), urdf)
         model = load_chain(urdf, get('base_link'), get('tip_link'),
                            motor if motor.size else None, gravity, locked, limits)
-        q0 = number_list('initial_positions', get('initial_positions'))
-        if q0.size != model.n:
-            raise ConfigError(f'parameter initial_positions={q0.tolist()!r}: expected {model.n} '
-                              f'values (joints {list(model.joint_names)})')
-        outside = (q0 < model.lower) | (q0 > model.upper)
-        if np.any(outside):
-            j = int(np.argmax(outside))
-            raise ConfigError(f'parameter initial_positions={q0.tolist()!r}: joint '
-                              f'{model.joint_names[j]!r} = {q0[j]:.6g} is outside its limits '
-                              f'[{model.lower[j]:.6g}, {model.upper[j]:.6g}]')
+        _check_mass(model, source[0], get('allow_massless_chain'))
+        q0 = _initial_positions(get('initial_positions'), model)
         check_inertia_matrix(model, q0)
     except ModelError as exc:
         if exc.parameter is None:    # about the description: str() names the element
-            raise ConfigError(f'{source}: {exc}') from None
+            raise ConfigError(f'{source[0]}: {exc}') from None
         value = value_of(exc.parameter)
         if value is _NO_VALUE:
             raise ConfigError(f'parameter {exc.parameter}: {exc.reason}') from None
@@ -235,7 +224,74 @@ def load_config(get, prefixed=lambda prefix: {}):
                 'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb', 'stream_stall_s'):
         finite_number(key, get(key))
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')),
-                  command_order(model, string_list('command_joints', get('command_joints'))))
+                  command_order(model, string_list('command_joints', get('command_joints'))),
+                  gravity_note)
+
+
+def _description(get, source):
+    """Return the URDF text of robot_description or robot_description_file (source[0]: which)."""
+    urdf = get('robot_description')
+    xacro_arguments = string_list('xacro_arguments', get('xacro_arguments'))
+    if urdf:
+        if xacro_arguments:
+            raise ModelError('given, but robot_description is URDF text, not a .xacro file',
+                             'xacro_arguments')
+        return urdf
+    path = get('robot_description_file') or str(config_file('paper_2dof.urdf'))
+    source[0] = f'robot_description_file={path!r}'
+    return read_description(path, xacro_arguments)
+
+
+def _limits(get, inline_limits):
+    """Return the joint_limits overrides: joint_limits_file's, then joint_limits.NAME.KEY's."""
+    limits = {}
+    if get('joint_limits_file'):
+        limits = read_joint_limits_file(get('joint_limits_file'))
+    return merge_limits(limits, _nested(inline_limits))
+
+
+def _gravity(value, urdf):
+    """
+    Return (gravity (3,) m/s^2, how it was chosen) of the gravity parameter.
+
+    Given: as given. Not given ([]): [0, 0, 0] for the built-in paper arm (fig. 2 moves in the
+    horizontal plane), standard gravity [0, 0, -9.81] along -z of the base frame for any other
+    robot: a description of a real arm never silently gets G = 0.
+    """
+    if value is not None and len(value):
+        return number_list('gravity', value, 3), 'given'
+    if urdf == config_file('paper_2dof.urdf').read_text(encoding='utf-8'):
+        return np.zeros(3), ('not given: 0 for the paper arm, which moves in the horizontal '
+                             'plane')
+    return np.array(STANDARD_GRAVITY), ('not given: standard gravity along -z of the base '
+                                        'frame; give gravity for another direction or none')
+
+
+def _check_mass(model, source, allowed):
+    """Refuse a chain on which no moving link carries mass, unless allow_massless_chain."""
+    if allowed or np.any(model.masses > 0.0):
+        return
+    raise ConfigError(
+        f'{source}: no link that moves with the chain {model.base_link!r} -> '
+        f'{model.tip_link!r} carries mass ({", ".join(model.link_names)} and what is folded '
+        'into them have no <inertial> with a mass > 0): the torques would be the motor '
+        "inertias' I_m q'' alone. Add each link's <inertial> (mass, origin, inertia) from the "
+        "vendor's data, or set allow_massless_chain: true to study the motor inertias alone")
+
+
+def _initial_positions(value, model):
+    """Return initial_positions (n,) rad or m, one per joint, within the limits."""
+    q0 = number_list('initial_positions', value)
+    if q0.size != model.n:
+        raise ConfigError(f'parameter initial_positions={q0.tolist()!r}: expected {model.n} '
+                          f'values (joints {list(model.joint_names)})')
+    outside = (q0 < model.lower) | (q0 > model.upper)
+    if np.any(outside):
+        j = int(np.argmax(outside))
+        raise ConfigError(f'parameter initial_positions={q0.tolist()!r}: joint '
+                          f'{model.joint_names[j]!r} = {q0[j]:.6g} is outside its limits '
+                          f'[{model.lower[j]:.6g}, {model.upper[j]:.6g}]')
+    return q0
 
 
 def command_order(model, names):

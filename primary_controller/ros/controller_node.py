@@ -39,7 +39,7 @@ from .controller_config import (default_parameters, load_config, NODE_NAME, PARA
                                 PREFIXED_PARAMETERS)
 from . import name_claim
 from .node_main import spin_node
-from .parameters import ConfigError, declare, declare_prefixed
+from .parameters import ConfigError, declare, declare_prefixed, unknown_parameters
 from .plan_request import clip, orientations, parse_request, PathResponse
 from .stream import busy_message
 from .stream_health import StreamHealth
@@ -83,6 +83,9 @@ class PrimaryController(Node):
         values = declare(self, PARAMETERS, default_parameters())
         prefixed = {prefix: declare_prefixed(self, prefix, description)
                     for prefix, description in PREFIXED_PARAMETERS.items()}
+        unknown = unknown_parameters(self, PARAMETERS, PREFIXED_PARAMETERS)
+        if unknown:
+            self.get_logger().warning(unknown)
         if self.get_parameter('use_sim_time').value:
             raise ConfigError('parameter use_sim_time=true: not supported (the stream is timed '
                               'by the system clock)')
@@ -153,8 +156,10 @@ class PrimaryController(Node):
         x, _ = tip_pose(self.model, self.config.initial_positions)
         self.get_logger().info(
             f'{self.model.name}: {self.model.n} joints {list(self.model.joint_names)}, '
-            f'{self.model.base_link} -> {self.model.tip_link}, {self.rate_hz:g} Hz; end effector '
-            f'at ({x[0]:.6g}, {x[1]:.6g}, {x[2]:.6g}) m; stream process pid {self.stream.pid} '
+            f'{self.model.base_link} -> {self.model.tip_link}, {self.rate_hz:g} Hz; gravity '
+            f'{_numbers(self.model.gravity)} m/s^2 in {self.model.base_link} '
+            f'({self.config.gravity_note}); end effector at ({x[0]:.6g}, {x[1]:.6g}, '
+            f'{x[2]:.6g}) m; stream process pid {self.stream.pid} '
             f'({self.stream.ready["realtime"]})')
 
     def _start_stream(self, values):

@@ -61,13 +61,19 @@ def descriptor(spec, default):
     return out
 
 
-def _expected(spec, default, error):
+def _expected(spec, default, given, error):
+    """Return what a refused value should have been: its type (range) and, if so, the slip."""
+    within = f' in [{spec.low:g}, {spec.high:g}]' if spec.low is not None else ''
     if isinstance(error, InvalidParameterTypeException):
         kinds = {bool: 'true or false', str: 'a string', int: 'an integer',
-                 float: 'a floating-point number (e.g. 1.0)', list: 'a list'}
-        return f'expected {kinds.get(type(default), type(default).__name__)}'
-    if spec.low is not None:
-        return f'expected a value in [{spec.low:g}, {spec.high:g}]'
+                 float: 'a floating-point number', list: 'a list'}
+        text = f'expected {kinds.get(type(default), type(default).__name__)}{within}'
+        integer = isinstance(given, int) and not isinstance(given, bool)
+        if isinstance(default, float) and integer:
+            text += f', got the integer {given} (write {given}.0)'
+        return text
+    if within:
+        return f'expected a value{within}'
     return str(error)
 
 
@@ -90,7 +96,7 @@ def declare(node, specs, defaults):
                 InvalidParameterValueException) as error:
             given = overrides[spec.name].value if spec.name in overrides else '?'
             raise ConfigError(f'parameter {spec.name}={given!r}: '
-                              f'{_expected(spec, default, error)}') from None
+                              f'{_expected(spec, default, given, error)}') from None
         if spec.choices and values[spec.name] not in spec.choices:
             raise ConfigError(f'parameter {spec.name}={values[spec.name]!r}: expected one of '
                               f'{", ".join(spec.choices)}')
@@ -114,6 +120,34 @@ def declare_prefixed(node, prefix, description):
             values[name[len(prefix) + 1:]] = node.declare_parameter(
                 name, overrides[name].value, descriptor(spec, None)).value
     return values
+
+
+# Parameters a node has without declaring them itself, or that ROS tools put in params files.
+BUILT_IN = ('use_sim_time', 'start_type_description_service')
+BUILT_IN_PREFIXES = ('qos_overrides.',)
+
+
+def unknown_parameters(node, specs, prefixes=()):
+    """
+    Return one line naming the given parameters that nothing declares, or ''.
+
+    Given: in a params file under this node's name, or with -p (rclpy's overrides); each with
+    the closest declared name when there is one ("gravty (did you mean gravity?)"). prefixes:
+    the families declared as they are found (locked_joint_positions.NAME, ...).
+    """
+    import difflib
+    names = [spec.name for spec in specs]
+    unknown = []
+    for name in sorted(getattr(node, '_parameter_overrides', {})):
+        if (name in names or name in BUILT_IN or name.startswith(BUILT_IN_PREFIXES)
+                or any(name.startswith(prefix + '.') for prefix in prefixes)):
+            continue
+        close = difflib.get_close_matches(name, names + [p + '.NAME' for p in prefixes], 1, 0.6)
+        unknown.append(f'{name} (did you mean {close[0]}?)' if close else name)
+    if not unknown:
+        return ''
+    return (f'unknown parameter{"s" if len(unknown) > 1 else ""} {", ".join(unknown)}: '
+            'ignored (`ros2 param list` shows what this node takes)')
 
 
 def finite_number(name, value, low=0.0):

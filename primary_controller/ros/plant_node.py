@@ -44,7 +44,7 @@ from ..stamps import join_ns
 from .messages import stamp_ns, time_msg
 from .node_main import spin_node
 from .parameters import (config_defaults, ConfigError, declare, declare_prefixed,
-                         finite_number, number_list, ParamSpec, string_list)
+                         finite_number, number_list, ParamSpec, string_list, unknown_parameters)
 from .robot_description import read_description
 from .taken import take_queued, TakeLoop, TakenGroup
 
@@ -123,6 +123,9 @@ class PlantNode(Node):
         self.values = values = declare(self, PARAMETERS, default_parameters())
         self.locked = declare_prefixed(self, 'locked_joint_positions',
                                        PREFIXED_PARAMETERS['locked_joint_positions'])
+        unknown = unknown_parameters(self, PARAMETERS, PREFIXED_PARAMETERS)
+        if unknown:
+            self.get_logger().warning(unknown)
         self.kp = number_list('kp', values['kp'] or [])
         self.kd = number_list('kd', values['kd'] or [])
         self.q_init = number_list('initial_positions', values['initial_positions'] or [])
