@@ -113,32 +113,64 @@ class Client:
         self.rclpy.try_shutdown()
 
 
-def stream_figures(npz, rate, t_from=None, t_to=None, grid=True):
-    """
-    Return stream quality from a listener file: counts, missing/duplicates, period error.
+def grid_counts(stamps, period_ns):
+    """Return missing / duplicated / expected samples of stamps on the deadline grid."""
+    k = np.round((stamps - stamps.min()) / period_ns).astype(np.int64)
+    counts = np.bincount(k)
+    return {'missing': int(np.count_nonzero(counts == 0)),
+            'duplicated': int(np.sum(counts[counts > 1] - 1)),
+            'expected_from_stamps': int(k.max() + 1)}
 
-    The period error at the subscriber (receive times) and at the writer (rmw's source
-    timestamps: the writer's clock when it wrote the sample); with grid (header stamps on the
-    deadline grid), latency (stamp -> received) and writer-side lateness (stamp -> source: how
-    late after its deadline a sample left the writer). t_from, t_to: the stamps kept.
-    """
+
+def stream_figures(npz, rate, t_from=None, t_to=None, grid=True):
+    """Return stream quality from a listener file: counts, missing/duplicates, period error."""
     d = np.load(npz)
-    stamps, received, sources = d['stamps'], d['received'], d['sources']
+    stamps, received = d['stamps'], d['received']
     if t_from is not None:
         keep = (stamps >= t_from) & (stamps <= t_to)
-        stamps, received, sources = stamps[keep], received[keep], sources[keep]
+        stamps, received = stamps[keep], received[keep]
     period_ns = 1e9 / rate
     out = {'received': int(len(stamps))}
     if grid and len(stamps):
-        k = np.round((stamps - stamps.min()) / period_ns).astype(np.int64)
-        counts = np.bincount(k)
-        out['missing'] = int(np.count_nonzero(counts == 0))
-        out['duplicated'] = int(np.sum(counts[counts > 1] - 1))
-        out['expected_from_stamps'] = int(k.max() + 1)
+        out |= grid_counts(stamps, period_ns)
     order = np.argsort(received, kind='stable')
     err_us = np.abs(np.diff(received[order]) - period_ns) * 1e-3
     out['period_error_us'] = percentiles(err_us)
     out['latency_us'] = percentiles((received - stamps) * 1e-3) if grid else None
+    return out
+
+
+def written_samples(npzs, t_from=None, t_to=None):
+    """
+    Return (stamps, sources) of the samples any of the listener files has, once each, by stamp.
+
+    sources: rmw's source timestamps, the writer's clock when it wrote each sample (the same
+    for every reader of it); t_from, t_to: the stamps kept.
+    """
+    files = [np.load(f) for f in npzs]
+    stamps = np.concatenate([d['stamps'] for d in files])
+    sources = np.concatenate([d['sources'] for d in files])
+    if t_from is not None:
+        keep = (stamps >= t_from) & (stamps <= t_to)
+        stamps, sources = stamps[keep], sources[keep]
+    stamps, first = np.unique(stamps, return_index=True)
+    return stamps, sources[first]
+
+
+def writer_figures(npzs, rate, t_from=None, t_to=None, grid=True):
+    """
+    Return the writer's side of a stream from its listeners' files (every sample any one got).
+
+    The period error at the writer (diff of source timestamps minus the period) and, with grid
+    (header stamps on the deadline grid), the writer-side lateness (source timestamp - header
+    stamp: how late after its deadline each sample left the writer) and the samples no
+    listener got (skipped by the stream, or lost by every listener).
+    """
+    stamps, sources = written_samples(npzs, t_from, t_to)
+    period_ns = 1e9 / rate
+    out = {'from': [Path(f).name for f in npzs], 'samples': int(stamps.size)}
+    if grid and stamps.size:
+        out['missing'] = grid_counts(stamps, period_ns)['missing']
     written = np.sort(sources, kind='stable')
     out['writer_period_error_us'] = percentiles(np.abs(np.diff(written) - period_ns) * 1e-3)
     out['writer_lateness_us'] = percentiles((sources - stamps) * 1e-3) if grid else None
@@ -208,16 +240,21 @@ class Listeners:
         """Return the process ids of the listeners that run."""
         return [self.normal.pid] + ([self.fifo.pid] if self.fifo is not None else [])
 
+    def files(self):
+        """Return the files the listeners wrote."""
+        return [f for f in (self.npz, self.fifo_npz) if f.exists()]
+
     def steal_file(self):
         """Return the file with the steal timeline: the chrt listener's (woken on time) if any."""
         return self.fifo_npz if self.fifo_npz.exists() else self.npz
 
 
-def tail_bounds(npz, steal_npz, t_from, t_to, late_us=LATE_US, near_ms=NEAR_MS):
+def tail_bounds(npzs, steal_npz, t_from, t_to, late_us=LATE_US, near_ms=NEAR_MS):
     """
     Return what the listeners measured about the writer-side tail in a window: steal near it.
 
-    Samples of npz stamped in [t_from, t_to] written more than late_us after their deadline,
+    Samples of the listener files npzs (written_samples) stamped in [t_from, t_to] written
+    more than late_us after their deadline,
     and how many of them had hypervisor steal (steal_npz's /proc/stat timeline) within near_ms
     of the span from their deadline to their write, against the share of all the window's
     samples that had (what chance gives); the same for episodes (runs of consecutive late
@@ -225,10 +262,8 @@ def tail_bounds(npz, steal_npz, t_from, t_to, late_us=LATE_US, near_ms=NEAR_MS):
     with the steal from 50 ms before its deadline to 50 ms after its write.
     /proc/stat counts steal in clock ticks (10 ms): a shorter steal may show late or not at all.
     """
-    d, s = np.load(npz), np.load(steal_npz)
-    keep = (d['stamps'] >= t_from) & (d['stamps'] <= t_to)
-    order = np.argsort(d['stamps'][keep], kind='stable')
-    stamps, sources = d['stamps'][keep][order], d['sources'][keep][order]
+    stamps, sources = written_samples(npzs, t_from, t_to)
+    s = np.load(steal_npz)
     at, ticks = s['steal_at'], s['steal_ticks']
     if not stamps.size or at.size < 2:
         return {'error': 'no samples or no steal timeline in the window'}
@@ -413,7 +448,8 @@ def bench_stream_and_latency(out, seconds, plan_calls, tag='', rate=1000.0, extr
     w_lo, w_hi = max(lo, window_start_ns), min(hi, window_end_ns)
     result['stream_window'] = stream_figures(npz, rate, w_lo, w_hi)
     result['fifo_listener'] = listeners.fifo_figures(rate, w_lo, w_hi)
-    result['tail_bounds'] = tail_bounds(npz, listeners.steal_file(), w_lo, w_hi)
+    result['writer_window'] = writer_figures(listeners.files(), rate, w_lo, w_hi)
+    result['tail_bounds'] = tail_bounds(listeners.files(), listeners.steal_file(), w_lo, w_hi)
     return result
 
 
@@ -448,6 +484,8 @@ def bench_plain_timer(out, seconds):
                                    window_end_ns, grid=False)
     fig['fifo_listener'] = listeners.fifo_figures(1000.0, window_start_ns, window_end_ns,
                                                   grid=False)
+    fig['writer_window'] = writer_figures(listeners.files(), 1000.0, window_start_ns,
+                                          window_end_ns, grid=False)
     # The listener runs before and after the window: count what it got within the window.
     fig['expected'] = int(round((window_end_ns - window_start_ns) * 1e-6))
     fig['received_in_window'] = fig['window']['received']
@@ -518,8 +556,9 @@ def bench_publish_floor(out, samples=3000):
         raise RuntimeError(f'bench_publish_floor failed: {proc.stderr.strip()[-500:]}')
     floor = json.loads(proc.stdout.strip().splitlines()[-1])
     floor['listener'] = stream_figures(npz, 1000.0)
-    floor['writer_lateness_us'] = floor['listener']['writer_lateness_us']
-    floor['tail_bounds'] = tail_bounds(npz, npz, 0, np.iinfo(np.int64).max)
+    floor['writer'] = writer_figures([npz], 1000.0)
+    floor['writer_lateness_us'] = floor['writer']['writer_lateness_us']
+    floor['tail_bounds'] = tail_bounds([npz], npz, 0, np.iinfo(np.int64).max)
     return floor
 
 
@@ -531,8 +570,8 @@ def writer_targets(res):
     during plans <= 1.5 x the idle stream's p99 (all in the measurement windows).
     """
     floor = res['publish_floor']['writer_lateness_us']
-    idle = res['stream_run']['stream_window']['writer_lateness_us']
-    plans = res['plan_run']['stream_window']['writer_lateness_us']
+    idle = res['stream_run']['writer_window']['writer_lateness_us']
+    plans = res['plan_run']['writer_window']['writer_lateness_us']
     targets = {'p99_vs_floor': {'rule': "p99 during plans <= 2 x the floor's p99",
                                 'value_us': plans['p99'], 'limit_us': 2.0 * floor['p99'],
                                 'ratio': plans['p99'] / floor['p99']},
@@ -545,7 +584,7 @@ def writer_targets(res):
     for t in targets.values():
         t['pass'] = bool(t['value_us'] <= t['limit_us'])
     # Skipped samples are not in the lateness figures: how many the plans window lacks.
-    targets['missing_in_plans_window'] = res['plan_run']['stream_window'].get('missing')
+    targets['missing_in_plans_window'] = res['plan_run']['writer_window'].get('missing')
     return targets
 
 
@@ -673,7 +712,7 @@ def _pass(ok):
 
 def writer_rows(label, run, floor, timer_window):
     """Return the rows of the writer's side of one stream run: period error, lateness."""
-    win = run.get('stream_window', run['stream'])
+    win = run.get('writer_window', {})
     rows = [f'| period error at the writer (source timestamps), {label}, measurement window: '
             f'p50 / p99 / max | {_three(win.get("writer_period_error_us"))} | plain timer: '
             f'{_three(timer_window.get("writer_period_error_us"))} | |']
@@ -681,7 +720,7 @@ def writer_rows(label, run, floor, timer_window):
     ratio = f'p99 {wl["p99"] / fl["p99"]:.2f}× the floor\'s' if wl and fl else ''
     # A sample the stream skips (too late to send) is missing here, not late: both are shown.
     rows.append(f'| writer-side lateness, deadline (header stamp) → written (source timestamp), '
-                f'{label}, measurement window: p50 / p99 / max; samples missing in the window | '
+                f'{label}, measurement window: p50 / p99 / max; samples no listener got | '
                 f'{_three(wl)}; {win.get("missing", "?")} missing | floor: {_three(fl)} | '
                 f'{ratio} |')
     return rows
@@ -802,10 +841,10 @@ def stream_rows(res):
                     f'{st["period_error_us"]["max"]:.0f} µs | '
                     f'{tm["period_error_us"]["max"]:.0f} µs | |')
         rows.append(fifo_row(label, run, res.get('plain_timer')))
-        rows.extend(writer_rows(label, run, floor, tm.get('window', {})))
+        rows.extend(writer_rows(label, run, floor, tm.get('writer_window', {})))
         if targets and run is sp:
             rows.extend(target_rows(label, targets, floor,
-                                    s['stream_window']['writer_lateness_us']))
+                                    s['writer_window']['writer_lateness_us']))
         rows.extend(bounds_rows(label, run))
         rows.append(f'| recorder: JointStates the listener got but the file lacks ({label}) | '
                     f'{st["recorder_lost"]} | | target 0 |')
