@@ -516,6 +516,22 @@ def test_command_line_errors_give_one_line_and_exit_2(args, words):
     assert all(w in lines[0] for w in words) and 'Traceback' not in lines[0], lines
 
 
+@pytest.mark.parametrize('before, after, named', [
+    (['--bogus'], [], 'argument --bogus ('),
+    ([], ['--', 'extra', 'more'], 'arguments extra more ('),
+])
+def test_arguments_outside_ros_args_are_refused(before, after, named, tmp_path):
+    """An option of its own (it has none) was silently ignored: one line naming it, exit 2."""
+    out = tmp_path / 'out'
+    done = subprocess.run([str(RECORDER), *before, '--ros-args', '-p', f'output_dir:={out}',
+                           *after], env=env(), capture_output=True, text=True, timeout=30)
+    lines = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
+    assert done.returncode == 2 and len(lines) == 1, (done.returncode, lines)
+    assert lines[0].startswith('[ERROR] [mcap_recorder]: bad command line: unknown '
+                               + named), lines
+    assert not out.exists()
+
+
 # recorder_node whose stop drain lasts until a second signal (at most 10 s): as with a long
 # backlog, so that the second signal surely comes while the first is being handled. The seam:
 # main(core_class=...), a core whose drain waits for give_up() first.

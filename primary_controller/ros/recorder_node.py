@@ -48,6 +48,7 @@ from ..recording import rosbag2
 from ..recording.lanes import flush_tick_s, OutputError, prepare_output_dir
 from ..recording.recorder import DRAIN_TIMEOUT_S, Failure, Recorder
 from .messages import message_class
+from .node_main import unknown_arguments
 from .parameters import ConfigError
 from .recorder_config import declare_parameters, lane_specs, NODE_NAME
 from .taken import poll_events, take_queued, TakeLoop, TakenGroup
@@ -298,9 +299,10 @@ def main(args=None, core_class=Recorder):
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    problem = init_ros(args)
+    problem = init_ros(args) or unknown_arguments('recorder_node', args)
     if problem:
         print(f'[ERROR] [{NODE_NAME}]: {problem}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
         return 2
     try:
         node = RecorderNode(core_class)
