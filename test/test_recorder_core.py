@@ -54,13 +54,18 @@ class Cdr:
         self.buf += struct.pack(f'<{len(values)}d', *values)
 
 
-def joint_state(t_ns):
-    """Return a serialized JointState stamped t_ns (no joints)."""
+def joint_state(t_ns, q=(), dq=()):
+    """Return a serialized JointState stamped t_ns: positions q, velocities dq (none: none)."""
     cdr = Cdr()
     cdr.stamp(t_ns)
     cdr.string('base_link')
-    for _ in range(4):        # name, position, velocity, effort: empty
-        cdr.u32(0)
+    cdr.u32(len(q))
+    for j in range(len(q)):
+        cdr.string(f'joint{j + 1}')
+    for values in (q, dq, ()):   # position, velocity, effort
+        cdr.u32(len(values))
+        if values:
+            cdr.float64(*values)
     return bytes(cdr.buf)
 
 
@@ -178,24 +183,39 @@ class Rig:
         self.recorder.adopt(topic)
         return topic
 
-    def receive(self, topic, data, stamp=None, skip=0):
+    def receive(self, topic, data, stamp=None, skip=0, received=None):
         """Queue a message received now (or RECEIVE_LAG after stamp); skip: sequence gap."""
         self.sequence[topic] += 1 + skip
-        received = self.now if stamp is None else stamp + RECEIVE_LAG
+        if received is None:
+            received = self.now if stamp is None else stamp + RECEIVE_LAG
         self.queues[topic].append((received, topic, data, received - 50_000,
                                    self.sequence[topic]))
 
-    def stream(self, topic, stamps):
-        """Receive JointStates with these stamps on topic, each RECEIVE_LAG after its stamp."""
-        self.schedule.setdefault(topic, collections.deque()).extend(sorted(stamps))
+    def stream(self, topic, stamps, make=joint_state, late=None, lost=()):
+        """
+        Receive JointStates make(stamp) with these stamps on topic, RECEIVE_LAG after each.
+
+        late(stamp) -> ns: a sample received that much later still (a stall: None, none);
+        lost: stamps published and never received (a gap in the sequence numbers).
+        """
+        queue = self.schedule.setdefault(topic, collections.deque())
+        lost, skip = set(lost), 0
+        for stamp in sorted(set(stamps) | lost):
+            if stamp in lost:
+                skip += 1
+                continue
+            queue.append((stamp + RECEIVE_LAG + (late(stamp) if late else 0), make(stamp),
+                          skip))
+            skip = 0
 
     def run_until(self, t_ns):
         """Advance to t_ns ms by ms: receive what the streams sent meanwhile, step."""
         while self.now < t_ns:
             self.now = min(t_ns, self.now + MS)
-            for topic, stamps in self.schedule.items():
-                while stamps and stamps[0] + RECEIVE_LAG <= self.now:
-                    self.receive(topic, joint_state(stamps[0]), stamps.popleft())
+            for topic, queue in self.schedule.items():
+                while queue and queue[0][0] <= self.now:
+                    received, data, skip = queue.popleft()
+                    self.receive(topic, data, skip=skip, received=received)
             while self.recorder.step():
                 pass
 
@@ -372,7 +392,7 @@ def test_losses_are_counted_logged_once_a_second_and_in_custom_data(tmp_path):
     t_start, n = T0 + 50 * MS, 300
     rig.receive(topics['plan'], plan(t_start, t_start + (n - 1) * MS))
     samples = [t for k, t in enumerate(grid(t_start, n)) if not 100 <= k < 110 and k != 200]
-    rig.stream(topics['js'], samples)
+    rig.stream(topics['js'], samples, lost=set(grid(t_start, n)) - set(samples))
     rig.run_until(t_start + 150 * MS)
     for skip in (3, 2):                       # two sequence gaps within one second
         rig.receive(topics['desc'], string('<robot/>'), skip=skip)
@@ -381,20 +401,28 @@ def test_losses_are_counted_logged_once_a_second_and_in_custom_data(tmp_path):
     (path,) = rig.closed
     messages, custom = read_bag(tmp_path / path)
     assert len(stamps_of(messages, '/joint_states')) == n - 11
-    assert custom[PREFIX + 'samples_lost'] == '11' and custom[PREFIX + 'run'] == 'complete'
-    assert custom[PREFIX + 'messages_lost'] == '5'
-    assert custom[PREFIX + 'messages_lost_by_topic'] == '/robot_description: 5'
+    assert custom[PREFIX + 'samples_lost'] == '11' and custom[PREFIX + 'run'] == 'incomplete'
+    assert custom[PREFIX + 'samples_skipped'] == '0' and custom[PREFIX + 'stalls'] == '0'
+    assert custom[PREFIX + 'run_detail'] == ('incomplete: 289 of 300 samples recorded; 11 '
+                                             'samples lost (DDS) in 2 holes (samples 100-109, '
+                                             '200)')
+    assert custom[PREFIX + 'holes'] == '100-109 lost, 200 lost'
+    assert custom[PREFIX + 'messages_lost'] == '16'     # the 11 samples: sequence gaps too
+    assert custom[PREFIX + 'messages_lost_by_topic'] == ('/joint_states: 11, '
+                                                         '/robot_description: 5')
     assert custom[PREFIX + 'rmw_messages_lost'] == '4'
-    (sequence,) = rig.said('ERROR', 'before they were taken (publication')
+    (sequence,) = rig.said('ERROR', 'of /robot_description before they were taken')
     assert sequence == ('lost 3 messages of /robot_description before they were taken '
                         '(publication sequence numbers 2-4...; 3 so far; queue_depth 5)')
     (holes,) = rig.said('ERROR', 'samples of /joint_states in the run')   # once a second
     assert holes.startswith('lost 10 samples of /joint_states in the run of ')
-    assert rig.said('ERROR', f'run file {path}: 11 samples lost in the run (first holes at '
-                    'samples 100-109, 200)')
+    assert rig.said('ERROR', f'run file {path}: 11 samples lost (DDS) in 2 holes (samples '
+                    '100-109, 200)')
+    assert rig.said('WARN', f'run file {path} incomplete: 289 of 300 samples recorded; 11 '
+                    'samples lost (DDS) in 2 holes')
     assert rig.said('ERROR', 'rmw reports 4 messages of /joint_states lost (4 so far)')
-    assert rig.said('ERROR', f'{path}: 5 messages lost before they were taken '
-                    '(/robot_description: 5); rmw reported 4 lost')
+    assert rig.said('ERROR', f'{path}: 16 messages lost before they were taken '
+                    '(/joint_states: 11, /robot_description: 5); rmw reported 4 lost')
 
 
 def test_a_failing_disk_stops_the_recording_with_one_line_naming_the_file(tmp_path):

@@ -52,7 +52,7 @@ class RawStream:
                                                latched)
         self.model_pub.publish(String(data=MODEL_PARAMETERS))
         self.template = bytearray(serialize_message(JointState(
-            name=['joint1', 'joint2'], position=[0.1, 1.5], velocity=[0.2, -0.3],
+            name=['joint1', 'joint2'], position=[0.1, 1.5], velocity=[0.0, 0.0],
             effort=[1.25, -2.5])))
         self.published = []
         self._stop = threading.Event()
@@ -189,23 +189,29 @@ def test_forced_loss_is_counted_logged_and_in_the_metadata(node, tmp_path):
         rec.kill()
     assert code == 0, rec.output
     bag, mcap_file = only_bag(tmp_path)
-    stamps = sorted(s for s in joint_stamps(mcap_file) if t_start <= s < t_start + n * PERIOD_NS)
+    every = joint_stamps(mcap_file)
+    stamps = sorted(s for s in every if t_start <= s < t_start + n * PERIOD_NS)
     ks = [(s - t_start) // PERIOD_NS for s in stamps]
-    holes = (ks[-1] - ks[0] + 1) - len(ks)
+    # Samples before t_start (the pre-roll) and after t_end (the tail) bound holes too.
+    head = 0 if min(every) < t_start else ks[0]
+    tail = 0 if max(every) > t_start + (n - 1) * PERIOD_NS else n - 1 - ks[-1]
+    holes = n - len(ks) - head - tail
     assert holes > n // 2, (holes, n)
     data = custom_data(bag)
     assert data[PREFIX + 'samples_recorded'] == str(len(ks))
     assert data[PREFIX + 'samples_lost'] == str(holes)           # exactly the holes in the file
-    assert data[PREFIX + 'samples_missing_at_start'] == str(ks[0])
-    assert data[PREFIX + 'samples_missing_at_end'] == str(n - 1 - ks[-1])
+    assert data[PREFIX + 'samples_skipped'] == '0'               # sequence gaps: published
+    assert data[PREFIX + 'run'] == 'incomplete'
+    assert data[PREFIX + 'samples_missing_at_start'] == str(head)
+    assert data[PREFIX + 'samples_missing_at_end'] == str(tail)
     assert int(data[PREFIX + 'messages_lost']) >= holes            # publication sequence gaps
     assert '/joint_states: ' in data[PREFIX + 'messages_lost_by_topic']
     errors = [line for line in rec.lines if '[ERROR]' in line]
     assert any(re.search(r'lost \d+ samples of /joint_states in the run of', e) for e in errors)
     assert any(re.search(r'lost \d+ messages of /joint_states before they were taken', e)
                for e in errors)
-    (summary,) = [e for e in errors if 'samples lost in the run' in e]
-    assert f'{holes} samples lost in the run' in summary and str(mcap_file) in summary
+    (summary,) = [e for e in errors if 'samples lost (DDS) in' in e]
+    assert f'{mcap_file}: {holes} samples lost (DDS) in ' in summary, summary
     assert len(errors) < 20     # at most one line per second and kind, and the summaries
 
 

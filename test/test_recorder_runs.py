@@ -164,11 +164,10 @@ def test_run_grid_counts_holes_head_and_tail():
     run = runs.Run((T0,), T0 + (n - 1) * PERIOD, 0, T0, float(PERIOD))
     assert run.expected == n
     ks = [k for k in range(3, 700) if not 100 <= k < 150 and k != 400]
-    holes = run.note_samples([joint_state(T0 - 5 * PERIOD)]          # before the run: ignored
-                             + [joint_state(T0 + k * PERIOD) for k in ks[:200]])
+    holes = run.note_samples([joint_state(T0 + k * PERIOD) for k in ks[:200]])
     holes += run.note_samples([joint_state(T0 + k * PERIOD) for k in ks[200:]]
                               + [joint_state(T0 + 5 * PERIOD), joint_state(T0 + 7 * PERIOD + 3)])
-    assert holes == [(100, 50), (400, 1)]
+    assert [(h.first, h.count, h.skipped) for h in holes] == [(100, 50, False), (400, 1, False)]
     report = run.report('the stream stopped')
     assert (report.recorded, report.head, report.lost, report.tail) == (len(ks), 3, 51, 301)
     assert report.first_lost == [(100, 50), (400, 1)]
@@ -176,18 +175,22 @@ def test_run_grid_counts_holes_head_and_tail():
     assert not report.complete
     assert report.last_stamp == T0 + 699 * PERIOD
     assert report.describe() == (
-        'incomplete: 646 of 1001 samples recorded; none after sample 699 (t = 0.699 s of '
-        '1.000 s): the stream stopped; the first 3 are missing')
+        'incomplete: 646 of 1001 samples recorded; 51 samples lost (DDS) in 2 holes (samples '
+        '100-149, 400); none after sample 699 (t = 0.699 s of 1.000 s): the stream stopped; '
+        'the first 3 are missing')
     data = report.custom_data('p.')
     assert data['p.run'] == 'incomplete' and data['p.samples_expected'] == '1001'
     assert (data['p.samples_recorded'], data['p.samples_lost']) == ('646', '51')
+    assert (data['p.samples_skipped'], data['p.holes']) == ('0', '100-149 lost, 400 lost')
     assert data['p.samples_missing_at_end'] == '301' and data['p.rate_hz'] == '1000'
     assert all(isinstance(v, str) for v in data.values())
     run.note_samples([joint_state(T0 + k * PERIOD) for k in list(range(3)) + [100, 1000]])
     report = run.report('x')   # 101-149 and 400 still lost, and now 700-999 too
-    assert report.complete and report.lost == 350 and report.tail == report.head == 0
+    assert report.lost == 350 and report.tail == report.head == 0   # 0-2 filled the head
     assert report.first_lost == [(101, 49), (400, 1), (700, 300)]
-    assert report.describe() == 'complete: 651 of 1001 samples recorded'
+    assert not report.complete       # holes inside: incomplete (before: complete)
+    assert report.describe() == ('incomplete: 651 of 1001 samples recorded; 350 samples lost '
+                                 '(DDS) in 3 holes (samples 101-149, 400, 700-999)')
 
 
 def test_run_without_a_period_and_one_that_gets_it_later():
@@ -249,3 +252,77 @@ def test_pre_roll_keeps_its_window_and_gives_what_came_since():
     nothing = runs.PreRoll(0.0)
     nothing.add_many([(T0, 1)])
     assert nothing.kept_from() is None
+
+
+def test_a_hole_whose_samples_came_late_is_a_stall_else_lost():
+    """
+    The stream skips what is due more than max_late_periods ago after a stall, then catches up.
+
+    Sample 49 received at its stamp, 350 on time too (50-349 lost: DDS); 400-649 skipped, 650
+    received 350 ms after 399 (99 ms late: 650-749 came at once, the stream caught up): a stall
+    of 349 ms (less the period); then a hole whose samples came 5 ms later than their stamps
+    explain (within STALL_PERIODS): lost. No sequence numbers here: the receive times say it.
+    """
+    n = 1001
+    run = runs.Run((T0,), T0 + (n - 1) * PERIOD, 0, T0, float(PERIOD))
+    ks = [k for k in range(n) if not 50 <= k < 350 and not 400 <= k < 650
+          and not 800 <= k < 820]
+
+    def received(k):
+        late = max(749 - k, 0) if 650 <= k < 750 else 5 if k >= 820 else 0
+        return T0 + (k + late) * PERIOD + 200_000
+    holes = []
+    for block in (ks[:100], ks[100:]):
+        holes += run.note_samples([joint_state(T0 + k * PERIOD) for k in block],
+                                  [received(k) for k in block])
+    assert [(h.first, h.count, h.stall_ns) for h in holes] == [
+        (50, 300, 0), (400, 250, 349 * PERIOD), (800, 20, 0)]
+    report = run.report('')
+    assert report.skipped == 250 and report.lost == 570 and not report.complete
+    assert report.describe() == (
+        'incomplete: 431 of 1001 samples recorded; 250 samples skipped after a stall of 349 ms, '
+        '320 samples lost (DDS) in 2 holes (samples 50-349, 400-649, 800-819)')
+    data = report.custom_data('p.')
+    assert (data['p.samples_lost'], data['p.samples_skipped'], data['p.stalls']) == (
+        '320', '250', '1')
+    assert data['p.holes'] == '50-349 lost, 400-649 skipped (stall 349 ms), 800-819 lost'
+    # Without receive times (a simulated clock): every hole is lost.
+    blind = runs.Run((T0,), T0 + (n - 1) * PERIOD, 0, T0, float(PERIOD))
+    assert not any(h.skipped for h in blind.note_samples([joint_state(T0 + k * PERIOD)
+                                                          for k in ks]))
+
+
+def test_holes_at_the_start_and_the_end_and_the_sequence_numbers():
+    """
+    A sample before t_start and one after t_end bound holes too: not 'the first N missing'.
+
+    Seen in a demo run: the stream stalled 332 ms from 95 ms before t_start; the sample before
+    the hole was delivered at the end of the stall, with the one after it (2 ms apart, 334 ms
+    apart in stamps). Publication sequence numbers without a gap: skipped, whatever the
+    timing; a gap as large as the hole: lost.
+    """
+    n = 1001
+    t_end = T0 + (n - 1) * PERIOD
+
+    def run_of(ks, received, sequence=None):
+        run = runs.Run((T0,), t_end, 0, T0, float(PERIOD))
+        holes = run.note_samples([joint_state(T0 + k * PERIOD) for k in ks],
+                                 [received(k) for k in ks], sequence)
+        return holes, run.report('the stream stopped')
+
+    ks = [-96, -95] + list(range(239, 950)) + [1005]      # 950-1000 lost before t_end + 5
+    holes, report = run_of(ks, lambda k: T0 + (-95 + 333 if k == -95 else k) * PERIOD)
+    assert [(h.first, h.count, h.stall_ns) for h in holes] == [(0, 239, 333 * PERIOD),
+                                                               (950, 51, 0)]
+    assert (report.head, report.tail, report.lost, report.skipped) == (0, 0, 290, 239)
+    assert report.describe() == (
+        'incomplete: 711 of 1001 samples recorded; 239 samples skipped after a stall of 333 ms, '
+        '51 samples lost (DDS) (samples 0-238, 950-1000)')
+    # The same holes, the receive times as stamped: the sequence numbers decide.
+    sequence = list(range(len(ks)))
+    sequence[-1] += 51                                    # 51 published, not received
+    holes, _ = run_of(ks, lambda k: T0 + k * PERIOD + 200_000, sequence)
+    assert [(h.first, h.count, h.skipped) for h in holes] == [(0, 239, True), (950, 51, False)]
+    # Nothing before or after: the recorder came up late, the stream stopped.
+    holes, report = run_of(list(range(239, 950)), lambda k: T0 + k * PERIOD)
+    assert holes == [] and (report.head, report.tail, report.lost) == (239, 51, 0)

@@ -30,7 +30,13 @@ def bits(values):
 
 
 def sample_values(k, salt=0):
-    """Known, deterministic (position, velocity, effort) of sample k: odd bit patterns included."""
+    """
+    Known, deterministic (position, velocity, effort) of sample k: odd bit patterns included.
+
+    A motion the recorder's jump check accepts: joint 1 at 1/3 + t^2 / 2 rad with q' = t
+    (t = k ms; the trapezoid rule is exact on it), joint 2 held at -0.0 (q' 5e-324); an idle
+    sample (salt 1) holds t = 0. The efforts are random bit patterns and the SPECIAL values.
+    """
     rng = random.Random(k * 7919 + salt)
 
     def finite():
@@ -38,9 +44,10 @@ def sample_values(k, salt=0):
             value = struct.unpack('<d', rng.getrandbits(64).to_bytes(8, 'little'))[0]
             if math.isfinite(value):
                 return value
-    position = [k * 1e-3 + 1.0 / 3.0, SPECIAL[k % len(SPECIAL)]]
-    velocity = [finite(), -k * 1e-7]
-    effort = [finite(), finite()]
+    t = 0.0 if salt else k * 1e-3
+    position = [1.0 / 3.0 + 0.5 * t * t, -0.0]
+    velocity = [t, 5e-324]
+    effort = [finite(), SPECIAL[k % len(SPECIAL)]]
     return position, velocity, effort
 
 

@@ -170,3 +170,120 @@ def string_message_text(data):
         return bytes(cdr.data[8:8 + length - 1]).decode('utf-8')
     except (ValueError, UnicodeDecodeError):
         return None
+
+
+@dataclass(frozen=True)
+class JointStateLayout:
+    """
+    Where the values of a serialized sensor_msgs/JointState are (offsets in bytes).
+
+    size: bytes of the message; names: its joint names; position, velocity: offsets of the two
+    float64 arrays (n values each; velocity None when the message has none); fixed: offsets of
+    the bytes that make the layout (encapsulation, frame id, names, counts; not the stamp, not
+    padding), ref: their values. Another message of the same size with the same fixed bytes
+    has its values at the same offsets.
+    """
+
+    size: int
+    endian: str
+    names: tuple
+    position: int
+    velocity: int
+    fixed: np.ndarray
+    ref: np.ndarray
+
+    @property
+    def joints(self):
+        """Count the joints of a message: its names, one position each."""
+        return len(self.names)
+
+
+def _fixed_string(cdr, offset, fixed):
+    """Read a string at offset (aligned); note its length and bytes in fixed; return it, end."""
+    offset = cdr.align(offset, 4)
+    text, end = cdr.string(offset)
+    fixed.append(range(offset, end))
+    return text, end
+
+
+def joint_state_layout(data):
+    """Return the `JointStateLayout` of a serialized sensor_msgs/JointState; ValueError if none."""
+    cdr = _Cdr(data)
+    fixed = [range(0, 4)]
+    _, offset = cdr.stamp(4)
+    _, offset = _fixed_string(cdr, offset, fixed)          # header.frame_id
+    count_at = cdr.align(offset, 4)
+    fixed.append(range(count_at, count_at + 4))
+    names, offset = [], count_at + 4
+    for _ in range(cdr.uint32(count_at)):
+        name, offset = _fixed_string(cdr, offset, fixed)
+        names.append(name)
+    starts = []
+    for _ in range(3):   # position, velocity, effort: a uint32 count, then float64s (8-aligned)
+        offset = cdr.align(offset, 4)
+        count = cdr.uint32(offset)
+        fixed.append(range(offset, offset + 4))
+        start = cdr.align(offset + 4, 8) if count else offset + 4
+        offset = start + 8 * count
+        if offset > len(cdr.data):
+            raise ValueError('truncated JointState')
+        starts.append((count, start))
+    (n, position), (n_velocity, velocity), _ = starts
+    if n != len(names):
+        raise ValueError(f'{n} positions for {len(names)} joint names')
+    fixed = np.fromiter((i for r in fixed for i in r), dtype=np.intp)
+    raw = np.frombuffer(cdr.data, dtype=np.uint8)
+    return JointStateLayout(len(cdr.data), cdr.endian, tuple(names), position,
+                            velocity if n_velocity == n else None, fixed, raw[fixed].copy())
+
+
+@dataclass(frozen=True)
+class JointMotion:
+    """Stamps (m,) int64 ns and q, q' (m, n) of m JointStates; NaN rows: not of the layout."""
+
+    stamps: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    layout: JointStateLayout
+
+
+def _rows(buf, count, layout, offset, n, dtype):
+    """Return the (count, n) values of dtype at offset of each of count rows of layout.size."""
+    return np.ndarray((count, n), dtype=layout.endian + dtype, buffer=buf, offset=offset,
+                      strides=(layout.size, np.dtype(dtype).itemsize))
+
+
+def joint_motion(samples, layout=None):
+    """
+    Return the `JointMotion` of serialized sensor_msgs/JointStates (a list of bytes).
+
+    layout: the `JointStateLayout` the samples are expected in (None: the first one's). Samples
+    of the same size and fixed bytes as the layout (the controller's stream: every message but
+    its stamp is the same) are read at once, with strided numpy views of the joined bytes (no
+    per-message Python); the others one by one: values of another layout or joint names, or
+    without velocities, are NaN, and the stamp of bytes that are not CDR is -1.
+    """
+    if layout is None:
+        layout = joint_state_layout(samples[0])
+    m, n = len(samples), layout.joints
+    buf = b''.join(samples)
+    if len(buf) == m * layout.size and layout.velocity is not None:
+        fixed = np.ndarray((m, layout.size), dtype=np.uint8, buffer=buf)[:, layout.fixed]
+        if np.array_equal(fixed, np.broadcast_to(layout.ref, fixed.shape)):
+            sec = _rows(buf, m, layout, 4, 1, 'i4')[:, 0].astype(np.int64)
+            stamps = join_ns(sec, _rows(buf, m, layout, 8, 1, 'u4')[:, 0])
+            return JointMotion(stamps, _rows(buf, m, layout, layout.position, n, 'f8'),
+                               _rows(buf, m, layout, layout.velocity, n, 'f8'), layout)
+    stamps = np.array([-1 if s is None else s for s in map(header_stamp_ns, samples)],
+                      dtype=np.int64)
+    q, dq = np.full((m, n), np.nan), np.full((m, n), np.nan)
+    for i, data in enumerate(samples):
+        try:
+            own = joint_state_layout(data)
+        except (ValueError, UnicodeDecodeError):
+            continue
+        if own.names != layout.names or own.velocity is None:
+            continue
+        q[i] = np.frombuffer(data, own.endian + 'f8', n, own.position)
+        dq[i] = np.frombuffer(data, own.endian + 'f8', n, own.velocity)
+    return JointMotion(stamps, q, dq, layout)

@@ -93,12 +93,17 @@ class Lane:
     out_dir: Path
     label: str
     splitter: RunSplitter
-    pre_roll: PreRoll         # written items (topic, log_time, publish_time, data)
+    pre_roll: PreRoll         # written items (topic, log_time, publish_time, data, seq)
     run: object = None        # the open `runs.Run`
     span: object = None       # the `cdr.PlanSpan` of the open run
-    run_lost: int = 0         # samples of the open run found missing so far (holes)
+    run_lost: int = 0         # samples of the open run found lost so far (holes, DDS)
+    run_skipped: int = 0      # ... found skipped by the stream after a stall
     rate_hz: float = None     # rate_hz of the latest model parameters
     file: object = None       # per_run: the open run file (_File)
+
+    def start_run(self, run, span):
+        """Follow a new run (a `runs.Run` of the plan span, a `cdr.PlanSpan`)."""
+        self.run, self.span, self.run_lost, self.run_skipped = run, span, 0, 0
 
 
 @dataclass(eq=False)

@@ -96,7 +96,9 @@ class Recorder:
         self.topics = []          # Topics taken from (adopted)
         self._carry = []          # taken items for the next batch (received after its limit)
         self._session_file = None    # continuous: the one _File (per_run: each lane's file)
-        self._session = {'runs': 0, 'runs_incomplete': 0, 'samples_lost': 0}   # continuous
+        self._session = dict.fromkeys(('runs', 'runs_incomplete', 'runs_failed', 'samples_lost',
+                                       'samples_skipped'), 0)   # continuous
+        self._receive_times = True   # the log times written are receive times (not sim time)
         self._said = set()        # warnings said once
         self._given_up = False    # a second signal: the stop drain ends at once
         self._aborted = False     # shut down: the stop drain ends at once
@@ -200,8 +202,9 @@ class Recorder:
         if not batch or self.failure:
             return
         sim_time = self._sim_time()
-        plain = []   # (topic, log_time, publish_time, data)
-        for received, topic, data, source_ns, _ in batch:
+        self._receive_times = not sim_time   # log times are receive times (stalls are seen)
+        plain = []   # (topic, log_time, publish_time, data, sequence number)
+        for received, topic, data, source_ns, sequence in batch:
             log_time = received
             if sim_time or not log_time:
                 log_time = self._clock_ns()
@@ -213,11 +216,11 @@ class Recorder:
                 if self.failure:
                     return
             else:
-                plain.append((topic, log_time, publish_time, data))
+                plain.append((topic, log_time, publish_time, data, sequence))
         self._write_plain(plain)
 
     def _write_plain(self, items):
-        """Write items (topic, log_time, publish_time, data) into the files that hold them."""
+        """Write items (topic, log_time, publish_time, data, seq) into the files holding them."""
         if not items:
             return
         if not self._per_run:
@@ -242,12 +245,12 @@ class Recorder:
         if file is None:
             return
         channels = file.channels
-        self._guard(file, file.bag.write_batch, [(channels[s], t, p, d) for s, t, p, d in items])
+        self._guard(file, file.bag.write_batch,
+                    [(channels[s], t, p, d) for s, t, p, d, _ in items])
         for lane in (self.lanes if file.lane is None else (file.lane,)):
             if lane.run is not None:
-                holes = lane.run.note_samples([d for s, _, _, d in items if s.stamped is lane])
-                if holes:
-                    self._note_holes(lane, file, holes)
+                self._note_samples(lane, file,
+                                   [item for item in items if item[0].stamped is lane])
             elif file.lane is None:   # continuous: kept for a plan that may arrive late
                 lane.pre_roll.add_many([item for item in items if item[0].stamped is lane])
 
@@ -256,15 +259,31 @@ class Recorder:
         self._guard(file, file.bag.write_batch,
                     [(file.channels[topic], log_time, publish_time, data)])
 
+    def _note_samples(self, lane, file, items):
+        """Note the samples of the lane's run (items: topic, log_time, publish_time, data, seq)."""
+        received = [item[1] for item in items] if self._receive_times else None
+        # Sequence numbers are per publisher: they say what was published only with one.
+        sequence = [item[4] if item[0].publishers == 1 else None for item in items]
+        holes = lane.run.note_samples([item[3] for item in items], received, sequence)
+        if holes:
+            self._note_holes(lane, file, holes)
+
     def _note_holes(self, lane, file, holes):
-        run = lane.run
-        lane.run_lost += sum(n for _, n in holes)
-        k, n = holes[0]
-        t = k * run.period_ns / 1e9
-        self._log_loss(('samples', lane.namespace),
-                       f'lost {n} samples of {lane.stamp_topic} in the run of {file.bag.path} '
-                       f'(samples {k}-{k + n - 1} from t = {t:.3f} s; {lane.run_lost} lost in '
-                       'the run so far)')
+        """Count the holes a run's samples revealed; log them (one line a second per kind)."""
+        where = f'of {lane.stamp_topic} in the run of {file.bag.path}'
+        for hole in holes:
+            t = f't = {hole.first * lane.run.period_ns / 1e9:.3f} s'
+            if hole.skipped:
+                lane.run_skipped += hole.count
+                self._log_loss(('skipped', lane.namespace),
+                               f'the stream skipped {hole.count} samples {where} after a stall '
+                               f'of {hole.stall_ns / 1e6:.0f} ms (samples {hole.span} from {t}; '
+                               f'{lane.run_skipped} skipped in the run so far)')
+            else:
+                lane.run_lost += hole.count
+                self._log_loss(('samples', lane.namespace),
+                               f'lost {hole.count} samples {where} (samples {hole.span} from '
+                               f'{t}; {lane.run_lost} lost in the run so far)')
 
     def _record_special(self, topic, data, log_time, publish_time):
         if topic.transient_local:
@@ -288,7 +307,7 @@ class Recorder:
             if file is not None and file is not written and not self.failure:
                 self._write_one(file, topic, log_time, publish_time, data)
             elif file is None and not topic.transient_local:
-                lane.pre_roll.add_many([(topic, log_time, publish_time, data)])
+                lane.pre_roll.add_many([(topic, log_time, publish_time, data, None)])
 
     def _on_plan(self, lane, data, log_time):
         """
@@ -318,19 +337,17 @@ class Recorder:
             self._log.warning(lane.label + note)
         if not self._per_run:
             self._end_run(lane, 'a new plan arrived')
-            lane.run, lane.span, lane.run_lost = run, span, 0
+            lane.start_run(run, span)
             # The session file holds them already: the run counts the samples kept meanwhile.
-            kept = lane.pre_roll.take(log_time, span.t_start)
-            holes = run.note_samples([item[3] for item in kept])
-            if holes:
-                self._note_holes(lane, self._session_file, holes)
+            self._note_samples(lane, self._session_file,
+                               lane.pre_roll.take(log_time, span.t_start))
             return False
         if lane.file is not None:
             self._close_file(lane.file, 'a new plan arrived')
         file = self._open_file(lane, bag_name('run', span.t_start))
         if file is None:
             return False
-        lane.run, lane.span, lane.run_lost = run, span, 0
+        lane.start_run(run, span)
         for topic in self.topics:
             if topic.transient_local and topic.latest is not None and topic in file.channels:
                 cached, _, publish_time = topic.latest
@@ -343,11 +360,10 @@ class Recorder:
 
     # -- runs ----------------------------------------------------------------------------------
     def _log_report(self, report, where):
-        """INFO if the run is complete, else WARN (counts, where it stopped); ERROR for holes."""
-        if report.complete:
-            self._log.info(f'{where} {report.describe()}')
-        else:
-            self._log.warning(f'{where} {report.describe()}')
+        """INFO if complete, WARN if incomplete, ERROR if failed (positions jump); ERROR: holes."""
+        log = {'complete': self._log.info, 'incomplete': self._log.warning,
+               'failed': self._log.error}[report.state]
+        log(f'{where} {report.describe()}')
         if report.lost:
             self._log.error(f'{where}: {report.describe_lost()}')
 
@@ -357,9 +373,12 @@ class Recorder:
         lane.run = None
         if report is None:
             return
-        self._session['runs'] += 1
-        self._session['runs_incomplete'] += not report.complete
-        self._session['samples_lost'] += report.lost
+        session = self._session
+        session['runs'] += 1
+        session['runs_incomplete'] += not report.complete
+        session['runs_failed'] += report.state == 'failed'
+        session['samples_lost'] += report.lost - report.skipped
+        session['samples_skipped'] += report.skipped
         file = self._session_file
         self._log_report(report, f'{lane.label}run of t_start {report.t_start} in {file.bag.path}'
                          if file is not None else f'{lane.label}run of t_start {report.t_start}')
@@ -375,7 +394,8 @@ class Recorder:
             stamped = any(topic.stamped is lane for topic in self.topics)
             if not run.over(now, stamped):
                 continue
-            why = 'samples lost or the stream stopped' if lane.run_lost else 'the stream stopped'
+            why = ('samples lost or the stream stopped' if lane.run_lost or lane.run_skipped
+                   else 'the stream stopped')
             if self._per_run:
                 if lane.file is not None:
                     self._close_file(lane.file, why)

@@ -5,14 +5,20 @@ No rclpy: plans and samples are read from their serialized CDR bytes by `cdr` (t
 of a sample; the span of a `nav_msgs/Path` plan without decoding its poses). Here: the policy
 (`RunSplitter`, `Run` and its `RunReport`, `PreRoll`). See docs/recorder.md for the rules.
 """
+import bisect
 import collections
 import operator
 from dataclasses import dataclass
 
-from .cdr import header_stamp_ns, string_message_text
+import numpy as np
+
+from .cdr import header_stamp_ns, joint_motion, joint_state_layout, string_message_text
 from .model_parameters import read_model_parameters
+from .run_checks import (describe_holes, find_jumps, Hole, hole_stall, holes_text, Jump,
+                         SHOWN_HOLES)
 
 LATE_SAMPLE_WAIT_NS = 2_000_000_000
+MOTION_BLOCK = 200   # samples judged for position jumps at once (0.2 s at 1 kHz)
 
 
 def model_rate_hz(data):
@@ -56,8 +62,10 @@ class RunReport:
     expected: samples of the plan (None when the period is unknown); recorded: distinct samples
     on the plan's grid (all stamps within [t_start, t_end] when the period is unknown); head:
     samples missing before the first recorded one; lost: missing between the first and the
-    last recorded one; tail: missing after the last recorded one; why: the reason a run that
-    is not complete ended ('' when complete).
+    last recorded one, in holes (`run_checks.Hole`: skipped by the stream after a stall, or
+    lost); tail: missing after the last recorded one; jumps: samples whose positions jump
+    (`run_checks.find_jumps`), first_jump the first; why: the reason a run that is not
+    complete ended ('' when complete).
     """
 
     t_start: int
@@ -68,32 +76,53 @@ class RunReport:
     head: int
     lost: int
     tail: int
-    first_lost: list          # up to 5 (first sample index, count) of the holes
+    holes: list               # every `Hole` between the first and the last recorded sample
     last_stamp: int           # newest sample stamp within [t_start, t_end], -1 if none
     duplicated: int
     off_grid: int
     why: str
+    jumps: int = 0
+    first_jump: Jump = None
 
     @property
     def complete(self):
-        """Return True if the samples at t_start and t_end (and, with a period, all) are in."""
+        """Return True if every sample is in (without a period: those at t_start and t_end)."""
         if self.expected is None:
             return self.recorded > 0 and self.last_stamp >= self.t_end
-        return self.recorded > 0 and self.head == 0 and self.tail == 0
+        return self.recorded > 0 and self.head == 0 and self.tail == 0 and self.lost == 0
+
+    @property
+    def state(self):
+        """Return 'complete', 'incomplete', or 'failed' (every sample in, positions jump)."""
+        if not self.complete:
+            return 'incomplete'
+        return 'failed' if self.jumps else 'complete'
+
+    @property
+    def skipped(self):
+        """Return the samples of the holes the stream skipped after a stall."""
+        return sum(h.count for h in self.holes if h.skipped)
+
+    @property
+    def first_lost(self):
+        """Return [(first sample index, count)] of the first holes (up to SHOWN_HOLES)."""
+        return [(h.first, h.count) for h in self.holes[:SHOWN_HOLES]]
 
     def _at(self, stamp):
         t_f = (self.t_end - self.t_start) / 1e9
         return f't = {(stamp - self.t_start) / 1e9:.3f} s of {t_f:.3f} s'
 
     def describe(self):
-        """Return one sentence: complete, or incomplete with the counts and where it stopped."""
+        """Return one sentence: complete, or incomplete or failed with what is wrong where."""
         of = f' of {self.expected}' if self.expected is not None else ''
         counts = f'{self.recorded}{of} samples recorded'
-        if self.complete:
+        if self.state == 'complete':
             return f'complete: {counts}'
         if self.recorded == 0:
             return f'incomplete: no sample of the run recorded ({self.why})'
-        parts = [f'incomplete: {counts}']
+        parts = [f'{self.state}: {counts}']
+        if self.holes:
+            parts.append(describe_holes(self.holes))
         if self.expected is not None and self.tail:
             last_k = self.expected - 1 - self.tail
             parts.append(f'none after sample {last_k} ({self._at(self.last_stamp)}): '
@@ -102,12 +131,18 @@ class RunReport:
             parts.append(f'none after {self._at(self.last_stamp)}: {self.why}')
         if self.head:
             parts.append(f'the first {self.head} are missing')
+        if self.first_jump is not None:
+            parts.append(self.describe_jumps())
         return '; '.join(parts)
 
     def describe_lost(self):
-        """Return the holes as text, e.g. '3 samples lost in 2 holes (first: samples 10-11)'."""
-        holes = ', '.join(f'{k}-{k + n - 1}' if n > 1 else f'{k}' for k, n in self.first_lost)
-        return f'{self.lost} samples lost in the run (first holes at samples {holes})'
+        """Return the holes as text, e.g. '3 samples lost (DDS) in 2 holes (samples 10-11, 20)'."""
+        return describe_holes(self.holes)
+
+    def describe_jumps(self):
+        """Return the first position jump as text, and how many samples jump if several."""
+        more = f' ({self.jumps} samples with a position jump)' if self.jumps > 1 else ''
+        return self.first_jump.describe() + more
 
     def custom_data(self, prefix):
         """Return the report as BagMetadata custom_data entries (str -> str)."""
@@ -115,13 +150,18 @@ class RunReport:
             return '' if value is None else str(value)
         rate = 1e9 / self.period_ns if self.period_ns else None
         return {
-            prefix + 'run': 'complete' if self.complete else 'incomplete',
+            prefix + 'run': self.state,
             prefix + 'run_detail': self.describe(),
             prefix + 'samples_expected': unknown(self.expected),
             prefix + 'samples_recorded': str(self.recorded),
-            prefix + 'samples_lost': str(self.lost),
+            prefix + 'samples_lost': str(self.lost - self.skipped),
+            prefix + 'samples_skipped': str(self.skipped),
+            prefix + 'stalls': str(sum(1 for h in self.holes if h.skipped)),
+            prefix + 'holes': holes_text(self.holes),
             prefix + 'samples_missing_at_start': str(self.head),
             prefix + 'samples_missing_at_end': str(self.tail),
+            prefix + 'position_jumps': str(self.jumps),
+            prefix + 'position_jump': '' if self.first_jump is None else self.describe_jumps(),
             prefix + 't_start_ns': str(self.t_start),
             prefix + 't_end_ns': str(self.t_end),
             prefix + 'last_sample_ns': str(self.last_stamp) if self.last_stamp >= 0 else '',
@@ -135,7 +175,10 @@ class Run:
     The run being recorded: its plan key, t_end and when its file closes (ROS time, ns).
 
     With a period, every sample of the stamp topic is placed on the plan's grid (t_start +
-    round(k * period), k < expected): one byte per sample says it was recorded.
+    round(k * period), k < expected): one byte per sample says it was recorded; a hole is
+    classified when the sample after it comes (`run_checks.stall_ns`, from the receive times).
+    The positions and velocities of the samples (the one just before t_start included) are
+    checked for jumps in blocks of MOTION_BLOCK samples (`run_checks.find_jumps`).
     """
 
     key: tuple
@@ -152,6 +195,10 @@ class Run:
     def __post_init__(self):
         self.expected = None
         self._seen = None
+        self._newest = (None, None)   # (receive time ns, sequence number) of the newest sample
+        self._next = None             # stamp of the grid sample after the newest (None: off it)
+        self._noted = []              # the holes found, in order of first sample
+        self.motion = _MotionCheck(self)
         if self.period_ns:
             self.expected = int(round((self.t_end - self.t_start) / self.period_ns)) + 1
             self._seen = bytearray(self.expected)
@@ -160,23 +207,37 @@ class Run:
         """Give the grid a period found after the run opened (only before any sample)."""
         if self.period_ns or self.recorded or not period_ns:
             return
-        self.period_ns = period_ns
+        self.period_ns, motion, newest = period_ns, self.motion, self._newest
         self.__post_init__()
+        self.motion, self._newest = motion, newest   # the samples before t_start still count
 
-    def note_samples(self, samples):
+    def note_samples(self, samples, received=None, sequence=None):
         """
-        Record the samples (serialized, header first) written into the run.
+        Record the samples (serialized JointStates) written into the run.
 
-        Returns the holes this reveals, [(first sample index, count)]: samples skipped between
-        the newest recorded one and a later one (the stamp topic's samples come in order).
+        received: their receive times (ns), sequence: their publication sequence numbers
+        (None: unknown, or several publishers). Returns the holes this reveals, [`Hole`]: the
+        run's samples between the newest sample so far (one before t_start included) and a
+        newer one, classified by `run_checks.hole_stall` (the stamp topic's samples come in
+        order; samples received later than older ones fill holes, they open none).
         """
         holes = []
         t_start, t_end, period, seen = self.t_start, self.t_end, self.period_ns, self._seen
-        for stamp in map(header_stamp_ns, samples):
+        self.motion.add(samples)
+        unknown = [None] * len(samples)
+        for stamp, when, seq in zip(map(header_stamp_ns, samples), received or unknown,
+                                    sequence or unknown):
             if stamp is None:
                 continue
-            if stamp > self.last_stamp:
-                self.last_stamp = stamp
+            newest = stamp > self.last_stamp
+            if newest:
+                # A hole only if run samples lie between (the next one on the grid: none).
+                if (seen is not None and stamp >= t_start and self.last_stamp <= t_end
+                        and stamp != self._next):
+                    hole = self._hole_before(stamp, when, seq)
+                    if hole is not None:
+                        holes.append(hole)
+                self.last_stamp, self._newest, self._next = stamp, (when, seq), None
             if not t_start <= stamp <= t_end:
                 continue
             if seen is None:
@@ -191,41 +252,132 @@ class Run:
                 continue
             seen[k] = 1
             self.recorded += 1
-            if k > self.last_k + 1 and self.last_k >= 0:
-                holes.append((self.last_k + 1, k - self.last_k - 1))
             self.last_k = max(self.last_k, k)
+            if newest:
+                self._next = t_start + round((k + 1) * period)
         return holes
+
+    def _grid_index(self, stamp, after):
+        """Return the grid index of the sample at stamp, or of the one after (before) it."""
+        rel = stamp - self.t_start
+        k = int(round(rel / self.period_ns))
+        at = round(k * self.period_ns)
+        return k + 1 if after and at < rel else k - 1 if not after and at > rel else k
+
+    def _hole_before(self, stamp, received, seq):
+        """Return the `Hole` of the run's samples between the newest one and stamp, or None."""
+        if self.last_stamp < 0:
+            return None
+        first = max(self._grid_index(self.last_stamp, False) + 1, 0)
+        last = min(self._grid_index(stamp, True) - 1, self.expected - 1)
+        if last < first:
+            return None
+        newest_received, newest_seq = self._newest
+        published = (seq - newest_seq - 1 if seq is not None and newest_seq is not None
+                     and seq > newest_seq else None)
+        gap = received - newest_received if received and newest_received else None
+        hole = Hole(first, last - first + 1,
+                    hole_stall(last - first + 1, stamp - self.last_stamp, gap, self.period_ns,
+                               published))
+        self._noted.append(hole)
+        return hole
+
+    def _missing(self, seen):
+        """
+        Return (head, holes, tail) of the samples seen lacks, with the noted holes' kinds.
+
+        Missing samples at the start (end) that no noted hole covers, i.e. none came before
+        (after) them, are the head (tail); the others are holes (`Hole`).
+        """
+        noted, holes, head, tail = self._noted, [], 0, 0
+        starts = [h.first for h in noted]
+        k = seen.find(0)
+        while k >= 0:
+            end = seen.find(1, k)
+            end = len(seen) if end < 0 else end
+            i = bisect.bisect_right(starts, k) - 1    # the noted hole it is (part of), if any
+            hole = noted[i] if i >= 0 and k < starts[i] + noted[i].count else None
+            if hole is None and k == 0:
+                head = end
+            elif hole is None and end == len(seen):
+                tail = end - k
+            else:
+                holes.append(Hole(k, end - k, 0 if hole is None else hole.stall_ns))
+            k = seen.find(0, end)
+        return head, holes, tail
 
     def report(self, why):
         """Return the `RunReport` of what was recorded; why: how it ended if cut short."""
-        head = lost = tail = 0
-        first_lost = []
+        head = tail = 0
+        holes = []
         last_in_run = min(self.last_stamp, self.t_end) if self.last_stamp >= self.t_start else -1
         if self._seen is not None:
-            seen = bytes(self._seen)
             if self.recorded:
-                first = seen.index(1)
-                head, tail = first, len(seen) - 1 - self.last_k
-                lost = seen.count(0, first, self.last_k + 1)
-                k = first
-                while len(first_lost) < 5:
-                    k = seen.find(0, k, self.last_k + 1)
-                    if k < 0:
-                        break
-                    end = seen.find(1, k, self.last_k + 1)
-                    first_lost.append((k, end - k))
-                    k = end
+                head, holes, tail = self._missing(bytes(self._seen))
                 last_in_run = self.t_start + round(self.last_k * self.period_ns)
             else:
-                tail = len(seen)
+                tail = len(self._seen)
+        jumps, first_jump = self.motion.result()
         return RunReport(self.t_start, self.t_end, self.period_ns, self.expected, self.recorded,
-                         head, lost, tail, first_lost, last_in_run, self.duplicated,
-                         self.off_grid, why)
+                         head, sum(h.count for h in holes), tail, holes, last_in_run,
+                         self.duplicated, self.off_grid, why, jumps, first_jump)
 
     def over(self, now, stamped=True):
         """Return True once the tail passed and (if stamped) the sample at t_end is in or late."""
         return now >= self.close_at and (not stamped or self.last_stamp >= self.t_end
                                          or now >= self.close_at + LATE_SAMPLE_WAIT_NS)
+
+
+class _MotionCheck:
+    """
+    The position-jump check of a run's samples, in blocks (numpy's cost per call is paid once).
+
+    Samples are kept (references) until MOTION_BLOCK are pending or the report is made, then
+    read at once (`cdr.joint_motion`) and judged with the last sample of the previous block.
+    """
+
+    def __init__(self, run):
+        self.run = run
+        self.pending = []
+        self.layout = None      # the `cdr.JointStateLayout` of the last block
+        self.last = None        # (stamp, q, dq) of the last sample judged, as 1-row arrays
+        self.jumps, self.first = 0, None
+
+    def add(self, samples):
+        """Keep samples (serialized JointStates, in receive order) for the next block."""
+        self.pending += samples
+        if len(self.pending) >= MOTION_BLOCK:
+            self.check()
+
+    def check(self):
+        """Judge the pending samples."""
+        samples, self.pending = self.pending, []
+        run = self.run
+        if not samples or not run.period_ns:
+            return
+        try:   # each block in the layout of its first sample (the stream's: all the same)
+            layout = joint_state_layout(samples[0])
+        except (ValueError, UnicodeDecodeError):
+            layout = None
+        if self.layout is None or layout is None or layout.names != self.layout.names:
+            self.last = None
+        self.layout = layout
+        if layout is None or layout.velocity is None or not layout.joints:
+            return                                  # no joints or velocities: nothing to judge
+        motion = joint_motion(samples, layout)
+        t, q, dq = motion.stamps, motion.q, motion.dq
+        if self.last is not None:
+            t, q, dq = (np.concatenate([a, b]) for a, b in zip(self.last, (t, q, dq)))
+        self.last = (t[-1:], q[-1:], dq[-1:])
+        jumps, first = find_jumps(t, q, dq, run.period_ns, run.t_start, run.t_end,
+                                  motion.layout.names)
+        self.jumps += jumps
+        self.first = self.first or first
+
+    def result(self):
+        """Return (samples with a jump, the first `Jump`), the pending samples judged."""
+        self.check()
+        return self.jumps, self.first
 
 
 class PreRoll:
