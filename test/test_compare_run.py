@@ -117,8 +117,10 @@ def test_dropped_sample_fails_naming_it(demo, tmp_path, capsys):
     _, mcap_file = demo
     bad = tmp_path / 'dropped.mcap'
     assert doctor(mcap_file, bad, drop=777) == {'drop': 777}
-    assert compare_run.main([str(bad)]) == 1
+    assert compare_run.main([str(bad)]) == compare_run.EXIT_INCOMPLETE   # was 1: a hole
     out = capsys.readouterr().out
+    assert out.splitlines()[0] == ('incomplete run: 1 sample lost (DDS) (sample 777) (from the '
+                                   'data)')
     assert 'FAIL: 1 sample(s) missing, first: sample 777 (t = 0.777000 s)' in out
     assert '1150 of 1151 samples recorded, 1 missing' in out
 
@@ -127,7 +129,7 @@ def test_both_doctored_report_both(demo, tmp_path, capsys):
     _, mcap_file = demo
     bad = tmp_path / 'both.mcap'
     doctor(mcap_file, bad, change=100, drop=101)
-    assert compare_run.main([str(bad)]) == 1
+    assert compare_run.main([str(bad)]) == compare_run.EXIT_INCOMPLETE
     out = capsys.readouterr().out
     assert 'sample 101' in out and 'sample 100' in out
 

@@ -3,13 +3,24 @@ compare_run RUN.mcap: check a recorded run against an independent reference.
 
     compare_run out/runs/run_X/run_X_0.mcap [--tolerance 1e-6] [--json F] [--plots DIR]
                 [--csv F] [--namespace /left] [--tracking-bound MM]
+    compare_run out/runs/run_X      # a bag directory: the one file its metadata.yaml lists
 
 Reads only the run file (robot description, model parameters, plan and samples are in it),
 prints a table per joint (peak and minimum torque with their times, max and RMS error against
 the reference), the motor sizing of the recorded samples (peak |Q|, RMS Q, peak |q'|, peak
 |Q q'|, delivered and regenerated energy) and the run facts, and exits 0 when the largest error
-is within --tolerance N m and no sample is missing, duplicated or off the grid; else 1 with the
-reason (2: unreadable). --csv writes the run's samples of ~/dynamics, one row per sample.
+is within --tolerance N m, no sample is missing, duplicated or off the grid and no joint
+position jumps; else 1 with the reason (2: unreadable). --csv writes the run's samples of
+~/dynamics, one row per sample. A bag directory (as `ros2 bag` takes it) stands for its one
+file (metadata.yaml's relative_file_paths, else the one .mcap in it; several: exit 2 naming
+them). Output into a pipe that closes early (`| head -1`) ends quietly: the rest is not printed,
+files are still written, and the exit code is the verdict's.
+
+A position jump (`recording.run_checks`): consecutive recorded samples, the one just before
+t_start included when the file holds it (the recorder's pre-roll), whose positions moved more
+than their velocities allow by the trapezoid rule (1e-6 rad + 1 % of the step): the stream
+moved where its velocities do not. The FAIL line names the joint, the sample, the jump and
+what the velocities allowed.
 
 When the run holds the MuJoCo plant's topics (NS/plant/joint_states, NS/plant/tip_pose of
 `plant_node`), the tracking of the plan by the plant is reported too (`review.tracking`: max
@@ -22,23 +33,31 @@ one of NS/robot_description, NS/primary_controller/{model_parameters,planned_pat
 NS/joint_states. With one robot in the file it is taken whatever its namespace; with several,
 --namespace picks one (without it: one line naming them, exit 2).
 
-A run cut short (the controller died, the recorder was stopped before t_end) is said first: the
-first line is "incomplete run: ..." and the exit code 3, whatever the comparison of the recorded
-part says. Known from the recorder's metadata (custom_data `primary_controller.run` in the
-metadata.yaml next to the file, if it names the file, else in the file's `rosbag2` record) and
-from the data (no sample stamped t_end), so a recovered file is caught too.
+A run cut short (the controller died, the recorder was stopped before t_end) or with holes is
+said first: the first line is "incomplete run: ..." and the exit code 3, whatever the
+comparison of the recorded part says (it is never PASS with a hole). Holes come from the data:
+"N samples skipped after a stall of M ms" when the samples around a hole were received later
+than their stamps explain, or when the controller's /diagnostics skip status in the file
+(`NS/primary_controller: stream`, skipped_samples, stall_ms) covers it (its message is quoted
+then), else "N samples lost (DDS)". A cut short is known from the recorder's metadata
+(custom_data `primary_controller.run` in the metadata.yaml next to the file, if it names the
+file, else in the file's `rosbag2` record) and from the data (no sample stamped t_end), so a
+recovered file is caught too.
 """
 import argparse
 import csv
 import json
+import os
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .comparison import compare, grid_indices, reference, run_sizing, sizing_rows, verdict
-from .run_file import (choose_namespace, DYNAMICS_FIELDS, load_run, load_tracking,
+from ..recording.run_checks import describe_holes
+from .comparison import (compare, grid_indices, reference, run_holes, run_sizing, sizing_rows,
+                         verdict)
+from .run_file import (bag_file, choose_namespace, DYNAMICS_FIELDS, load_run, load_tracking,
                        PLANT_JOINT_STATES, PLANT_TIP, plant_topics, RobotChoiceError, RunFile,
                        RunFileError, run_topics)
 from .tracking import format_tracking, tracking_failure, write_tracking_figure
@@ -60,20 +79,30 @@ def incomplete_from_metadata(custom_data):
     return detail.removeprefix('incomplete: ') + ' (recorder metadata)'
 
 
-def incomplete_from_data(run):
-    """Return why the samples show the run cut short (none stamped t_end), or None."""
+def incomplete_from_data(run, holes=None):
+    """
+    Return why the samples show the run incomplete, or None.
+
+    Its holes (`comparison.run_holes`, if not given), then a cut short (none stamped t_end).
+    """
+    holes = run_holes(run) if holes is None else holes
     t_start, t_end = int(run.plan_t_ns[0]), int(run.plan_t_ns[-1])
     expected = len(run.plan_t_ns)
+    notes = list(dict.fromkeys(h.note for h in holes if h.note))
+    source = (f" (from the data; the controller's /diagnostics: {'; '.join(notes)})" if notes
+              else ' (from the data)')
+    parts = [describe_holes(holes)] if holes else []
     if len(run.stamps_ns) and int(run.stamps_ns.max()) >= t_end:
-        return None
+        return '; '.join(parts) + source if parts else None
     if not len(run.stamps_ns):
         return f'no sample of the {expected} planned is in the file (from the data)'
     k, off = grid_indices(run)
     recorded = len(set(k[~off & (k >= 0) & (k < expected)].tolist()))
     last = int(run.stamps_ns.max())
-    return (f'{recorded} of {expected} samples recorded; none after sample {int(k.max())} '
-            f'(t = {(last - t_start) / 1e9:.3f} s of {(t_end - t_start) / 1e9:.3f} s) '
-            '(from the data)')
+    parts = [f'{recorded} of {expected} samples recorded'] + parts
+    parts.append(f'none after sample {int(k.max())} (t = {(last - t_start) / 1e9:.3f} s of '
+                 f'{(t_end - t_start) / 1e9:.3f} s)')
+    return '; '.join(parts) + source
 
 
 def tracking_json(report, bound_m=None):
@@ -172,22 +201,35 @@ def main(argv=None):
     """
     Compare one run file; exit 0 (pass), 1 (fail), 2 (unreadable) or 3 (incomplete run).
 
-    2 also when the file holds several robots and --namespace names none of them (one line).
+    2 also when the file holds several robots and --namespace names none of them, or a bag
+    directory holds several files (one line). A closed stdout (a pipe) ends the output only.
     """
     args = parse_arguments(argv)
     try:
-        with RunFile(args.run) as run_file:
-            namespace = _chosen_namespace(run_file, args.namespace)
-            incomplete = _said_incomplete(incomplete_from_metadata(run_file.custom_data()))
-            failed = EXIT_INCOMPLETE if incomplete else EXIT_UNREADABLE
-            msgs, run = _read_run(run_file, args.run_index, namespace, failed)
-        incomplete = incomplete or _said_incomplete(incomplete_from_data(run))
-        if args.csv:
-            _export_csv(run, args.csv, failed)
-        review = _review(run, namespace, args.tolerance, incomplete)
-        followed = _plant_tracking(args.run, run, msgs, failed)
+        code = _compare(args)
     except _Stop as stop:
-        return stop.say()
+        code = stop.say()
+    _say(None)     # flush: a reader gone by now is no error either
+    return code
+
+
+def _compare(args):
+    """Compare the run file args.run names; return the exit code (raise _Stop to end early)."""
+    path = _run_path(args.run)
+    with RunFile(path) as run_file:
+        namespace = _chosen_namespace(run_file, args.namespace)
+        recorded = incomplete_from_metadata(run_file.custom_data())
+        failed = EXIT_INCOMPLETE if recorded else EXIT_UNREADABLE
+        msgs, run = _read_run(run_file, args.run_index, namespace, failed, recorded)
+    # The holes as the data (and /diagnostics) show them, else the recorder's word, else a cut.
+    holes = run_holes(run)
+    incomplete = _said_incomplete(incomplete_from_data(run, holes) if holes else
+                                  recorded or incomplete_from_data(run, holes))
+    failed = EXIT_INCOMPLETE if incomplete else EXIT_UNREADABLE
+    if args.csv:
+        _export_csv(run, args.csv, failed)
+    review = _review(run, namespace, args.tolerance, incomplete)
+    followed = _plant_tracking(path, run, msgs, failed)
     review = _judge_tracking(review, followed, args.tracking_bound)
     _print_report(review, followed, namespace, args.tolerance)
     if args.json:
@@ -197,6 +239,32 @@ def main(argv=None):
     if incomplete:
         return EXIT_INCOMPLETE
     return EXIT_PASS if review.ok else EXIT_FAIL
+
+
+def _say(text, stream=None):
+    """
+    Print text (None: only flush) to stream (default stdout); quiet once its reader is gone.
+
+    A closed pipe (`compare_run RUN | head -1`): the stream is pointed at /dev/null, so that
+    nothing more is said there (not even at exit) and the command goes on to its exit code.
+    """
+    stream = sys.stdout if stream is None else stream
+    try:
+        if text is not None:
+            print(text, file=stream)
+        stream.flush()
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, stream.fileno())
+        os.close(devnull)
+
+
+def _run_path(path):
+    """Return the run file of args.run (`run_file.bag_file`: a bag directory's one file)."""
+    try:
+        return bag_file(path)
+    except RunFileError as exc:
+        raise _Stop(EXIT_UNREADABLE, f'compare_run: {exc}') from None
 
 
 def parse_arguments(argv=None):
@@ -225,13 +293,15 @@ def parse_arguments(argv=None):
 class _Stop(Exception):
     """main ends early: one line to print (stderr, or stdout) and the exit code."""
 
-    def __init__(self, code, line, stdout=False):
+    def __init__(self, code, line, stdout=False, first=None):
         super().__init__(line)
-        self.code, self.line, self.stdout = code, line, stdout
+        self.code, self.line, self.stdout, self.first = code, line, stdout, first
 
     def say(self):
-        """Print the line; return the exit code."""
-        print(self.line, file=sys.stdout if self.stdout else sys.stderr)
+        """Print the first line (stdout, if any) and the line; return the exit code."""
+        if self.first:
+            _say(self.first)
+        _say(self.line, sys.stdout if self.stdout else sys.stderr)
         return self.code
 
 
@@ -260,20 +330,25 @@ def _chosen_namespace(run_file, namespace):
 def _said_incomplete(reason):
     """Print 'incomplete run: reason' first, if reason; return reason."""
     if reason:
-        print(f'incomplete run: {reason}', flush=True)
+        _say(f'incomplete run: {reason}')
     return reason
 
 
-def _read_run(run_file, run_index, namespace, failed):
-    """Return (messages by topic, `RecordedRun`) of the robot in namespace; exit failed if not."""
+def _read_run(run_file, run_index, namespace, failed, incomplete=None):
+    """
+    Return (messages by topic, `RecordedRun`) of the robot in namespace; exit failed if not.
+
+    incomplete: what the recorder said of the run, said first if the run cannot be read.
+    """
+    first = f'incomplete run: {incomplete}' if incomplete else None
     try:
         msgs = run_file.messages(run_topics(namespace))     # the file's one pass
         return msgs, load_run(run_file.path, run_index, namespace, msgs)
     except (OSError, RunFileError) as exc:
-        raise _Stop(failed, f'compare_run: {exc}') from None
+        raise _Stop(failed, f'compare_run: {exc}', first=first) from None
     except Exception as exc:  # a damaged file: mcap's errors, CRC mismatches
         raise _Stop(failed, f'compare_run: {run_file.path}: cannot read the run '
-                            f'({type(exc).__name__}: {exc})') from None
+                            f'({type(exc).__name__}: {exc})', first=first) from None
 
 
 def _export_csv(run, path, failed):
@@ -282,7 +357,7 @@ def _export_csv(run, path, failed):
         rows = write_csv(run, path)
     except OSError as exc:
         raise _Stop(failed, f'compare_run: cannot write {path}: {exc.strerror or exc}') from None
-    print(f'csv: {path} ({rows} samples)')
+    _say(f'csv: {path} ({rows} samples)')
 
 
 def _review(run, namespace, tolerance, incomplete):
@@ -323,11 +398,13 @@ def _judge_tracking(review, followed, bound_mm):
 def _print_report(review, followed, namespace, tolerance):
     """Print the plant's tracking (if any), then the report of `format_report`."""
     if followed is not None:
-        print(f'tracking by the plant ({", ".join(plant_topics(namespace))}):')
-        print(format_tracking(followed))
-        print()
-    print(format_report(review.facts, review.joints, review.ok, review.reason, tolerance,
-                        (review.rows, review.samples) if review.sized else None))
+        _say(f'tracking by the plant ({", ".join(plant_topics(namespace))}):')
+        _say(format_tracking(followed))
+        _say('')
+    report = format_report(review.facts, review.joints, review.ok, review.reason, tolerance,
+                           (review.rows, review.samples) if review.sized else None)
+    for line in report.split('\n'):
+        _say(line)
 
 
 def _write_json(args, review, incomplete, followed):
@@ -348,11 +425,11 @@ def _write_plots(run, ref, followed, out_dir):
     """Write the figures (`plots.write_figures`, and tracking.png with a plant) into out_dir."""
     from .plots import write_figures
     for path in write_figures(run, ref, out_dir):
-        print(f'figure: {path}')
+        _say(f'figure: {path}')
     if followed is not None:
         path = write_tracking_figure(followed, Path(out_dir) / 'tracking.png',
                                      f'{run.robot}: plan vs plant')
-        print(f'figure: {path}')
+        _say(f'figure: {path}')
 
 
 if __name__ == '__main__':

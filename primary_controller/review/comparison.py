@@ -16,6 +16,7 @@ from ..core.fast.dynamics import generalized_forces_Q
 from ..core.inverse_geometry import inverse_geometry
 from ..core.planner import line_motion
 from ..core.sizing import motor_sizing
+from ..recording.run_checks import find_jumps, Hole, hole_stall
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,21 @@ class RecordedRun:
     terms_stamps_ns: np.ndarray = None
     dynamics: np.ndarray = None      # (M', 8, n) q, q', q'', Q, the four terms (NaN: absent)
     namespace: str = '/'             # of the robot in the file
+    before: tuple = None             # (stamp ns, receive ns, q (n,), q' (n,)) of the last
+    #                                  sample before t_start, if any (the recorder's pre-roll)
+    after: tuple = None              # (stamp ns, receive ns) of the first sample after t_end
+    skips: tuple = ()                # `StreamSkip`s the controller reported on /diagnostics
+
+
+@dataclass(frozen=True)
+class StreamSkip:
+    """Samples the controller's stream skipped after a stall (its /diagnostics status)."""
+
+    first_ns: int            # stamp of the first skipped sample
+    last_ns: int             # ... and of the last
+    samples: int
+    stall_ms: float
+    message: str             # the status message
 
 
 @dataclass(frozen=True)
@@ -129,6 +145,79 @@ def grid_indices(run):
     return k, off
 
 
+def _unique_samples(run):
+    """Return the positions of the recorded samples sorted by stamp, each stamp once."""
+    order = np.argsort(run.stamps_ns, kind='stable')
+    return order[first_of_each(run.stamps_ns[order])]
+
+
+def _explained(hole, run, period_ns):
+    """Return the hole with what the controller's /diagnostics say of it, if any status does."""
+    t0 = int(run.plan_t_ns[0])
+    first = t0 + round(hole.first * period_ns)
+    last = t0 + round((hole.first + hole.count - 1) * period_ns)
+    for skip in run.skips:
+        if skip.first_ns <= last and skip.last_ns >= first:
+            stall = int(round(skip.stall_ms * 1e6)) or hole.stall_ns or 1
+            return Hole(hole.first, hole.count, stall, skip.message)
+    return hole
+
+
+def run_holes(run):
+    """
+    Return the `Hole`s of the plan's grid between recorded samples (before and after it too).
+
+    The samples bounding a hole: the recorded ones on the grid, the last one before t_start
+    and the first one after t_end (if the file holds them). A hole is skipped after a stall
+    when its samples' receive times say so (`run_checks.hole_stall`; the file has no
+    publication sequence numbers) or when a /diagnostics skip status of the controller covers
+    it (its stall and message then), else lost.
+    """
+    K = len(run.plan_t_ns)
+    t0 = int(run.plan_t_ns[0])
+    period_ns = 1e9 / run.rate_hz
+    k, off = grid_indices(run)
+    valid = np.flatnonzero(~off & (k >= 0) & (k < K))
+    order = valid[np.argsort(k[valid], kind='stable')]
+    order = order[first_of_each(k[order])]
+    stamps = [int(v) for v in run.stamps_ns[order]]
+    received = [int(v) for v in run.receive_ns[order]]
+    if run.before is not None:
+        stamps, received = [run.before[0]] + stamps, [run.before[1]] + received
+    if run.after is not None:
+        stamps, received = stamps + [run.after[0]], received + [run.after[1]]
+    holes = []
+    for i in range(len(stamps) - 1):
+        first = max(int(np.floor((stamps[i] - t0) / period_ns + 1e-6)) + 1, 0)
+        last = min(int(np.ceil((stamps[i + 1] - t0) / period_ns - 1e-6)) - 1, K - 1)
+        if last >= first:
+            stall = hole_stall(last - first + 1, stamps[i + 1] - stamps[i],
+                               received[i + 1] - received[i], period_ns)
+            holes.append(_explained(Hole(first, last - first + 1, stall), run, period_ns))
+    return holes
+
+
+def run_jumps(run):
+    """
+    Return (samples with a position jump, the first `run_checks.Jump` or None) of the run.
+
+    Its recorded samples by stamp (each once), after the last one before t_start if the file
+    holds it: consecutive ones are judged by `run_checks.find_jumps`.
+    """
+    first = _unique_samples(run)
+    t, q, dq = run.stamps_ns[first], run.q[first], run.dq[first]
+    if run.before is not None:
+        stamp, _, q0, dq0 = run.before
+        t, q, dq = np.r_[stamp, t], np.vstack([q0, q]), np.vstack([dq0, dq])
+    return find_jumps(t, q, dq, 1e9 / run.rate_hz, int(run.plan_t_ns[0]),
+                      int(run.plan_t_ns[-1]), run.model.joint_names)
+
+
+def joint_unit(model, name):
+    """Return the unit of a joint's position: 'm' (prismatic) or 'rad'."""
+    return 'm' if model.sigma[list(model.joint_names).index(name)] else 'rad'
+
+
 @dataclass(frozen=True)
 class JointReport:
     name: str
@@ -186,7 +275,27 @@ def compare(run, ref):
         'largest_period_error_s': period_err,
         'plan_path_deviation_m': ref.path_deviation,
     }
+    facts.update(check_facts(run))
     return facts, joints
+
+
+def check_facts(run):
+    """Return the facts of the holes (`run_holes`) and the position jumps (`run_jumps`)."""
+    holes = run_holes(run)
+    jumps, jump = run_jumps(run)
+    return {
+        'holes': [{'first_sample': h.first, 'samples': h.count,
+                   'kind': 'skipped' if h.skipped else 'lost',
+                   'stall_ms': h.stall_ns / 1e6 if h.skipped else None,
+                   'diagnostics': h.note or None} for h in holes],
+        'samples_skipped': sum(h.count for h in holes if h.skipped),
+        'samples_lost': sum(h.count for h in holes if not h.skipped),
+        'position_jumps': jumps,
+        'first_position_jump': None if jump is None else dict(
+            jump.__dict__, unit=joint_unit(run.model, jump.joint), allowed=jump.allowed,
+            tolerance=jump.tolerance,
+            text=jump.describe(joint_unit(run.model, jump.joint))),
+    }
 
 
 def verdict(facts, joints, tolerance):
@@ -202,6 +311,11 @@ def verdict(facts, joints, tolerance):
                        f'sample {k} (t = {k / facts["rate_hz"]:.6f} s)')
     if facts['off_grid_samples']:
         reasons.append(f'{facts["off_grid_samples"]} sample(s) stamped off the grid')
+    jump = facts.get('first_position_jump')
+    if jump is not None:
+        more = (f' ({facts["position_jumps"]} samples with a position jump)'
+                if facts['position_jumps'] > 1 else '')
+        reasons.append(jump['text'] + more)
     for jr in joints:
         if not jr.max_error <= tolerance:
             reasons.append(f'joint {jr.name!r}: |recorded - reference| = {jr.max_error:.3g} N m '
@@ -220,8 +334,7 @@ def run_sizing(run):
     """
     if not len(run.stamps_ns):
         return None, 0
-    order = np.argsort(run.stamps_ns, kind='stable')
-    first = order[first_of_each(run.stamps_ns[order])]
+    first = _unique_samples(run)
     t = (run.stamps_ns[first] - run.plan_t_ns[0]) / 1e9
     return motor_sizing(t, run.dq[first], run.Q[first]), len(first)
 

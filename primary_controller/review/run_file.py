@@ -25,7 +25,7 @@ from ..recording.model_parameters import read_model_parameters
 from ..ros.messages import message_class, stamp_ns
 from .arrays import (header_stamps, in_window, joint_columns, JointNamesError, path_arrays,
                      tracking_input)
-from .comparison import RecordedRun
+from .comparison import RecordedRun, StreamSkip
 from .tracking import tracking
 
 JOINT_STATES = '/joint_states'                 # as in the root namespace; see robot_topics
@@ -35,6 +35,9 @@ MODEL_PARAMETERS = '/primary_controller/model_parameters'
 DESCRIPTION = '/robot_description'
 PLANT_JOINT_STATES = '/plant/joint_states'     # plant_node's outputs (node plant)
 PLANT_TIP = '/plant/tip_pose'
+DIAGNOSTICS = '/diagnostics'                   # shared by every robot
+STREAM_STATUS = 'primary_controller: stream'   # the controller's status of its stream (NS/...)
+SKIP_KEYS = ('first_skipped_ns', 'last_skipped_ns', 'skipped_samples', 'stall_ms')
 # the rows of RecordedRun.dynamics, per joint (and compare_run's CSV columns of each joint)
 DYNAMICS_FIELDS = ('q', 'dq', 'ddq', 'Q', 'inertial', 'coriolis', 'centrifugal', 'gravity')
 
@@ -67,7 +70,63 @@ def plant_topics(namespace='/'):
 
 def run_topics(namespace='/'):
     """Return every topic compare_run reads of the robot in namespace (one pass over a file)."""
-    return list(robot_topics(namespace).values()) + plant_topics(namespace)
+    return list(robot_topics(namespace).values()) + plant_topics(namespace) + [DIAGNOSTICS]
+
+
+def stream_status_name(namespace='/'):
+    """Return the name of the controller's stream status on /diagnostics ('left/...: stream')."""
+    return STREAM_STATUS if namespace == '/' else f'{namespace.strip("/")}/{STREAM_STATUS}'
+
+
+def stream_skips(diagnostics, namespace='/'):
+    """
+    Return the `StreamSkip`s of the robot's controller among (log time, DiagnosticArray).
+
+    Its stream statuses with the keys of a skip (skipped_samples, stall_ms, first_skipped_ns,
+    last_skipped_ns); others (its 1 Hz status, a dead stream's ERROR) are not skips.
+    """
+    name, skips = stream_status_name(namespace), []
+    for _, array in diagnostics:
+        for status in array.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name != name or not all(key in values for key in SKIP_KEYS):
+                continue
+            try:
+                skips.append(StreamSkip(int(values['first_skipped_ns']),
+                                        int(values['last_skipped_ns']),
+                                        int(values['skipped_samples']),
+                                        float(values['stall_ms']), status.message))
+            except ValueError:
+                continue
+    return tuple(skips)
+
+
+def bag_file(path):
+    """
+    Return the run file a command line names: the file, or the one .mcap of a bag directory.
+
+    A directory is a rosbag2 bag (as `ros2 bag` and rosbags take it): the relative_file_paths
+    of its metadata.yaml, else the .mcap files in it; it must name exactly one (RunFileError).
+    """
+    path = Path(path)
+    if not path.is_dir():
+        return str(path)
+    try:
+        info = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
+        files = list(info['rosbag2_bagfile_information']['relative_file_paths'])
+        whence = 'its metadata.yaml lists'
+    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        files = sorted(p.name for p in path.glob('*.mcap'))
+        whence = 'the bag directory holds'
+    if not files:
+        raise RunFileError(f'{path}: no .mcap file in the bag directory')
+    if len(files) > 1:
+        raise RunFileError(f'{path}: {whence} {len(files)} files '
+                           f'({", ".join(map(str, files))}): name one of them')
+    inside = path / str(files[0])
+    # rosbag2 before Humble wrote the paths relative to the bag's parent directory.
+    return str(inside if inside.exists() or not (path.parent / str(files[0])).exists()
+               else path.parent / str(files[0]))
 
 
 class RunFile:
@@ -234,6 +293,7 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
     in_plan = (joint_stamps >= t_ns[0]) & (joint_stamps <= t_ns[-1])
     js = [pair for pair, inside in zip(joint_msgs, in_plan) if inside]
     q, dq, Q = _joint_samples(path, [m for _, m in js], model)
+    before, after = _bounding_samples(path, joint_msgs, joint_stamps, t_ns, model)
     dyn = in_window([m for _, m in msgs[topics[DYNAMICS]]], t_ns[0], t_ns[-1])
     values = _dynamics_values(dyn, model)      # ~/dynamics decoded once: q'' and the terms too
     return RecordedRun(
@@ -241,7 +301,33 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
         plan_R=R, stamps_ns=joint_stamps[in_plan],
         receive_ns=np.array([log for log, _ in js], dtype=np.int64), q=q, dq=dq, Q=Q,
         ddq=values[:, 2], terms=values[:, 4:], terms_stamps_ns=header_stamps(dyn),
-        dynamics=values, namespace=namespace)
+        dynamics=values, namespace=namespace, before=before, after=after,
+        skips=stream_skips(msgs.get(DIAGNOSTICS, ()), namespace))
+
+
+def _bounding_samples(path, joint_msgs, joint_stamps, t_ns, model):
+    """
+    Return (before, after): the samples just before t_start and just after t_end, or None.
+
+    before: (stamp, receive, q, q') of the last one before t_start (q, q' in the chain's
+    order; None if it has other joints or no velocities); after: (stamp, receive) of the first
+    one after t_end. joint_msgs: (log time, JointState) of the file, joint_stamps their stamps
+    (ns), t_ns the plan's stamps.
+    """
+    earlier = np.flatnonzero(joint_stamps < t_ns[0])
+    later = np.flatnonzero(joint_stamps > t_ns[-1])
+    before = after = None
+    if len(earlier):
+        i = int(earlier[np.argmax(joint_stamps[earlier])])
+        try:
+            q, dq, _ = _joint_samples(path, [joint_msgs[i][1]], model)
+            before = int(joint_stamps[i]), int(joint_msgs[i][0]), q[0], dq[0]
+        except (IndexError, ValueError, RunFileError):   # no velocities, other joints
+            pass
+    if len(later):
+        i = int(later[np.argmin(joint_stamps[later])])
+        after = int(joint_stamps[i]), int(joint_msgs[i][0])
+    return before, after
 
 
 def _recorded_model(path, msgs, topics):
