@@ -253,3 +253,34 @@ def test_a_pipe_closed_after_the_first_line_ends_quietly(demo, tmp_path, cut):
         stderr
     assert code == (compare_run.EXIT_INCOMPLETE if cut else compare_run.EXIT_PASS), code
     assert json.loads(report.read_text())['complete'] is (cut is None)   # still written
+
+
+def test_channels_without_schema_are_read_as_the_bag_metadata_types(demo, tmp_path, capsys):
+    """
+    A recorder without the .msg files installed (no AMENT_PREFIX_PATH) writes no schemas.
+
+    compare_run took the channel's schema name: 'cannot read the run (AttributeError:
+    'NoneType' object has no attribute 'name')'. The bag's metadata.yaml has the types.
+    """
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    bag = tmp_path / demo.parent.name
+    bag.mkdir()
+    shutil.copy(demo.parent / 'metadata.yaml', bag / 'metadata.yaml')
+    with open(demo, 'rb') as f_in, open(bag / demo.name, 'wb') as f_out:
+        writer = Writer(f_out)
+        writer.start(profile='ros2', library='test')
+        channels = {}
+        for _, channel, message in make_reader(f_in).iter_messages():
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, 0, dict(channel.metadata))
+            writer.add_message(channels[channel.id], message.log_time, message.data,
+                               message.publish_time, message.sequence)
+        writer.finish()
+    assert compare_run.main([str(bag)]) == compare_run.EXIT_PASS
+    assert capsys.readouterr().out.splitlines()[-1].startswith('PASS')
+    (bag / 'metadata.yaml').unlink()                 # nothing gives the types: one line
+    assert compare_run.main([str(bag)]) == compare_run.EXIT_UNREADABLE
+    assert capsys.readouterr().err.strip().endswith('has no schema and the bag metadata gives '
+                                                    'no type for it')

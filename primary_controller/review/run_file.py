@@ -177,9 +177,9 @@ class RunFile:
             pass
         return topics
 
-    def custom_data(self):
+    def bag_info(self):
         """
-        Return the custom_data the recorder wrote for the file ({} if none).
+        Return the rosbag2 BagMetadata the recorder wrote for the file ({} if none).
 
         From the metadata.yaml next to the file if it names the file, else from the file's
         rosbag2 metadata record (a recovered file has neither: {}).
@@ -189,28 +189,54 @@ class RunFile:
             meta = yaml.safe_load((path.parent / 'metadata.yaml').read_text(encoding='utf-8'))
             info = meta['rosbag2_bagfile_information']
             if path.name in (info.get('relative_file_paths') or []):
-                return dict(info.get('custom_data') or {})
+                return info
         except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
             pass
         try:
             for record in self._reader.iter_metadata():
                 if record.name == 'rosbag2':
                     info = yaml.safe_load(record.metadata.get('serialized_metadata', ''))
-                    return dict(info.get('custom_data') or {})
+                    return info if isinstance(info, dict) else {}
         except Exception:  # noqa: B902 -- no readable record (or no reader): the data will tell
             pass
         return {}
 
+    def custom_data(self):
+        """Return the custom_data the recorder wrote for the file ({} if none; `bag_info`)."""
+        return dict(self.bag_info().get('custom_data') or {})
+
+    def _topic_types(self):
+        """Return {topic: type} of the bag's metadata (for channels written without schema)."""
+        types = {}
+        for entry in self.bag_info().get('topics_with_message_count') or []:
+            try:
+                types[entry['topic_metadata']['name']] = entry['topic_metadata']['type']
+            except (KeyError, TypeError):
+                continue
+        return types
+
     def messages(self, topics):
-        """Return {topic: [(log_time_ns, msg)]} of the wanted topics, CRCs checked."""
+        """
+        Return {topic: [(log_time_ns, msg)]} of the wanted topics, CRCs checked.
+
+        A channel without schema (recorded where its .msg was not installed) is read as the
+        type the bag's metadata gives it; without one, RunFileError names the topic.
+        """
         if self._error is not None:
             raise self._error
         out = {t: [] for t in topics}
-        classes = {}
+        classes, types = {}, None
         for schema, channel, message in self._reader.iter_messages(topics=list(topics)):
-            cls = classes.get(schema.name)
+            name = schema.name if schema is not None else None
+            if name is None:
+                types = self._topic_types() if types is None else types
+                name = types.get(channel.topic)
+                if name is None:
+                    raise RunFileError(f'{self.path}: {channel.topic} has no schema and the bag '
+                                       'metadata gives no type for it')
+            cls = classes.get(name)
             if cls is None:
-                cls = classes[schema.name] = message_class(schema.name)
+                cls = classes[name] = message_class(name)
             out[channel.topic].append((message.log_time, deserialize_message(message.data, cls)))
         return out
 
