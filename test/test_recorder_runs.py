@@ -326,3 +326,12 @@ def test_holes_at_the_start_and_the_end_and_the_sequence_numbers():
     # Nothing before or after: the recorder came up late, the stream stopped.
     holes, report = run_of(list(range(239, 950)), lambda k: T0 + k * PERIOD)
     assert holes == [] and (report.head, report.tail, report.lost) == (239, 51, 0)
+
+
+def test_bytes_that_are_not_cdr_are_passed_over():
+    """A sample whose stamp cannot be read counts nowhere, with or without a period."""
+    for period in (float(PERIOD), None):
+        run = runs.Run((T0,), T0 + 9 * PERIOD, 0, T0, period)
+        run.note_samples([joint_state(T0), b'junk', joint_state(T0 + PERIOD), b'\x07' * 20],
+                         [T0, T0, T0 + PERIOD, T0 + PERIOD], [1, 2, 3, 4])
+        assert run.recorded == 2 and run.off_grid == 0

@@ -196,7 +196,8 @@ class Run:
         self.expected = None
         self._seen = None
         self._newest = (None, None)   # (receive time ns, sequence number) of the newest sample
-        self._next = None             # stamp of the grid sample after the newest (None: off it)
+        self._next = None             # stamp of the first grid sample after the newest one
+        self._next_k = 0              # ... and its index
         self._noted = []              # the holes found, in order of first sample
         self.motion = _MotionCheck(self)
         if self.period_ns:
@@ -229,11 +230,19 @@ class Run:
                                     sequence or unknown):
             if stamp is None:
                 continue
+            if stamp == self._next and self._next_k < len(seen):
+                # The next sample of the grid, the usual case: in order, no hole, not seen yet.
+                k = self._next_k
+                seen[k] = 1
+                self.recorded += 1
+                self.last_k, self.last_stamp, self._newest = k, stamp, (when, seq)
+                self._next, self._next_k = t_start + round((k + 1) * period), k + 1
+                continue
             newest = stamp > self.last_stamp
             if newest:
-                # A hole only if run samples lie between (the next one on the grid: none).
+                # A hole only if grid samples of the run lie between (none up to the next one).
                 if (seen is not None and stamp >= t_start and self.last_stamp <= t_end
-                        and stamp != self._next):
+                        and (self._next is None or stamp > self._next)):
                     hole = self._hole_before(stamp, when, seq)
                     if hole is not None:
                         holes.append(hole)
@@ -244,8 +253,12 @@ class Run:
                 self.recorded += 1
                 continue
             k = int(round((stamp - t_start) / period))
-            if round(k * period) != stamp - t_start or k >= len(seen):
+            at = round(k * period)
+            if at != stamp - t_start or k >= len(seen):
                 self.off_grid += 1
+                if newest:   # the first grid sample after it
+                    self._next_k = k + 1 if at < stamp - t_start else k
+                    self._next = t_start + round(self._next_k * period)
                 continue
             if seen[k]:
                 self.duplicated += 1
@@ -254,7 +267,7 @@ class Run:
             self.recorded += 1
             self.last_k = max(self.last_k, k)
             if newest:
-                self._next = t_start + round((k + 1) * period)
+                self._next, self._next_k = t_start + round((k + 1) * period), k + 1
         return holes
 
     def _grid_index(self, stamp, after):
