@@ -108,7 +108,7 @@ def test_a_massless_chain_is_accepted_when_asked_for_with_the_note(tmp_path, cap
 
 # ------------------------------------------------------------------------------ xacro arguments
 def test_a_misspelt_xacro_argument_is_refused_with_the_declared_ones(tmp_path, capfd):
-    """xacro ignores an argument no file declares: griper:= for gripper:= dropped the gripper."""
+    """A misspelt xacro argument is ignored by xacro: griper:= dropped the gripper."""
     panda = robots_directory() / 'panda_description' / 'urdf' / 'panda.urdf'
     values = {'robot_description_file': str(DATA / 'panda_with_tool.urdf.xacro'),
               'xacro_arguments': [f'panda_urdf:={panda}', 'tool_mas:=2.0'],
@@ -155,7 +155,7 @@ def test_an_integer_for_a_float_parameter_says_so(tmp_path, capfd):
 
 @pytest.mark.parametrize('limits', ['ur5e_joint_limits.yaml', 'moveit2_joint_limits.yaml'])
 def test_vendor_and_moveit2_joint_limit_files_are_read(tmp_path, limits):
-    """UR's file (xacro's !degrees tags) and MoveIt 2's parameter form (ICube's) both apply."""
+    """Both apply: UR's file (xacro's !degrees tags) and MoveIt 2's parameter form (ICube's)."""
     names = {'ur5e_joint_limits.yaml': 'shoulder_pan_joint'}
     harness, node = started(tmp_path, f'limits{len(limits)}',
                             dict(UR5_PARAMETERS, joint_limits_file=str(DATA / limits)))
