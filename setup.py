@@ -30,6 +30,7 @@ setup(
             'recover = primary_controller.recording.recover:main',
             'compare_run = primary_controller.review.compare_run:main',
             'paper_demo = primary_controller.review.paper_demo:main',
+            'size_motors = primary_controller.review.size_motors:main',
         ],
     },
 )
