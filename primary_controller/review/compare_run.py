@@ -2,7 +2,7 @@
 compare_run RUN.mcap: check a recorded run against an independent reference.
 
     compare_run out/runs/run_X/run_X_0.mcap [--tolerance 1e-6] [--json F] [--plots DIR]
-                [--csv F] [--namespace /left] [--tracking-bound MM]
+                [--csv F] [--namespace /left] [--tracking-bound MM] [--reference pinocchio]
     compare_run out/runs/run_X      # a bag directory: the one file its metadata.yaml lists
 
 Reads only the run file (robot description, model parameters, plan and samples are in it),
@@ -15,6 +15,16 @@ position jumps; else 1 with the reason (2: unreadable). --csv writes the run's s
 file (metadata.yaml's relative_file_paths, else the one .mcap in it; several: exit 2 naming
 them). Output into a pipe that closes early (`| head -1`) ends quietly: the rest is not printed,
 files are still written, and the exit code is the verdict's.
+
+The reference (`comparison.reference`; the line "reference: ..." of the table and the JSON
+facts "reference" (in words) and "reference_route" say which): by default ('independent') the
+paper's closed forms of eq. (20)-(24) for the paper's arm ("paper closed forms"), for any other
+robot the matrix route of eq. (7)-(13) of `core.dynamics` ("core.dynamics matrix route eq.
+(7)-(13)"), not the fast kernels the controller streams; --reference matrix takes the matrix
+route for the paper's arm too; --reference pinocchio Pinocchio's rnea of the recorded URDF
+("pinocchio rnea VERSION"; the joints the controller locked locked at their recorded positions,
+motor inertias as armature, the recorded gravity; `pinocchio_reference`), on the same motion.
+Without Pinocchio installed, --reference pinocchio is one line and exit 2.
 
 A position jump (`recording.run_checks`): consecutive recorded samples, the one just before
 t_start included when the file holds it (the recorder's pre-roll), whose positions moved more
@@ -29,8 +39,8 @@ tracking.png with --plots); --tracking-bound MM makes it part of the verdict (ex
 or when the file holds no plant samples of the run).
 
 A file may hold several robots (a recorder with `namespaces`): the robot in namespace NS is the
-one of NS/robot_description, NS/primary_controller/{model_parameters,planned_path,dynamics} and
-NS/joint_states. With one robot in the file it is taken whatever its namespace; with several,
+one of NS/primary_controller/{robot_description,model_parameters,planned_path,dynamics,
+joint_states}. With one robot in the file it is taken whatever its namespace; with several,
 --namespace picks one (without it: one line naming them, exit 2).
 
 A run cut short (the controller died, the recorder was stopped before t_end) or with holes is
@@ -55,8 +65,9 @@ from pathlib import Path
 import numpy as np
 
 from ..recording.run_checks import describe_holes
-from .comparison import (compare, grid_indices, reference, run_holes, run_sizing, sizing_rows,
-                         verdict)
+from .comparison import (compare, grid_indices, reference, ROUTES, run_holes, run_sizing,
+                         sizing_rows, verdict)
+from .pinocchio_reference import pinocchio_version
 from .run_file import (bag_file, choose_namespace, DYNAMICS_FIELDS, load_run, load_tracking,
                        PLANT_JOINT_STATES, PLANT_TIP, plant_topics, RobotChoiceError, RunFile,
                        RunFileError, run_topics)
@@ -201,8 +212,9 @@ def main(argv=None):
     """
     Compare one run file; exit 0 (pass), 1 (fail), 2 (unreadable) or 3 (incomplete run).
 
-    2 also when the file holds several robots and --namespace names none of them, or a bag
-    directory holds several files (one line). A closed stdout (a pipe) ends the output only.
+    2 also when the file holds several robots and --namespace names none of them, a bag
+    directory holds several files, or --reference pinocchio without Pinocchio (one line). A
+    closed stdout (a pipe) ends the output only.
     """
     args = parse_arguments(argv)
     try:
@@ -215,6 +227,7 @@ def main(argv=None):
 
 def _compare(args):
     """Compare the run file args.run names; return the exit code (raise _Stop to end early)."""
+    _check_reference(args.reference)
     path = _run_path(args.run)
     with RunFile(path) as run_file:
         namespace = _chosen_namespace(run_file, args.namespace)
@@ -228,7 +241,7 @@ def _compare(args):
     failed = EXIT_INCOMPLETE if incomplete else EXIT_UNREADABLE
     if args.csv:
         _export_csv(run, args.csv, failed)
-    review = _review(run, namespace, args.tolerance, incomplete)
+    review = _review(run, namespace, args.tolerance, incomplete, args.reference)
     followed = _plant_tracking(path, run, msgs, failed)
     review = _judge_tracking(review, followed, args.tracking_bound)
     _print_report(review, followed, namespace, args.tolerance)
@@ -283,6 +296,11 @@ def parse_arguments(argv=None):
     p.add_argument('--tracking-bound', type=float, metavar='MM',
                    help='largest accepted tip deviation of the plant from the planned line, mm '
                         '(needs the plant topics in the run; default: reported, not judged)')
+    p.add_argument('--reference', choices=ROUTES, default='independent',
+                   help="independent (default): the paper's closed forms for the paper's arm, "
+                        'the matrix route of eq. (7)-(13) (core.dynamics) for any other robot; '
+                        "matrix: the matrix route for any robot; pinocchio: Pinocchio's rnea "
+                        'of the recorded URDF (Pinocchio installed; else exit 2)')
     p.add_argument('--run-index', type=int, default=0,
                    help='which plan of the file, in order (default 0: the first); a plan '
                         'received after its end with none of its samples in the file (a '
@@ -360,10 +378,21 @@ def _export_csv(run, path, failed):
     _say(f'csv: {path} ({rows} samples)')
 
 
-def _review(run, namespace, tolerance, incomplete):
-    """Return the `_Review` of the run against its reference (tolerance N m); exit if none."""
+def _check_reference(route):
+    """Exit 2 (one line) when the reference route needs Pinocchio and it is not installed."""
+    if route != 'pinocchio':
+        return
     try:
-        ref = reference(run)
+        pinocchio_version()
+    except ImportError as exc:
+        raise _Stop(EXIT_UNREADABLE, f'compare_run: --reference pinocchio: Pinocchio is not '
+                                     f'installed ({exc}; pip install pin)') from None
+
+
+def _review(run, namespace, tolerance, incomplete, route='independent'):
+    """Return the `_Review` of the run against its reference (route, tolerance N m)."""
+    try:
+        ref = reference(run, route)
     except ValueError as exc:   # an inconsistent run: plan vs rate, unreachable plan
         raise _Stop(EXIT_INCOMPLETE if incomplete else EXIT_FAIL,
                     f'FAIL: no reference for the recorded plan: {exc}', stdout=True) from None

@@ -1,22 +1,39 @@
 """
 Offline comparison of a recorded run with an independent reference (pure numpy).
 
-The reference for the same plan: for the paper's robot the closed forms of eq. (20)-(24) with
-the closed-form 2R inverse geometry on eq. (14)-(15); for any other robot the general engine on
-the line of eq. (14)-(15) rebuilt from the recorded plan (its first and last poses and its
-duration), never from the recorded joint values (the recorded q at t_start only picks the
-inverse-geometry branch, as the paper's "a solution of the inverse geometric model").
+The reference for the same plan, never from the recorded joint values (the recorded q at
+t_start only picks the inverse-geometry branch, as the paper's "a solution of the inverse
+geometric model"), by one of `ROUTES`:
+
+- 'independent' (compare_run's default): for the paper's robot the closed forms of eq. (20)-(24)
+  with the closed-form 2R inverse geometry on eq. (14)-(15); for any other robot the line of
+  eq. (14)-(15) rebuilt from the recorded plan (its first and last poses and its duration) and
+  Q by the matrix route of eq. (7)-(13), `core.dynamics.generalized_forces` (A, the exact dA/dq,
+  B, C, G: no code of the fast kernels `core.fast.dynamics` that the controller streams);
+- 'matrix': the matrix route for the paper's robot too;
+- 'pinocchio': Pinocchio's rnea of the recorded URDF on the same motion (`pinocchio_reference`).
+
+The motion of the line (q, q', q'' from the plan) is `core.planner.line_motion`, the
+controller's own inverse geometry and joint rates.
 """
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import paper_2dof
-from ..core.fast.dynamics import generalized_forces_Q
+from ..core.dynamics import generalized_forces
 from ..core.inverse_geometry import inverse_geometry
 from ..core.planner import line_motion
 from ..core.sizing import motor_sizing
 from ..recording.run_checks import find_jumps, Hole, hole_stall
+from .pinocchio_reference import recorded_chain
+
+ROUTES = ('independent', 'matrix', 'pinocchio')
+PAPER_ROUTE = 'paper closed forms'
+MATRIX_ROUTE = 'core.dynamics matrix route eq. (7)-(13)'
+# Samples per call of the matrix route: its dA/dq arrays hold 3 n^3 doubles a sample (8 MB a
+# chunk for 7 joints), so that a long run needs no more memory than a short one.
+MATRIX_CHUNK = 1000
 
 
 @dataclass(frozen=True)
@@ -68,6 +85,7 @@ class Reference:
     ddq: np.ndarray
     Q: np.ndarray
     path_deviation: float    # max |recorded plan position - eq. (14)| over the samples, m
+    route: str = ''          # which dynamics: PAPER_ROUTE, MATRIX_ROUTE or 'pinocchio rnea V'
 
 
 def is_paper_robot(model, atol=1e-12):
@@ -97,38 +115,72 @@ def is_paper_robot(model, atol=1e-12):
             and np.allclose(model.joint_origins[0], np.eye(4), atol=atol))
 
 
-def reference(run):
-    """Return the `Reference` of the recorded plan (see the module docstring)."""
+def matrix_forces(model, q, dq, ddq, chunk=MATRIX_CHUNK):
+    """Return Q (N, n) of eq. (7)-(13) by the matrix route, `MATRIX_CHUNK` samples a call."""
+    out = np.empty(np.shape(q))
+    for k in range(0, len(q), chunk):
+        part = slice(k, k + chunk)
+        out[part] = generalized_forces(model, q[part], dq[part], ddq[part]).Q
+    return out
+
+
+def _paper_motion(run, start, goal, t_f):
+    """Return (t, x, q, dq, ddq, Q) of the paper's closed forms, eq. (14)-(24)."""
+    elbow = 1 if run.q.size == 0 or run.q[0, 1] >= 0 else -1
+    t, q, dq, ddq, Q = paper_2dof.paper_case(run.rate_hz, tuple(start[:2]), tuple(goal[:2]),
+                                             t_f, elbow)
+    x = np.column_stack(paper_2dof.forward_geometry_2r(q[:, 0], q[:, 1], paper_2dof.PAPER.l1,
+                                                       paper_2dof.PAPER.l2))
+    return t, np.column_stack([x, np.zeros(len(x))]), q, dq, ddq, Q
+
+
+def _line_motion(run, start, goal, t_f):
+    """Return (t, x, q, dq, ddq) of the line of eq. (14)-(15) from the recorded plan."""
+    model = run.model
+    six = model.task_dim == 6
+    R_start, R_goal = (run.plan_R[0], run.plan_R[-1]) if six else (None, None)
+    seed = run.q[0] if run.q.size else np.zeros(model.n)
+    q0 = inverse_geometry(model, start[None], seed, None if R_start is None
+                          else R_start[None])[0]
+    path, q, dq, ddq = line_motion(model, q0, start, goal, t_f, run.rate_hz, R_start, R_goal)
+    return path.t, path.x, q, dq, ddq
+
+
+def _pinocchio_forces(model, q, dq, ddq):
+    """Return (Q (N, n) of Pinocchio's rnea of the recorded robot, its route, its words)."""
+    chain = recorded_chain(model)
+    route = f'pinocchio rnea {chain.version}'
+    return chain.rnea(q, dq, ddq), route, (
+        f'{route} of the recorded URDF ({chain.count_locked} joint(s) locked, armature = motor '
+        'inertias)')
+
+
+def reference(run, route='independent'):
+    """Return the `Reference` of the recorded plan by route, one of `ROUTES` (module doc)."""
+    if route not in ROUTES:
+        raise ValueError(f'reference {route!r}: expected one of {", ".join(ROUTES)}')
     K = len(run.plan_t_ns)
     t_f = (run.plan_t_ns[-1] - run.plan_t_ns[0]) * 1e-9
     start, goal = run.plan_x[0], run.plan_x[-1]
     if K < 2:
         raise ValueError('the recorded plan has fewer than 2 samples')
-    model = run.model
-    if is_paper_robot(model):
-        elbow = 1 if run.q.size == 0 or run.q[0, 1] >= 0 else -1
-        t, q, dq, ddq, Q = paper_2dof.paper_case(run.rate_hz, tuple(start[:2]), tuple(goal[:2]),
-                                                 t_f, elbow)
-        x = np.column_stack(paper_2dof.forward_geometry_2r(q[:, 0], q[:, 1], paper_2dof.PAPER.l1,
-                                                           paper_2dof.PAPER.l2))
-        x = np.column_stack([x, np.zeros(len(x))])
-        kind = 'closed form eq. (20)-(24), closed-form 2R inverse geometry'
+    if is_paper_robot(run.model) and route != 'matrix':
+        t, x, q, dq, ddq, Q = _paper_motion(run, start, goal, t_f)
+        kind, words = PAPER_ROUTE, 'closed form eq. (20)-(24), closed-form 2R inverse geometry'
+        motion = 'the closed-form 2R inverse geometry'
     else:
-        six = model.task_dim == 6
-        R_start, R_goal = (run.plan_R[0], run.plan_R[-1]) if six else (None, None)
-        seed = run.q[0] if run.q.size else np.zeros(model.n)
-        q0 = inverse_geometry(model, start[None], seed, None if R_start is None
-                              else R_start[None])[0]
-        path, q, dq, ddq = line_motion(model, q0, start, goal, t_f, run.rate_hz, R_start,
-                                       R_goal)
-        Q = generalized_forces_Q(model, q, dq, ddq)
-        t, x = path.t, path.x
-        kind = 'general engine on eq. (14)-(15) from the recorded plan'
+        t, x, q, dq, ddq = _line_motion(run, start, goal, t_f)
+        kind, motion = MATRIX_ROUTE, 'eq. (14)-(15) from the recorded plan'
+        Q = None if route == 'pinocchio' else matrix_forces(run.model, q, dq, ddq)
+        words = f'{MATRIX_ROUTE} on {motion}'
+    if route == 'pinocchio':
+        Q, kind, words = _pinocchio_forces(run.model, q, dq, ddq)
+        words = f'{words} on {motion}'
     if len(t) != K:
         raise ValueError(f'the recorded plan has {K} samples, the reference {len(t)}: rate '
                          f'{run.rate_hz:g} Hz and duration {t_f:.9g} s disagree')
     deviation = float(np.max(np.linalg.norm(run.plan_x - x, axis=1)))
-    return Reference(kind, t, x, q, dq, ddq, Q, deviation)
+    return Reference(words, t, x, q, dq, ddq, Q, deviation, kind)
 
 
 def first_of_each(sorted_keys):
@@ -265,6 +317,7 @@ def compare(run, ref):
     facts = {
         'robot': run.robot,
         'reference': ref.kind,
+        'reference_route': ref.route,
         'duration_s': float(ref.t[-1]),
         'rate_hz': float(run.rate_hz),
         'samples_expected': int(K),
