@@ -48,7 +48,8 @@ class ChainModel:
     the link frame) and `inertias` (kg m^2, about the centre of mass, link-frame axes), payload and
     fixed children included. `motor_inertias` (kg m^2) add to A_ii (rotor model of eq. (20), (22)).
     `gravity` (m/s^2, base frame). Limits: `lower`, `upper` (rad or m), `velocity`, `effort`
-    (+inf where absent).
+    (+inf where absent). `payload`: the `payload.Payload` combined into the last link's
+    inertial at run time (`payload.with_payload`), None for the URDF's bodies alone.
     """
 
     name: str
@@ -73,6 +74,7 @@ class ChainModel:
     notes: tuple = ()       # remarks on the description that are not errors
     locked_joints: tuple = ()   # LockedJoint of every joint off the chain that moves with it
     folded_bodies: tuple = ()   # FoldedBody per chain link that carries links off the chain
+    payload: object = None      # payload.Payload held by the tip link, or None
     ancestor_mask: np.ndarray = field(init=False, repr=False)
     strict_ancestor_mask: np.ndarray = field(init=False, repr=False)
 

@@ -3,10 +3,13 @@
 
 The controller publishes it latched as std_msgs/String, YAML of one mapping: base_link, tip_link,
 joint_names, motor_inertias (kg m^2, one per joint), gravity (m/s^2, base frame), rate_hz (Hz,
-the samples' rate) and locked_joint_positions ({joint: rad or m} of the joints off the chain;
-mimic joints follow their leaders). Written here (`model_parameters_yaml`) and read here
-(`read_model_parameters`) by the recorder (the samples' period), compare_run and the plant
-(`ModelParameters.chain`: the same `core.urdf.load_chain` as the controller's). No rclpy.
+the samples' rate), locked_joint_positions ({joint: rad or m} of the joints off the chain;
+mimic joints follow their leaders) and, when the tip link holds one, payload ({link, mass kg,
+center_of_mass [x, y, z] m in that link's frame, inertia [ixx, iyy, izz, ixy, ixz, iyz] kg m^2
+about it}: `core.payload`; absent, or mass 0: none). Written here (`model_parameters_yaml`)
+and read here (`read_model_parameters`) by the recorder (the samples' period), compare_run and
+the plant (`ModelParameters.chain`: the same `core.urdf.load_chain` and
+`core.payload.with_payload` as the controller's). No rclpy.
 """
 import dataclasses
 import math
@@ -14,7 +17,11 @@ from dataclasses import dataclass
 
 import yaml
 
+from ..core.errors import ModelError
+from ..core.payload import checked_payload, with_payload
 from ..core.urdf import load_chain
+
+PAYLOAD_KEYS = ('link', 'mass', 'center_of_mass', 'inertia')
 
 
 @dataclass(frozen=True)
@@ -28,12 +35,19 @@ class ModelParameters:
     gravity: tuple = (0.0, 0.0, 0.0)
     rate_hz: float = 1000.0
     locked_joint_positions: dict = dataclasses.field(default_factory=dict)
+    payload: object = None      # core.payload.Payload, or None
 
     def chain(self, urdf_text):
         """Return the `ChainModel` the controller built from urdf_text and these parameters."""
-        return load_chain(urdf_text, self.base_link, self.tip_link,
-                          list(self.motor_inertias) or None, list(self.gravity),
-                          dict(self.locked_joint_positions) or None)
+        model = load_chain(urdf_text, self.base_link, self.tip_link,
+                           list(self.motor_inertias) or None, list(self.gravity),
+                           dict(self.locked_joint_positions) or None)
+        if self.payload is None:
+            return model
+        if self.payload.link != self.tip_link:
+            raise ModelError(f'held by link {self.payload.link!r}, but the chain ends at '
+                             f'{self.tip_link!r}', 'payload')
+        return with_payload(model, *self.payload[1:])
 
     def replace(self, **changes):
         """Return a copy with some fields changed (e.g. another tip_link for a plant)."""
@@ -42,14 +56,18 @@ class ModelParameters:
 
 def model_parameters_yaml(model, rate_hz):
     """Return the YAML text of ~/model_parameters for a `ChainModel` and its rate (Hz)."""
-    return yaml.safe_dump({
+    mapping = {
         'base_link': model.base_link, 'tip_link': model.tip_link,
         'joint_names': list(model.joint_names),
         'motor_inertias': [float(v) for v in model.motor_inertias],
         'gravity': [float(v) for v in model.gravity], 'rate_hz': float(rate_hz),
         'locked_joint_positions': {j.name: float(j.value) for j in model.locked_joints
-                                   if not j.mimic_of}},
-        sort_keys=False)
+                                   if not j.mimic_of}}
+    if model.payload is not None:
+        mapping['payload'] = {'link': model.payload.link, 'mass': model.payload.mass,
+                              'center_of_mass': list(model.payload.center_of_mass),
+                              'inertia': list(model.payload.inertia)}
+    return yaml.safe_dump(mapping, sort_keys=False)
 
 
 def _numbers(mapping, key, default, count=None):
@@ -89,4 +107,21 @@ def read_model_parameters(text):
     return ModelParameters(
         mapping['base_link'], mapping['tip_link'], tuple(names),
         _numbers(mapping, 'motor_inertias', []), _numbers(mapping, 'gravity', [0.0] * 3, 3),
-        float(rate), {str(k): float(v) for k, v in locked.items()})
+        float(rate), {str(k): float(v) for k, v in locked.items()},
+        _payload(mapping.get('payload'), mapping['tip_link']))
+
+
+def _payload(value, tip_link):
+    """Return the checked `Payload` of the payload mapping (None: absent or mass 0)."""
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f'payload={value!r}: expected {{link, mass, center_of_mass, inertia}}')
+    unknown = sorted(set(map(str, value)) - set(PAYLOAD_KEYS))
+    if unknown:
+        raise ValueError(f'payload.{unknown[0]}: unknown key (keys: {", ".join(PAYLOAD_KEYS)})')
+    link = value.get('link', tip_link)
+    if not isinstance(link, str) or not link:
+        raise ValueError(f'payload.link={link!r}: expected a link name')
+    return checked_payload(link, value.get('mass', 0.0),
+                           value.get('center_of_mass', [0.0] * 3), value.get('inertia', [0.0] * 6))
