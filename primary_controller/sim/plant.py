@@ -11,6 +11,8 @@ one-line reason), rewrites it for MuJoCo and compiles it:
   MuJoCo's world frame, so gravity and the tip pose are in the base frame);
 - joints off the chain become fixed joints at their locked position (origin times the joint
   motion), floating and planar ones at their zero configuration, as the controller folds them;
+- a payload (`core.payload`, from ~/model_parameters) is a body of its own fixed to the link
+  that holds it (`payload_urdf`), as the controller's model combines it into its last link;
 - <visual>, <collision> and every other element are dropped: no geometry, no contact, no
   inertia from geometry; URDF joint <dynamics> (damping, friction) is kept, as MuJoCo reads it;
 - options: armature = motor inertias (MuJoCo adds it to M_ii as eq. (20), (22) add I_m to
@@ -35,6 +37,7 @@ import mujoco
 import numpy as np
 
 from ..core.kinematics import homogeneous, matrix_rpy
+from ..core.payload import payload_urdf
 from ..core.trajectory import quaternion_matrix
 from ..core.urdf import load_chain
 from ..core.urdf_reader import (chain_path, child_link, joint_motion, link_inertial, MOVING_TYPES,
@@ -249,7 +252,7 @@ def route_warnings(callback):
 
 def build_plant(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.0, 0.0, 0.0),
                 locked_positions=None, rate_hz=1000.0, substeps=DEFAULT_SUBSTEPS,
-                integrator='RK4', require_definite=True):
+                integrator='RK4', require_definite=True, payload=None):
     """
     Return the `Plant` of the URDF chain base_link -> tip_link.
 
@@ -260,12 +263,14 @@ def build_plant(urdf_text, base_link, tip_link, motor_inertias=None, gravity=(0.
     `PlantError` (MuJoCo refuses the model, or, with require_definite, the mass matrix is
     singular at q = 0 within the limits; False only checks that MuJoCo compiles the URDF,
     e.g. before the motor inertias that make it definite are known: a singular plant is then
-    returned as compiled, not fit to simulate).
+    returned as compiled, not fit to simulate). payload: a `core.payload.Payload` held by its
+    link, or None.
     """
     if integrator not in INTEGRATORS:
         raise PlantError(f'integrator {integrator!r}: expected one of {", ".join(INTEGRATORS)}')
     if not (math.isfinite(rate_hz) and rate_hz > 0.0) or int(substeps) < 1:
         raise PlantError(f'rate_hz={rate_hz!r}, substeps={substeps!r}: expected > 0 and >= 1')
+    urdf_text = payload_urdf(urdf_text, payload)
     chain = load_chain(urdf_text, base_link, tip_link, motor_inertias, gravity,
                        locked_positions)
     text, exact = plant_urdf(urdf_text, chain)
@@ -321,12 +326,13 @@ def plant_from_parameters(urdf_text, params, substeps=DEFAULT_SUBSTEPS, integrat
     Return the `Plant` of a URDF and the controller's ~/model_parameters.
 
     params: a `recording.model_parameters.ModelParameters` (chain, motor inertias kg m^2,
-    gravity m/s^2, rate_hz, locked joint positions); require_definite as `build_plant`.
+    gravity m/s^2, rate_hz, locked joint positions, payload); require_definite as
+    `build_plant`.
     """
     return build_plant(urdf_text, params.base_link, params.tip_link,
                        list(params.motor_inertias) or None, list(params.gravity),
                        dict(params.locked_joint_positions) or None, params.rate_hz, substeps,
-                       integrator, require_definite)
+                       integrator, require_definite, params.payload)
 
 
 def _state_data(plant, q, dq=None):
