@@ -28,6 +28,7 @@ from test_recorder_support import Recorder
 from chains import random_states
 from robot_catalogue import CATALOGUE, robots_directory
 from primary_controller.core.fast import dynamics as fast_dyn
+from primary_controller.core.payload import with_payload
 from primary_controller.core.planner import tip_pose
 from primary_controller.core.urdf import load_chain
 from primary_controller.review import compare_run, run_file
@@ -44,6 +45,8 @@ PANDA_PARAMETERS = {
     'initial_positions': Q0, 'locked_joint_positions': {'panda_finger_joint1': 0.03},
 }
 GRAVITY = [1.0, -2.0, -9.5]       # not along an axis: a gravity in the wrong frame shows
+# A payload held by panda_link8 (mass kg, centre of mass m, [ixx, iyy, izz, ixy, ixz, iyz]).
+PAYLOAD = (1.2, [0.01, -0.02, 0.05], [0.011, 0.013, 0.008, 0.001, -0.002, 0.0005])
 # The defect: the fast kernels' link inertias without their products of inertia (both the
 # torque kernel the controller streams and the rnea kernel compare_run used to take).
 WRONG_KERNEL = """
@@ -95,13 +98,14 @@ def _tilted_panda():
 
 @pytest.fixture(scope='module')
 def real_robots():
-    """{name: ChainModel} of the catalogue and the tilted Panda: motor inertias, GRAVITY."""
+    """{name: ChainModel} of the catalogue, the Panda on a stand and with a payload."""
     out = {}
     chains = [(c.name, c.urdf(), c.base_link, c.tip_link) for c in CATALOGUE]
     for name, urdf, base, tip in chains + [('panda_on_a_stand', _tilted_panda(), 'panda_link0',
                                             'panda_link8')]:
         n = load_chain(urdf, base, tip).n
         out[name] = load_chain(urdf, base, tip, np.linspace(0.01, 0.05, n), GRAVITY)
+    out['panda_with_payload'] = with_payload(out['panda'], *PAYLOAD)
     return out
 
 
@@ -125,7 +129,7 @@ def test_pinocchio_reference_of_real_robots_equals_the_matrix_route(real_robots)
     `recorded_chain` from what a run records: the same Q as the matrix route, 1e-9.
 
     Locked joints, mimic fingers, a joint named as a link (SO-100), continuous joints, armature,
-    and a base whose gravity Pinocchio must turn into its world frame (the stand).
+    a base whose gravity Pinocchio must turn into its world frame (the stand), a payload.
     """
     assert real_robots['panda_on_a_stand'].gravity.tolist() == GRAVITY
     for name, model in real_robots.items():

@@ -9,8 +9,10 @@ joints must be the run's joints, in order); every other joint is locked by
 `core.urdf_reduction` does) at its recorded position, a mimic joint at multiplier x leader +
 offset (read from the URDF here), any other at 0 or its nearest limit (joints above base_link:
 they only place the base, whose gravity is turned into Pinocchio's world frame). Motor inertias
-are the reduced model's armature (I_m q'' in rnea, as in eq. (20), (22)). Pinocchio is imported
-when a reference is built (`pinocchio_version`: ImportError without it).
+are the reduced model's armature (I_m q'' in rnea, as in eq. (20), (22)); a recorded payload is
+a body appended to the joint that moves its link (`Model.appendBodyToJoint`, at the link's
+frame). Pinocchio is imported when a reference is built (`pinocchio_version`: ImportError
+without it).
 """
 import xml.etree.ElementTree as ET
 
@@ -69,12 +71,14 @@ class PinocchioChain:
     """Pinocchio's reduced model of a recorded robot (see the module docstring)."""
 
     def __init__(self, urdf, base_link, tip_link, joint_names, motor_inertias, gravity,
-                 locked_positions):
+                 locked_positions, payload=None):
         """
         Build it: joint_names (the run's, checked), gravity m/s^2 in base_link axes.
 
-        locked_positions: {joint: rad or m} as ~/model_parameters records them. Raises
-        ValueError naming what Pinocchio cannot build, ImportError without Pinocchio.
+        locked_positions: {joint: rad or m} as ~/model_parameters records them; payload: its
+        (link, mass kg, center_of_mass (3,) m, inertia [ixx, iyy, izz, ixy, ixz, iyz] kg m^2)
+        or None. Raises ValueError naming what Pinocchio cannot build, ImportError without
+        Pinocchio.
         """
         import pinocchio as pin
         self.version = pin.__version__
@@ -101,9 +105,21 @@ class PinocchioChain:
         R_world_base = np.array(data.oMf[frames[base_link]].rotation)
         self.model.gravity.linear = R_world_base @ np.asarray(gravity, dtype=float)
         self.model.armature = np.asarray(motor_inertias, dtype=float)
+        if payload is not None:
+            self._hold(self.model, *payload)
         self.data = self.model.createData()
         self.count_locked = len(locked)
         self.two_q = np.array([self.model.nqs[i] == 2 for i in range(1, self.model.njoints)])
+
+    @staticmethod
+    def _hold(model, link, mass, center_of_mass, inertia):
+        """Append the payload's body to the joint that moves link, at link's frame."""
+        import pinocchio as pin
+        ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
+        tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        frame = model.frames[model.getFrameId(link, pin.BODY)]
+        model.appendBodyToJoint(frame.parentJoint, pin.Inertia(
+            float(mass), np.asarray(center_of_mass, dtype=float), tensor), frame.placement)
 
     @staticmethod
     def _chain_joints(full, base_frame, tip_frame):
@@ -161,9 +177,10 @@ def recorded_chain(model):
 
     model: the `ChainModel` that `ModelParameters.chain` rebuilt from the run; only what the run
     recorded is taken from it: the URDF text, base and tip links, joint names, motor inertias,
-    gravity and the locked positions (~/model_parameters' locked_joint_positions: mimic joints
-    are not recorded, their positions come from the URDF).
+    gravity, the locked positions (~/model_parameters' locked_joint_positions: mimic joints
+    are not recorded, their positions come from the URDF) and the payload.
     """
     locked = {j.name: j.value for j in model.locked_joints if not j.mimic_of}
     return PinocchioChain(model.description, model.base_link, model.tip_link,
-                          model.joint_names, model.motor_inertias, model.gravity, locked)
+                          model.joint_names, model.motor_inertias, model.gravity, locked,
+                          model.payload)
