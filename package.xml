@@ -13,6 +13,10 @@
   <maintainer email="maintainers@primary-controller.example.org">primary_controller maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every key below is a rosdep key of ros/rosdistro (rosdep/base.yaml, rosdep/python.yaml)
+       or a ROS package of the jazzy distribution (test/test_package_xml.py checks it against
+       the copies in test/data/rosdistro/). The dependencies that have no rosdep key (the PyPI
+       packages mcap, zstandard, lz4 and example-robot-data) are in requirements.txt only. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -26,22 +30,27 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
-  <exec_depend>python3-lz4</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>xacro</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
+  <!-- launch/view.launch.py -->
+  <exec_depend>robot_state_publisher</exec_depend>
+  <exec_depend>rviz2</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>ament_flake8</test_depend>
+  <test_depend>python3-flake8-quotes</test_depend>
   <test_depend>ament_pep257</test_depend>
-  <test_depend>python3-pinocchio</test_depend>
-  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>pinocchio</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
-  <test_depend>example-robot-data</test_depend>
+  <test_depend>python3-colcon-common-extensions</test_depend>
+  <test_depend>python3-rosdep</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
