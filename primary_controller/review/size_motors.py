@@ -453,7 +453,7 @@ def _worst(s):
 
 
 def format_report(cycle, sized):
-    """Return the printed report of a cycle and its `JointSizing`s (lines)."""
+    """Return the printed report of a cycle and its `JointSizing`s (lines, the verdict last)."""
     span = cycle.t[-1]
     lines = [f'size_motors: a cycle of {sum(len(f.runs) for f in cycle.files)} run(s) in '
              f"{len(cycle.files)} file(s), {span:.4f} s from the first run's start (t = 0, "
@@ -654,9 +654,10 @@ def main(argv=None):
     args = parse_arguments(argv)
     try:
         cycle, sized = size(args)
-        for line in format_report(cycle, sized):
-            print(line)
+        *report, verdict = format_report(cycle, sized)
+        print('\n'.join(report))
         _write_outputs(args, cycle, sized)
+        print(verdict)
     except BadInput as exc:
         print(f'size_motors: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
