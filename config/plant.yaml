@@ -4,12 +4,12 @@
 plant:
   ros__parameters:
     # URDF text of the plant; when non-empty it wins over robot_description_file and the topic.
-    # '' (with robot_description_file '') = the URDF the controller publishes on the
-    # robot_description topic (transient local). Give another URDF here to simulate a robot
+    # '' (with robot_description_file '') = the URDF the controller publishes on its
+    # ~/robot_description topic (transient local). Give another URDF here to simulate a robot
     # that differs from the controller's model.
     robot_description: ''
     # Path of a URDF file, or package://PKG/PATH (a .xacro file is expanded by xacro); '' =
-    # robot_description, else the robot_description topic.
+    # robot_description, else the controller's ~/robot_description topic.
     robot_description_file: ''
     # Arguments NAME:=VALUE of a .xacro robot_description_file; [] for none.
     xacro_arguments: []
@@ -23,11 +23,13 @@ plant:
     # Link whose pose is the simulated tip pose; '' = the controller's tip_link.
     tip_link: ''
     # The controller node, whose ~/model_parameters (transient local: chain, motor inertias ->
-    # armature, gravity, rate_hz, locked joints) and ~/planned_path the plant reads.
-    controller: /primary_controller
+    # armature, gravity, rate_hz, locked joints), ~/planned_path and ~/robot_description the
+    # plant reads; relative: in the plant's namespace (/left/plant reads /left/primary_controller).
+    controller: primary_controller
     # The torque stream: a sensor_msgs/JointState whose effort carries Q (the controller's
-    # /joint_states), or a std_msgs/Float64MultiArray of Q in command_joints order.
-    effort_topic: /joint_states
+    # ~/joint_states), or a std_msgs/Float64MultiArray of Q in command_joints order; relative:
+    # in the plant's namespace.
+    effort_topic: primary_controller/joint_states
     # auto (the type the topic's publishers offer), sensor_msgs/msg/JointState or
     # std_msgs/msg/Float64MultiArray. Float64MultiArray carries no stamp: sample k is at
     # t_0 + k / rate_hz, t_0 the ROS time of the first one.

@@ -10,11 +10,14 @@ mcap_recorder:
     # joint_states -> /joint_states; in /left: /left/joint_states), or against each entry of
     # namespaces; absolute ones are shared by all robots. * matches within one name level, **
     # across levels. Topics are discovered periodically and subscribed to when a publisher
-    # appears. plant/*: the MuJoCo plant's outputs (plant_node), when one runs.
+    # appears. primary_controller/*: the controller's topics (its joint_states with the
+    # torques, robot_description, planned_path, dynamics, model_parameters); joint_states and
+    # robot_description: a bring-up's own (joint_state_broadcaster's measured state), when one
+    # runs; plant/*: the MuJoCo plant's outputs (plant_node), when one runs.
     topics:
+      - primary_controller/*
       - joint_states
       - robot_description
-      - primary_controller/*
       - plant/*
       - /diagnostics
     # Robots to record into one recorder, by namespace (e.g. [/left, /right]; relative ones
@@ -48,7 +51,8 @@ mcap_recorder:
     # nav_msgs/Path topic whose new messages start a run (header.stamp = t_start, last pose
     # stamp = t_end); a plan whose t_end is already past starts one only as late_plan_s says.
     # Its sibling model_parameters (latched YAML, rate_hz) gives the period of the samples
-    # that are checked for losses and completeness (written into each bag's custom_data).
+    # that are checked for losses and completeness (written into each bag's custom_data), and
+    # its sibling joint_states (/primary_controller/joint_states) the samples checked.
     # Relative: resolved in each namespace (root: /primary_controller/planned_path).
     plan_topic: primary_controller/planned_path
     # Subscription history depth in messages (1 .. 1000000); 10000 = 10 s at 1 kHz.

@@ -184,7 +184,7 @@ NEAR_MS = 20.0         # steal this close to a sample's deadline..write span is 
 
 class Listeners:
     """
-    The bench's two listeners of /joint_states: one at normal scheduling, one under chrt -f 60.
+    The bench's two listeners of the stream: one at normal scheduling, one under chrt -f 60.
 
     The second runs as a ros2_control consumer does (controller_manager at a SCHED_FIFO
     priority). When chrt fails (not installed, or SCHED_FIFO refused) the reason is kept in
@@ -332,7 +332,7 @@ def bench_stream_and_latency(out, seconds, plan_calls, tag='', rate=1000.0, extr
     result = {'rate_hz': rate}
     try:
         client.wait_service(client.plan)
-        client.wait_subscribers('/joint_states', lambda: 1 + listeners.count())
+        client.wait_subscribers('/primary_controller/joint_states', lambda: 1 + listeners.count())
         client.spin_for(2.0)
         window_start_ns = time.time_ns()
         cpu0, wall0 = cpu_seconds(rec.pid), time.monotonic()
@@ -424,7 +424,8 @@ def bench_stream_and_latency(out, seconds, plan_calls, tag='', rate=1000.0, extr
             reader = make_reader(f)
             summary = reader.get_summary()
             stamps = [struct.unpack_from('<iI', m.data, 4)
-                      for _, _, m in reader.iter_messages(topics=['/joint_states'])]
+                      for _, _, m in reader.iter_messages(
+                          topics=['/primary_controller/joint_states'])]
             recorded = np.array([sec * 1_000_000_000 + nsec for sec, nsec in stamps],
                                 dtype=np.int64)
         size = files[0].stat().st_size
@@ -469,7 +470,7 @@ def bench_plain_timer(out, seconds):
     listeners = Listeners(out / 'bench_timer.npz', logs / 'listener_timer.log')
     client = Client()
     try:
-        client.wait_subscribers('/joint_states', lambda: 1 + listeners.count())
+        client.wait_subscribers('/primary_controller/joint_states', lambda: 1 + listeners.count())
         client.spin_for(2.0)
         window_start_ns = time.time_ns()
         client.spin_for(seconds)
@@ -514,7 +515,7 @@ def bench_long_check(out, duration=300.0):
     client = Client()
     try:
         client.wait_service(client.check)
-        client.wait_subscribers('/joint_states', 1)
+        client.wait_subscribers('/primary_controller/joint_states', 1)
         client.call(client.check, build_request((0.5, 0.3), (0.5, 0.5), 1.15))
         client.spin_for(2.0)
         idle = _rss_mb(ctrl.pid)

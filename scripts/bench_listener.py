@@ -1,7 +1,8 @@
 """
 Independent subscriber for the benchmarks: stamps and receive times of a JointState topic.
 
-    python scripts/bench_listener.py --out FILE.npz [--topic /joint_states] [--seconds 60]
+    python scripts/bench_listener.py --out FILE.npz [--topic /primary_controller/joint_states]
+        [--seconds 60]
     chrt -f 60 python scripts/bench_listener.py ...      (as a real-time consumer runs)
 
 Subscribes raw (no deserialisation) and takes every queued message every 5 ms without an
@@ -42,7 +43,7 @@ def scheduling():
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--out', required=True)
-    p.add_argument('--topic', default='/joint_states')
+    p.add_argument('--topic', default='/primary_controller/joint_states')
     p.add_argument('--seconds', type=float, default=3600.0)
     args = p.parse_args(argv)
     rclpy.init()

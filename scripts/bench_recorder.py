@@ -5,15 +5,16 @@ The recorder's CPU share at the controller's 1 kHz stream, and the messages it l
                                      [--baseline TREE] [--repeat 1] [--out out]
 
 Starts `recorder_node` and a publisher process (this script with --publish) that sends
-pre-serialized bytes of a 2-joint sensor_msgs/JointState on /joint_states and a
-trajectory_msgs/JointTrajectory on /primary_controller/dynamics at 1 kHz against absolute
-deadlines (header stamp + 1 ms per sample), a 1 Hz /diagnostics, a latched /robot_description
-and (per_run) a latched plan whose run spans the whole stream. The recorder's CPU share is
-utime + stime from /proc/PID/stat over `--seconds` of steady stream (with a per-thread split);
-then the recorder is stopped with SIGINT and its bag is read back with the mcap reader: every
-published message must be in it once (lost, duplicates per topic). --baseline TREE also runs the
-recorder of another source tree (e.g. `git archive HEAD | tar -x -C TREE`), alternating with
-ours, so that the two figures come from one run on a shared machine. main() returns a dict.
+pre-serialized bytes of a 2-joint sensor_msgs/JointState on /primary_controller/joint_states and a
+trajectory_msgs/JointTrajectory on /primary_controller/dynamics at 1 kHz against absolute deadlines
+(header stamp + 1 ms per sample), a 1 Hz /diagnostics, a latched
+/primary_controller/robot_description and (per_run) a latched plan whose run spans the whole
+stream. The recorder's CPU share is utime + stime from /proc/PID/stat over `--seconds` of steady
+stream (with a per-thread split); then the recorder is stopped with SIGINT and its bag is read back
+with the mcap reader: every published message must be in it once (lost, duplicates per topic).
+--baseline TREE also runs the recorder of another source tree (e.g. `git archive HEAD | tar -x -C
+TREE`), alternating with ours, so that the two figures come from one run on a shared machine.
+main() returns a dict.
 """
 import argparse
 import json
@@ -39,7 +40,7 @@ REPO = HERE.parent
 BIN = Path(sys.executable).parent
 RATE_HZ = 1000
 PERIOD_NS = 1_000_000_000 // RATE_HZ
-STREAM_TOPICS = ('/joint_states', '/primary_controller/dynamics')
+STREAM_TOPICS = ('/primary_controller/joint_states', '/primary_controller/dynamics')
 PLAN_TOPIC = '/primary_controller/planned_path'
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 
@@ -108,7 +109,7 @@ def publish(samples, plan):
     dyn_pub = node.create_publisher(JointTrajectory, STREAM_TOPICS[1], stream_qos)
     diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics',
                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    urdf_pub = node.create_publisher(String, '/robot_description', latched)
+    urdf_pub = node.create_publisher(String, '/primary_controller/robot_description', latched)
     pubs = [joint_pub, dyn_pub, diag_pub, urdf_pub]
     if plan:
         pubs.append(node.create_publisher(PathMsg, PLAN_TOPIC, latched))
@@ -277,7 +278,7 @@ def run_once(label, tree, split, seconds, warmup_s, out, extra=()):
     result['lost'] = {t: max(0, n - counts.get(t, 0)) for t, n in report['counts'].items()}
     result['lost'][STREAM_TOPICS[0]] = len(expected - set(stamps))
     result['joint_states_duplicates'] = len(stamps) - len(set(stamps))
-    result['latched_recorded'] = counts.get('/robot_description', 0)
+    result['latched_recorded'] = counts.get('/primary_controller/robot_description', 0)
     return result
 
 

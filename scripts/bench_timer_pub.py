@@ -24,7 +24,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node('bench_timer_pub')
-    pub = node.create_publisher(JointState, '/joint_states',
+    pub = node.create_publisher(JointState, '/primary_controller/joint_states',
                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     msg = JointState(name=['joint1', 'joint2'], position=[0.0, 1.5707963267948966],
                      velocity=[0.0, 0.0], effort=[0.0, 0.0])

@@ -90,7 +90,7 @@ class Listener:
         self.lock = threading.Lock()
         self.used_clients = set()
         self.diag = []
-        self.stream = RawTopics(self.node, (('joint', JointState, ns + '/joint_states'),
+        self.stream = RawTopics(self.node, (('joint', JointState, namespace + '/joint_states'),
                                             ('dyn', JointTrajectory, namespace + '/dynamics')),
                                 STREAM_QOS)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,

@@ -20,6 +20,7 @@ from test_compare_run import copy_mcap
 from primary_controller.recording import rosbag2
 from primary_controller.review import compare_run
 from primary_controller.ros.messages import stamp_ns
+from primary_controller.review.run_file import JOINT_STATES
 
 COMPARE_RUN = Path(sys.prefix) / 'bin' / 'compare_run'
 PLAN = '/primary_controller/planned_path'
@@ -41,7 +42,7 @@ def plan_start(messages):
 
 
 def sample_index(message, t0):
-    """Return the grid index (1 kHz) of a /joint_states message of the run starting at t0."""
+    """Return the grid index (1 kHz) of a controller joint_states message of the run from t0."""
     return round((stamp_ns(deserialize_message(message.data, JointState).header.stamp) - t0)
                  / 1e6)
 
@@ -72,11 +73,11 @@ def stalled_copy(src, dst, first, count, stall_ms, diagnostics=False):
     def rows_of(messages):
         t0 = plan_start(messages)
         js = {sample_index(m, t0): m.log_time for _, c, m in messages
-              if c.topic == '/joint_states'}
+              if c.topic == '/primary_controller/joint_states'}
         shift = js[first - 1] + int(stall_ms * 1e6) - js[first + count]
         for schema, channel, message in messages:
             log_time = message.log_time
-            if channel.topic == '/joint_states':
+            if channel.topic == '/primary_controller/joint_states':
                 k = sample_index(message, t0)
                 if first <= k < first + count:
                     continue
@@ -99,7 +100,7 @@ def moved_copy(src, dst, sample, dq):
         t0 = plan_start(messages)
         for schema, channel, message in messages:
             data = message.data
-            if channel.topic == '/joint_states' and sample_index(message, t0) == sample:
+            if channel.topic == JOINT_STATES and sample_index(message, t0) == sample:
                 msg = deserialize_message(data, JointState)
                 msg.position = [msg.position[0] + dq] + list(msg.position[1:])
                 data = serialize_message(msg)
@@ -145,10 +146,10 @@ def test_a_stall_across_t_start_is_a_hole_not_missing_samples(demo, tmp_path, ca
     def rows_of(messages):
         t0 = plan_start(messages)
         js = {sample_index(m, t0): m.log_time for _, c, m in messages
-              if c.topic == '/joint_states'}
+              if c.topic == '/primary_controller/joint_states'}
         for schema, channel, message in messages:
             log_time = message.log_time
-            if channel.topic == '/joint_states':
+            if channel.topic == '/primary_controller/joint_states':
                 k = sample_index(message, t0)
                 if -94 <= k <= 238:
                     continue

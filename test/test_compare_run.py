@@ -11,6 +11,7 @@ from sensor_msgs.msg import JointState
 from chains import planar_chain
 from primary_controller.review import compare_run, run_file
 from primary_controller.review.comparison import compare, RecordedRun, reference, verdict
+from primary_controller.review.run_file import JOINT_STATES
 from primary_controller.core.planner import plan_line, tip_pose
 from primary_controller.ros.messages import stamp_ns
 
@@ -86,7 +87,7 @@ def doctor(src, dst, change=None, drop=None, cut=None):
                 plan_t0 = stamp_ns(deserialize_message(message.data, Path).poses[0].header.stamp)
         for schema, channel, message in messages:
             data = message.data
-            if channel.topic == '/joint_states':
+            if channel.topic == '/primary_controller/joint_states':
                 msg = deserialize_message(data, JointState)
                 k = round((stamp_ns(msg.header.stamp) - plan_t0) / 1e6)
                 if k == drop or cut is not None and k >= cut:
@@ -314,14 +315,14 @@ def test_general_engine_reference_for_another_robot():
 
 def test_robots_of_a_file_by_namespace():
     """A robot is NS/primary_controller/planned_path or .../model_parameters; root: '/'."""
-    topics = {'/joint_states', '/primary_controller/planned_path', '/diagnostics',
+    topics = {JOINT_STATES, '/primary_controller/planned_path', '/diagnostics',
               '/left/primary_controller/model_parameters', '/a/b/primary_controller/planned_path',
               '/left/primary_controller/planned_path', '/other/planned_path'}
     assert run_file.robot_namespaces(topics) == ['/', '/a/b', '/left']
-    assert run_file.robot_namespaces({'/joint_states'}) == []
+    assert run_file.robot_namespaces({'/primary_controller/joint_states'}) == []
     assert [run_file.normalize_namespace(n) for n in ('left', '/left/', '/', '', 'a/b')] == [
         '/left', '/left', '/', '/', '/a/b']
-    assert run_file.robot_topics('/left')['/joint_states'] == '/left/joint_states'
+    assert run_file.robot_topics('/left')[JOINT_STATES] == '/left/primary_controller/joint_states'
     assert run_file.robot_topics('/') == {t: t for t in run_file.robot_topics('/')}
 
 

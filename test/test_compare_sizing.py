@@ -39,7 +39,7 @@ def run_messages(mcap_file):
         return sorted((m for m in msgs if t0 <= stamp_ns(m.header.stamp) <= t1),
                       key=lambda m: stamp_ns(m.header.stamp))
     dynamics = window('/primary_controller/dynamics', JointTrajectory)
-    return t0, window('/joint_states', JointState), dynamics
+    return t0, window('/primary_controller/joint_states', JointState), dynamics
 
 
 @pytest.fixture(scope='module')

@@ -21,6 +21,7 @@ from test_recorder_support import Recorder
 
 from chains import paper_urdf
 from primary_controller.review import compare_run
+from primary_controller.review.run_file import JOINT_STATES
 
 BIN = Path(sys.executable).parent
 BOUND_MM = 0.05
@@ -88,7 +89,7 @@ def _record_one(tmp_path, name, args, start, goal, codes, runs):
     try:
         _wait_for_log(tmp_path / f'{name}.log', 'plant: paper_2dof', 60.0)
         recorder = Recorder(tmp_path / name, 'run_tail_s:=1.0')
-        for topic in ('/joint_states', '/plant/joint_states', '/plant/tip_pose'):
+        for topic in (JOINT_STATES, '/plant/joint_states', '/plant/tip_pose'):
             recorder.wait_for_line(f'subscribed to {topic} ', timeout=60)
         recorder.wait_for_line('already over; not a new run', timeout=60)
         time.sleep(1.0)   # the stream writers' side of their matching (loaded machine)

@@ -54,7 +54,7 @@ def test_a_300_s_check_neither_pauses_the_stream_nor_keeps_memory():
     # subscribed only, and a pause of 332 ms, the hold's length, failed a fresh-clone run once
     # (taken for a late match; where the pause fell was not printed then, it is now).
     probe = subprocess.Popen([sys.executable, str(Path(__file__).with_name('stamp_probe.py')),
-                              '/long/joint_states'], stdin=subprocess.PIPE,
+                              '/long/primary_controller/joint_states'], stdin=subprocess.PIPE,
                              stdout=subprocess.PIPE, text=True)
     harness = Harness()
     try:

@@ -33,6 +33,7 @@ from primary_controller.ros import plant_node
 from primary_controller.recording.model_parameters import model_parameters_yaml
 from primary_controller.sim.plant import build_plant
 from primary_controller.sim.simulate import simulate
+from primary_controller.review.run_file import DESCRIPTION, JOINT_STATES
 
 MOTORS = [1.8e-2, 4.7605e-2]
 Q0 = [0.0, 1.5707963267948966]
@@ -51,7 +52,7 @@ class Outputs(RawTopics):
         self.node = rclpy.create_node('plant_test_outputs', context=harness.context)
         super().__init__(self.node, (('joints', JointState, '/plant/joint_states'),
                                      ('tip', PoseStamped, '/plant/tip_pose'),
-                                     ('plan_js', JointState, '/joint_states')), STREAM_QOS)
+                                     ('plan_js', JointState, JOINT_STATES)), STREAM_QOS)
         harness.add(self.node, events=True)
 
     def wait(self, key, count, timeout=30.0, after_ns=None):
@@ -134,7 +135,7 @@ class FakeController:
 
     def __init__(self, harness, stream_type, topic, depth=5000):
         self.node = rclpy.create_node('fake_controller', namespace='/', context=harness.context)
-        self.pub_description = self.node.create_publisher(String, '/robot_description', LATCHED)
+        self.pub_description = self.node.create_publisher(String, DESCRIPTION, LATCHED)
         self.pub_params = self.node.create_publisher(
             String, '/primary_controller/model_parameters', LATCHED)
         self.pub_stream = self.node.create_publisher(
@@ -162,7 +163,7 @@ def test_joint_state_stream_with_pd_on_another_plant_is_what_simulate_computes(t
     path.write_text(heavy)
     harness = Harness()
     try:
-        fake = FakeController(harness, JointState, '/joint_states')
+        fake = FakeController(harness, JointState, '/primary_controller/joint_states')
         node = harness.add(plant_node.PlantNode(context=harness.context, parameter_overrides=[
             Parameter('robot_description_file', value=str(path)),
             Parameter('kp', value=[300.0, 200.0]), Parameter('kd', value=[30.0, 20.0])]))
@@ -248,7 +249,7 @@ def test_a_urdf_from_the_topic_that_mujoco_refuses_ends_the_node_with_one_line()
     proc = None
     try:
         node = rclpy.create_node('fake_controller', context=harness.context)
-        description = node.create_publisher(String, '/robot_description', LATCHED)
+        description = node.create_publisher(String, DESCRIPTION, LATCHED)
         params = node.create_publisher(String, '/primary_controller/model_parameters', LATCHED)
         harness.add(node, events=True)
         urdf = paper_urdf().replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 1e-11"/>', 1)

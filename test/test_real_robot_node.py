@@ -239,8 +239,8 @@ def test_xacro_description_with_arguments(tmp_path):
     """
     A .xacro robot_description_file is expanded with xacro_arguments.
 
-    The model carries the xacro's tool (mass from the argument) and /robot_description the expanded
-    URDF.
+    The model carries the xacro's tool (mass from the argument) and
+    /primary_controller/robot_description the expanded URDF.
     """
     harness = Harness()
     try:

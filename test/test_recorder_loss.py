@@ -27,6 +27,7 @@ from test_recorder_support import (
 
 from primary_controller.review import compare_run
 from primary_controller.ros.cdr_stream import PathLayout
+from primary_controller.review.run_file import JOINT_STATES
 
 PREFIX = 'primary_controller.'
 
@@ -35,9 +36,9 @@ class RawStream:
     """
     The controller's traffic as pre-serialized bytes, as scripts/bench_recorder.py sends it.
 
-    1 kHz /joint_states stamped on the millisecond grid (never ahead of time; behind, it
-    catches up in a burst: the stamps published never have a gap), a latched plan (bytes by
-    PathLayout) and latched model parameters.
+    1 kHz /primary_controller/joint_states stamped on the millisecond grid (never ahead of time;
+    behind, it catches up in a burst: the stamps published never have a gap), a latched plan (bytes
+    by PathLayout) and latched model parameters.
     """
 
     def __init__(self, node):
@@ -45,7 +46,7 @@ class RawStream:
                               durability=DurabilityPolicy.VOLATILE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.joint_pub = node.create_publisher(JointState, '/joint_states', volatile)
+        self.joint_pub = node.create_publisher(JointState, JOINT_STATES, volatile)
         self.plan_pub = node.create_publisher(PathMsg, '/primary_controller/planned_path',
                                               latched)
         self.model_pub = node.create_publisher(String, '/primary_controller/model_parameters',
@@ -125,7 +126,7 @@ def joint_stamps(mcap_file):
     out = []
     with open(mcap_file, 'rb') as f:
         reader = make_reader(f)
-        for _, _, message in reader.iter_messages(topics=['/joint_states'], log_time_order=False):
+        for _, _, message in reader.iter_messages(topics=[JOINT_STATES], log_time_order=False):
             sec, nsec = struct.unpack_from('<iI', message.data, 4)
             out.append(sec * 1_000_000_000 + nsec)
     return out
@@ -205,10 +206,12 @@ def test_forced_loss_is_counted_logged_and_in_the_metadata(node, tmp_path):
     assert data[PREFIX + 'samples_missing_at_start'] == str(head)
     assert data[PREFIX + 'samples_missing_at_end'] == str(tail)
     assert int(data[PREFIX + 'messages_lost']) >= holes            # publication sequence gaps
-    assert '/joint_states: ' in data[PREFIX + 'messages_lost_by_topic']
+    assert '/primary_controller/joint_states: ' in data[PREFIX + 'messages_lost_by_topic']
     errors = [line for line in rec.lines if '[ERROR]' in line]
-    assert any(re.search(r'lost \d+ samples of /joint_states in the run of', e) for e in errors)
-    assert any(re.search(r'lost \d+ messages of /joint_states before they were taken', e)
+    assert any(re.search(r'lost \d+ samples of /primary_controller/joint_states in the run of', e)
+               for e in errors)
+    assert any(re.search(r'lost \d+ messages of /primary_controller/joint_states before they were '
+                         r'taken', e)
                for e in errors)
     (summary,) = [e for e in errors if 'samples lost (DDS) in' in e]
     assert f'{mcap_file}: {holes} samples lost (DDS) in ' in summary, summary

@@ -25,10 +25,11 @@ from primary_controller.review import compare_run
 from primary_controller.recording.lanes import bag_name
 from primary_controller.ros import recorder_config
 from primary_controller.ros.messages import stamp_ns
+from primary_controller.review.run_file import DESCRIPTION, JOINT_STATES
 
 URDF = '<robot name="fake"><link name="base_link"/></robot>'
 PREFIX = 'primary_controller.'
-ROBOT_TOPICS = ('/joint_states', '/robot_description', '/primary_controller/dynamics',
+ROBOT_TOPICS = (JOINT_STATES, DESCRIPTION, '/primary_controller/dynamics',
                 '/primary_controller/planned_path', '/primary_controller/model_parameters')
 
 
@@ -94,7 +95,7 @@ def test_a_namespaced_recorder_records_its_robot_with_the_defaults(node, tmp_pat
     assert bag.name == bag_name('run', t_start) and path.startswith(str(bag))
     topics, items = channels(path)
     assert topics == {'/left' + t for t in ROBOT_TOPICS} | {'/diagnostics'}
-    check_run(items, '/left/joint_states', t_start, 400)
+    check_run(items, '/left/primary_controller/joint_states', t_start, 400)
     data = custom_data(bag)
     assert data[PREFIX + 'run'] == 'complete' and data[PREFIX + 'samples_expected'] == '400'
     assert PREFIX + 'namespace' not in data           # one robot: the metadata as before
@@ -130,7 +131,7 @@ def test_two_robots_per_run_get_files_of_their_own(node, tmp_path):
         assert path in paths
         topics, items = channels(path)
         assert topics == {f'/{name}' + t for t in ROBOT_TOPICS} | {'/diagnostics'}
-        check_run(items, f'/{name}/joint_states', t_start, n)
+        check_run(items, f'/{name}/primary_controller/joint_states', t_start, n)
         data = custom_data(bag)
         assert data[PREFIX + 'namespace'] == f'/{name}'
         assert data[PREFIX + 'run'] == 'complete', data
@@ -164,7 +165,7 @@ def test_two_robots_continuous_share_one_bag_and_compare_run_asks_which(
     assert topics == {ns + t for ns in ('/left', '/right') for t in ROBOT_TOPICS} | {
         '/diagnostics'}
     for ns, t_start, n in zip(('/left', '/right'), starts, (700, 400)):
-        check_run(items, f'{ns}/joint_states', t_start, n)
+        check_run(items, f'{ns}/primary_controller/joint_states', t_start, n)
         assert f'{ns}: run of t_start {t_start} in {path} complete: {n} of {n} samples ' \
                'recorded' in rec.output
     data = custom_data(bag)

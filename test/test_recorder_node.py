@@ -19,6 +19,7 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from param_files import assert_config_mirrors
+from primary_controller.review.run_file import DESCRIPTION, JOINT_STATES
 from test_recorder_support import (
     PERIOD_NS, RECORDER, RECOVER, FakeController, Recorder, bits, env, read_mcap, sample_values,
 )
@@ -47,7 +48,7 @@ def joint_key(msg):
 def joint_slice(fc, items):
     """Index in fc.published of the first recorded joint state; asserts no gap, no duplicate."""
     recorded = [joint_key(as_ros(m.data, JointState)) for _, c, m, _ in items
-                if c.topic == '/joint_states']
+                if c.topic == '/primary_controller/joint_states']
     assert recorded, 'no joint states recorded'
     published = [joint_key(p[1]) for p in fc.published]
     start = published.index(recorded[0])
@@ -57,7 +58,7 @@ def joint_slice(fc, items):
 
 def check_run_samples(items, t_start, n):
     """Assert the n planned samples are in the file once each, stamped exactly, bit for bit."""
-    run = [(m, d) for _, c, m, d in items if c.topic == '/joint_states'
+    run = [(m, d) for _, c, m, d in items if c.topic == '/primary_controller/joint_states'
            and t_start <= d.header.stamp.sec * 10**9 + d.header.stamp.nanosec
            <= t_start + (n - 1) * PERIOD_NS]
     assert len(run) == n
@@ -110,7 +111,7 @@ def test_per_run_bags_hold_each_run_bit_exact(node, tmp_path):
         header, summary, items, metadata = read_mcap(path)
         assert header.profile == 'ros2' and summary.statistics.message_count == int(count)
         topics = by_topic(items)
-        assert [d.data for _, d in topics['/robot_description']] == [URDF]
+        assert [d.data for _, d in topics['/primary_controller/robot_description']] == [URDF]
         assert [as_ros(m.data, PathMsg) for m, _ in
                 topics['/primary_controller/planned_path']] == [plan]
         assert old_plan != plan
@@ -121,14 +122,14 @@ def test_per_run_bags_hold_each_run_bit_exact(node, tmp_path):
         for topic, entries in topics.items():
             assert [m.sequence for m, _ in entries] == list(range(1, len(entries) + 1)), topic
         channels = {c.topic: c for c in summary.channels.values()}
-        qos = yaml.safe_load(channels['/robot_description'].metadata['offered_qos_profiles'])
+        qos = yaml.safe_load(channels[DESCRIPTION].metadata['offered_qos_profiles'])
         assert qos[0]['durability'] == 'transient_local' and qos[0]['reliability'] == 'reliable'
         meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
         assert meta['message_count'] == int(count) and meta['relative_file_paths'] == [
             Path(path).name]
         with AnyReader([bag]) as reader:
             js = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
-                  if c.topic == '/joint_states']
+                  if c.topic == '/primary_controller/joint_states']
         assert len(js) == count_js
         window = fc.published[start:start + count_js]
         assert [bits(m.effort) for m in js] == [bits(p[1].effort) for p in window]
@@ -156,7 +157,7 @@ def test_continuous_records_everything_and_stops_cleanly_on_sigterm(node, contex
     fc.publish_description(URDF)
     tap = rclpy.create_node('recorder_test_tap', context=context)
     wire = []     # the CDR bytes exactly as delivered to a second subscriber
-    tap.create_subscription(JointState, '/joint_states', wire.append,
+    tap.create_subscription(JointState, '/primary_controller/joint_states', wire.append,
                             QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
                             raw=True)
     executor = SingleThreadedExecutor(context=context)
@@ -193,9 +194,9 @@ def test_continuous_records_everything_and_stops_cleanly_on_sigterm(node, contex
     assert bag.name.startswith('session_')
     header, summary, items, metadata = read_mcap(bag / f'{bag.name}_0.mcap')
     topics = by_topic(items)
-    assert len(topics['/joint_states']) == len(fc.published) > 500   # nothing lost
+    assert len(topics[JOINT_STATES]) == len(fc.published) > 500   # nothing lost
     assert joint_slice(fc, items) == (0, len(fc.published))
-    assert [m.data for m, _ in topics['/joint_states']] == wire       # raw bytes, untouched
+    assert [m.data for m, _ in topics[JOINT_STATES]] == wire       # raw bytes, untouched
     assert len(topics['/primary_controller/dynamics']) == len(fc.published)
     assert [d.data for _, d in topics['/primary_controller/late']] == [
         f'late {k}' for k in range(5)]
@@ -243,7 +244,7 @@ def test_sigint_mid_run_leaves_a_complete_file(node, tmp_path):
     assert count > 900
     assert 'closed run file' in rec.output
     with AnyReader([bag]) as reader:
-        assert sum(1 for c, _, _ in reader.messages() if c.topic == '/joint_states') == count
+        assert sum(1 for c, _, _ in reader.messages() if c.topic == JOINT_STATES) == count
 
 
 def test_sigkill_then_recover_loses_at_most_the_flush_bound(node, tmp_path):
@@ -272,9 +273,9 @@ def test_sigkill_then_recover_loses_at_most_the_flush_bound(node, tmp_path):
     start, count = joint_slice(fc, items)
     last_wall = fc.published_wall[start + count - 1]
     assert last_wall >= kill_wall - int((bound_s + 0.1) * 1e9), (kill_wall - last_wall) / 1e9
-    assert [d.data for _, d in by_topic(items)['/robot_description']] == [URDF]
+    assert [d.data for _, d in by_topic(items)['/primary_controller/robot_description']] == [URDF]
     with AnyReader([bag]) as reader:   # recover wrote metadata.yaml: the directory is a bag
-        assert sum(1 for c, _, _ in reader.messages() if c.topic == '/joint_states') == count
+        assert sum(1 for c, _, _ in reader.messages() if c.topic == JOINT_STATES) == count
 
 
 def test_bad_parameters_and_unusable_output_dir_give_one_clear_line(tmp_path):
@@ -366,7 +367,7 @@ def test_names_patterns_and_bag_names():
 def test_real_controller_traffic_is_recorded_byte_for_byte(node, tmp_path):
     pytest.importorskip('primary_controller.ros.controller_node')
     received = []
-    node.create_subscription(JointState, '/joint_states', received.append,
+    node.create_subscription(JointState, '/primary_controller/joint_states', received.append,
                              QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE),
                              raw=True)
     executor = SingleThreadedExecutor(context=node.context)
@@ -380,14 +381,14 @@ def test_real_controller_traffic_is_recorded_byte_for_byte(node, tmp_path):
             spin_for(executor, 0.05)
         assert received, 'controller_node published no joint states'
         rec = Recorder(tmp_path, 'split:=continuous')
-        for topic in ('/joint_states', '/robot_description', '/primary_controller/dynamics',
+        for topic in (JOINT_STATES, DESCRIPTION, '/primary_controller/dynamics',
                       '/diagnostics'):
             rec.wait_for_line(f'subscribed to {topic} ', timeout=30)
         spin_for(executor, 3.0)
         code = rec.stop()
         (bag,) = bag_dirs(tmp_path)
         header, summary, items, metadata = read_mcap(bag / f'{bag.name}_0.mcap')
-        recorded = [m.data for _, c, m, _ in items if c.topic == '/joint_states']
+        recorded = [m.data for _, c, m, _ in items if c.topic == JOINT_STATES]
         assert len(recorded) > 1000
         deadline = time.monotonic() + 15.0   # our own subscriber may lag: let it catch up
         while recorded[-1] not in received[-2000:] and time.monotonic() < deadline:
@@ -405,7 +406,7 @@ def test_real_controller_traffic_is_recorded_byte_for_byte(node, tmp_path):
     start = received.index(recorded[0])
     assert received[start:start + len(recorded)] == recorded   # every message, same bytes
     topics = {c.topic for c in summary.channels.values()}
-    assert {'/robot_description', '/primary_controller/dynamics', '/diagnostics'} <= topics
+    assert {DESCRIPTION, '/primary_controller/dynamics', '/diagnostics'} <= topics
 
 
 def spin_for(executor, seconds):
@@ -441,7 +442,7 @@ def test_samples_that_overtake_the_plan_are_kept_by_the_pre_roll(node, tmp_path,
         assert rec.stop() == 0
     _, _, items, _ = read_mcap(path)
     stamps = [d.header.stamp.sec * 10**9 + d.header.stamp.nanosec
-              for _, c, _, d in items if c.topic == '/joint_states']
+              for _, c, _, d in items if c.topic == '/primary_controller/joint_states']
     in_run = [s for s in stamps if t_start <= s <= t_start + (n - 1) * PERIOD_NS]
     if pre_roll == '0.0':
         assert len(in_run) < n - 100
@@ -539,6 +540,7 @@ SLOW_DRAIN = """
 import sys, threading, time
 from primary_controller.recording.recorder import Recorder
 from primary_controller.ros import recorder_node
+from primary_controller.review.run_file import DESCRIPTION, JOINT_STATES
 class SlowDrain(Recorder):
     given_up = threading.Event()
     def give_up(self):

@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState
 from chains import paper_model
 from primary_controller.core.planner import plan_line
 from primary_controller.ros.messages import stamp_ns
+from primary_controller.review.run_file import DESCRIPTION, JOINT_STATES
 
 N_SAMPLES = round(1.15 * 1000) + 1
 
@@ -38,13 +39,13 @@ def test_three_readers_agree_bit_for_bit(demo_run_dir):
         assert reader.get_header().profile == 'ros2'
         raw, decoded = [], []
         for schema, channel, message, msg in reader.iter_decoded_messages(
-                topics=['/joint_states']):
+                topics=['/primary_controller/joint_states']):
             assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
             raw.append(message.data)
             decoded.append(msg)
     ours = [deserialize_message(r, JointState) for r in raw]
     with AnyReader([mcap_file.parent]) as bag:
-        conns = [c for c in bag.connections if c.topic == '/joint_states']
+        conns = [c for c in bag.connections if c.topic == '/primary_controller/joint_states']
         via_rosbags = [bag.deserialize(data, c.msgtype) for c, _, data in bag.messages(conns)]
     assert len(ours) == len(decoded) == len(via_rosbags)
     for a, b, c in zip(ours, decoded, via_rosbags):
@@ -73,7 +74,7 @@ def test_run_file_is_self_contained(demo_run_dir):
     with open(mcap_file, 'rb') as f:
         summary = make_reader(f).get_summary()
     topics = {c.topic for c in summary.channels.values()}
-    assert {'/joint_states', '/robot_description', '/primary_controller/planned_path',
+    assert {JOINT_STATES, DESCRIPTION, '/primary_controller/planned_path',
             '/primary_controller/model_parameters', '/primary_controller/dynamics',
             '/diagnostics'} <= topics
     names = {s.name for s in summary.schemas.values()}

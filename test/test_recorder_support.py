@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from primary_controller.ros.messages import time_msg
+from primary_controller.review.run_file import DESCRIPTION, JOINT_STATES
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDER = Path(sys.prefix) / 'bin' / 'recorder_node'
@@ -131,8 +132,8 @@ class FakeController:
     """
     The controller's topics with its QoS; 1 kHz joint states and dynamics in a thread.
 
-    namespace: e.g. '/left' for a controller in /left (/left/joint_states, ...; /diagnostics
-    stays absolute, as the controller's).
+    namespace: e.g. '/left' for a controller in /left (/left/primary_controller/joint_states, ...;
+    /diagnostics stays absolute, as the controller's).
     """
 
     def __init__(self, node, namespace=''):
@@ -148,10 +149,10 @@ class FakeController:
                               durability=DurabilityPolicy.VOLATILE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.joint_pub = node.create_publisher(JointState, ns + '/joint_states', volatile)
+        self.joint_pub = node.create_publisher(JointState, ns + JOINT_STATES, volatile)
         self.dyn_pub = node.create_publisher(JointTrajectory,
                                              ns + '/primary_controller/dynamics', volatile)
-        self.urdf_pub = node.create_publisher(String, ns + '/robot_description', latched)
+        self.urdf_pub = node.create_publisher(String, ns + DESCRIPTION, latched)
         self.plan_pub = node.create_publisher(PathMsg,
                                               ns + '/primary_controller/planned_path', latched)
         self.diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics',

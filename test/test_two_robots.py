@@ -29,8 +29,9 @@ from primary_controller.review import compare_run
 
 BIN = Path(sys.executable).parent
 Q0_RIGHT = [0.3, 0.6, 0.4]
-ROBOT_TOPICS = ('joint_states', 'robot_description', 'primary_controller/dynamics',
-                'primary_controller/planned_path', 'primary_controller/model_parameters')
+ROBOT_TOPICS = ('primary_controller/joint_states', 'primary_controller/robot_description',
+                'primary_controller/dynamics', 'primary_controller/planned_path',
+                'primary_controller/model_parameters')
 
 
 def _right_params(tmp_path):
@@ -124,7 +125,7 @@ def test_two_robots_one_recorder_both_runs_compare(tmp_path, capsys):
     assert left['facts']['reference'].startswith('closed form eq. (20)-(24)')
     assert left['facts']['samples_recorded'] == left['facts']['samples_expected'] == 1151
     assert right['facts']['robot'] == 'planar' and right['facts']['namespace'] == '/right'
-    assert right['facts']['reference'].startswith('general engine')
+    assert right['facts']['reference'].startswith('core.dynamics matrix route')
     assert right['facts']['samples_recorded'] == right['facts']['samples_expected'] == 501
     assert [j['name'] for j in right['joints']] == ['joint1', 'joint2', 'joint3']
     sizing = right['motor_sizing']

@@ -126,8 +126,8 @@ def _wait_ready(node, timeout, procs, out):
     while time.monotonic() < deadline:
         _check_running(procs, out)
         names = dict(node.get_topic_names_and_types())
-        ready = ('/joint_states' in names
-                 and node.count_subscribers('/joint_states') >= 1
+        ready = ('/primary_controller/joint_states' in names
+                 and node.count_subscribers('/primary_controller/joint_states') >= 1
                  and node.count_subscribers('/primary_controller/planned_path') >= 1
                  and node.count_subscribers('/primary_controller/dynamics') >= 1
                  and any(n == 'primary_controller' for n, _ in

@@ -28,11 +28,11 @@ from .arrays import (header_stamps, in_window, joint_columns, JointNamesError, p
 from .comparison import RecordedRun, StreamSkip
 from .tracking import tracking
 
-JOINT_STATES = '/joint_states'                 # as in the root namespace; see robot_topics
+JOINT_STATES = '/primary_controller/joint_states'   # as in the root namespace; see robot_topics
 DYNAMICS = '/primary_controller/dynamics'
 PLAN = '/primary_controller/planned_path'
 MODEL_PARAMETERS = '/primary_controller/model_parameters'
-DESCRIPTION = '/robot_description'
+DESCRIPTION = '/primary_controller/robot_description'
 PLANT_JOINT_STATES = '/plant/joint_states'     # plant_node's outputs (node plant)
 PLANT_TIP = '/plant/tip_pose'
 DIAGNOSTICS = '/diagnostics'                   # shared by every robot

@@ -8,11 +8,11 @@ The paper's case end to end through the MuJoCo plant: controller + plant + reque
 Starts `controller_node` and `plant_node` as processes on localhost DDS (the PUMA 560 with
 config/puma560.yaml), waits until the plant publishes, sends the request (paper: (0.5, 0.3) ->
 (0.5, 0.5) m in 1.15 s; PUMA 560: 10 cm along each axis from the initial pose in 3 s, constant
-orientation), collects /primary_controller/planned_path, /joint_states (the planned q) and the
-plant's /plant/joint_states and /plant/tip_pose up to the last planned stamp, stops both nodes
-(SIGINT, both must exit 0), prints the tracking table (`review.tracking`) and writes
-tracking.png and tracking.txt. Exit 0 when every planned sample was simulated and the max tip
-deviation from the line is within the bound (paper 0.05 mm, PUMA 560 0.5 mm: issue 14), else 1.
+orientation), collects /primary_controller/planned_path, /primary_controller/joint_states (the
+planned q), the plant's /plant/joint_states and /plant/tip_pose up to the last planned stamp,
+stops both nodes (SIGINT, both must exit 0), prints the tracking table (`review.tracking`) and
+writes tracking.png and tracking.txt. Exit 0 when every planned sample was simulated and the max
+tip deviation from the line is within the bound (paper 0.05 mm, PUMA 560 0.5 mm: issue 14), else 1.
 
 --offline (`offline`): no DDS, no node: the same request planned by `core.planner.plan_line`
 and its Q simulated by `sim.simulate` on the plant the node would build (what `make bench`
@@ -98,9 +98,10 @@ class Collector:
         from sensor_msgs.msg import JointState
         from ..ros.messages import RawTopics
         self.node = rclpy.create_node('sim_demo_collector', context=context)
-        self.topics = RawTopics(self.node, (('plan_js', JointState, '/joint_states'),
-                                            ('plant_js', JointState, '/plant/joint_states'),
-                                            ('tip', PoseStamped, '/plant/tip_pose')),
+        topics = (('plan_js', JointState, '/primary_controller/joint_states'),
+                  ('plant_js', JointState, '/plant/joint_states'),
+                  ('tip', PoseStamped, '/plant/tip_pose'))
+        self.topics = RawTopics(self.node, topics,
                                 QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE))
         self.paths = []
         self.node.create_subscription(
@@ -129,7 +130,7 @@ def _arrays(collector, plan_response):
     plan_t, plan_x, plan_R = path_arrays(plan_response.plan.poses)
     js, plant, tips = (in_window(collector.topics.messages(key), plan_t[0], plan_t[-1])
                        for key in ('plan_js', 'plant_js', 'tip'))
-    for samples, key, topic in ((js, 'plan_js', '/joint_states'),
+    for samples, key, topic in ((js, 'plan_js', '/primary_controller/joint_states'),
                                 (plant, 'plant_js', '/plant/joint_states'),
                                 (tips, 'tip', '/plant/tip_pose')):
         if not samples:

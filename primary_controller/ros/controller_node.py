@@ -129,7 +129,7 @@ class PrimaryController(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              history=HistoryPolicy.KEEP_LAST)
-        self.pub_description = self.create_publisher(String, 'robot_description', latched)
+        self.pub_description = self.create_publisher(String, '~/robot_description', latched)
         self.pub_path = self.create_publisher(Path, '~/planned_path', latched)
         self.trajectory_stride = values['joint_trajectory_stride']
         self.pub_trajectory = None
@@ -164,7 +164,7 @@ class PrimaryController(Node):
 
     def _start_stream(self, values):
         """Start the stream process: node <name>_stream, the stream topics as resolved here."""
-        topics = [(self.resolve_topic_name('joint_states'), 'sensor_msgs/msg/JointState',
+        topics = [(self.resolve_topic_name('~/joint_states'), 'sensor_msgs/msg/JointState',
                    STREAM_DEPTH),
                   (self.resolve_topic_name('~/dynamics'), 'trajectory_msgs/msg/JointTrajectory',
                    STREAM_DEPTH)]

@@ -2,8 +2,8 @@
 The plant node `plant`: a MuJoCo simulation of the robot that the torque stream drives.
 
 Thin ROS layer over `sim` (no rclpy there). The model: the URDF from the parameters
-(robot_description, robot_description_file) or the `robot_description` topic (transient
-local), and the controller's `~/model_parameters` (chain, motor inertias -> armature,
+(robot_description, robot_description_file) or the controller's `~/robot_description` topic
+(transient local), and the controller's `~/model_parameters` (chain, motor inertias -> armature,
 gravity, rate_hz, locked joints). The input: the torque stream on `effort_topic`, a
 sensor_msgs/JointState (effort = Q, stamped) or a std_msgs/Float64MultiArray (Q in
 command_joints order, no stamp: sample k at t_0 + k / rate_hz). Each sample advances the
@@ -62,10 +62,10 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 PARAMETERS = (
     ParamSpec('robot_description',
               "URDF text of the plant; wins over robot_description_file; '' (both) = the "
-              'robot_description topic'),
+              "controller's ~/robot_description topic"),
     ParamSpec('robot_description_file',
               "URDF file path or package://pkg/path (.xacro expanded); '' = robot_description "
-              'or the robot_description topic'),
+              "or the controller's ~/robot_description topic"),
     ParamSpec('xacro_arguments',
               'NAME:=VALUE arguments of a .xacro robot_description_file; [] for none',
               dynamic_typing=True),
@@ -108,8 +108,8 @@ def default_parameters():
 
 
 def _topic(controller, name):
-    return controller.rstrip('/') + '/' + name if controller.startswith('/') else \
-        '/' + controller.strip('/') + '/' + name
+    """Return the controller's topic NAME: CONTROLLER/NAME (relative: in the plant's namespace)."""
+    return controller.rstrip('/') + '/' + name
 
 
 class PlantNode(Node):
@@ -161,24 +161,26 @@ class PlantNode(Node):
         self.pub_joints = self.create_publisher(JointState, '~/joint_states', stream)
         self.pub_tip = self.create_publisher(PoseStamped, '~/tip_pose', stream)
         self.stream_qos = stream
-        controller = values['controller']
-        self.create_subscription(String, _topic(controller, 'model_parameters'),
+        controller = {name: self.resolve_topic_name(_topic(values['controller'], name))
+                      for name in ('model_parameters', 'planned_path', 'robot_description')}
+        self.create_subscription(String, controller['model_parameters'],
                                  self.on_model_parameters, LATCHED)
         # Raw: only the first pose's stamp is read (rclpy would build every pose, 600 001 of a
         # 600 s plan, in Python).
-        self.create_subscription(Path, _topic(controller, 'planned_path'), self.on_plan,
+        self.create_subscription(Path, controller['planned_path'], self.on_plan,
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                             durability=DurabilityPolicy.TRANSIENT_LOCAL),
                                  raw=True)
         if self.urdf is None:
-            self.create_subscription(String, 'robot_description', self.on_description, LATCHED)
+            self.create_subscription(String, controller['robot_description'],
+                                     self.on_description, LATCHED)
         if values['effort_topic_type'] == 'auto':
             self.type_timer = self.create_timer(0.1, self._detect_type)
         else:
             self._subscribe(values['effort_topic_type'])
         self.get_logger().info(
-            f'waiting for {_topic(controller, "model_parameters")}'
-            + ('' if self.urdf is not None else ' and robot_description')
+            f'waiting for {controller["model_parameters"]}'
+            + ('' if self.urdf is not None else f' and {controller["robot_description"]}')
             + f'; torque stream {self.resolve_topic_name(values["effort_topic"])}')
 
     # ---------------------------------------------------------------- model inputs
@@ -196,7 +198,7 @@ class PlantNode(Node):
         return None
 
     def on_description(self, msg):
-        """Take the URDF of the robot_description topic (rebuild when it changes)."""
+        """Take the URDF of the controller's ~/robot_description (rebuild when it changes)."""
         if msg.data != self.urdf:
             self.urdf = msg.data
             self._maybe_build()

@@ -18,7 +18,7 @@ from .parameters import config_defaults, ConfigError, declare, ParamSpec, string
 NODE_NAME = 'mcap_recorder'
 DEFAULTS_FILE = 'recorder.yaml'
 SPLITS = ('per_run', 'continuous')
-STAMP_TOPIC = 'joint_states'   # its samples are stamped t_start + k / rate (docs/interfaces.md)
+STAMP_TOPIC = 'joint_states'   # plan_topic's sibling: stamped t_start + k / rate (interfaces.md)
 MODEL_PARAMETERS = 'model_parameters'   # sibling of plan_topic: YAML with rate_hz (latched)
 NAMESPACE = re.compile(r'/|/?[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*/?')
 
@@ -185,7 +185,7 @@ def lane_specs(config, namespace, node_fqn):
             prepare_output_dir(out_dir)
         specs.append(LaneSpec(
             each, plan_topic, plan_topic.rpartition('/')[0] + '/' + MODEL_PARAMETERS,
-            resolve_name(STAMP_TOPIC, each, node_fqn),
+            plan_topic.rpartition('/')[0] + '/' + STAMP_TOPIC,
             tuple(topic_pattern(resolve_name(t, each, node_fqn)) for t in relative), out_dir))
     plans = [spec.plan_topic for spec in specs]
     if len(set(plans)) < len(plans):
