@@ -218,14 +218,19 @@ def test_a_cycle_of_two_files_with_a_gap_by_hand(tmp_path, cycle_files, capsys):
 
 def test_the_efficiency_depends_on_who_drives(tmp_path, capsys):
     # One sample driving (Q q' > 0) and one driven back (Q q' < 0), same |Q|: N = 2, eta = 0.5.
-    samples = [rest(0.0, POSE_A, (0.0, 0.0)), (0.1, POSE_A, (1.0, 1.0), (0.0, 0.0), (2.0, 2.0)),
-               (0.2, POSE_A, (1.0, -1.0), (0.0, 0.0), (-2.0, 2.0)),
+    samples = [rest(0.0, POSE_A, (0.0, 0.0)), (0.1, POSE_A, (1.0, -1.0), (0.0, 0.0), (2.0, 2.0)),
+               (0.2, POSE_A, (1.0, 1.0), (0.0, 0.0), (-2.0, 2.0)),
                rest(0.3, POSE_A, (0.0, 0.0))]
     path = write_run(tmp_path, 'e', samples, [(0.0, 0.3)])
     drive = dict(gear_ratio=2.0, efficiency=0.5, rated_torque=3.0, peak_torque=3.0,
                  max_speed=5.0)
     report, _ = run_json(tmp_path, [path], motors_file(tmp_path, dict.fromkeys(JOINTS, drive)),
-                         capsys)
+                         capsys, extra=['--csv', str(tmp_path / 'e.csv')])
+    with open(tmp_path / 'e.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    # joint1 drives at 0.1 s and is driven back at 0.2 s; joint2 the other way round
+    assert [float(r['joint1.tau']) for r in rows] == [0.0, 2.0, -0.5, 0.0]
+    assert [float(r['joint2.tau']) for r in rows] == [0.0, 0.5, 2.0, 0.0]
     for row in report['joints']:
         # driving: 2 / (2 * 0.5) = 2 N m; driven back: 2 * 0.5 / 2 = 0.5 N m
         assert row['peak_torque'] == 2.0
