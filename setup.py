@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name, ['package.xml', 'README.md']),
         ('share/' + package_name + '/config', sorted(glob('config/*'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
+        ('share/' + package_name + '/docs', ['docs/foxglove_layout.json']),
     ],
     install_requires=['setuptools', 'numpy'],
     zip_safe=True,

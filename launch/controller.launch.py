@@ -12,17 +12,17 @@ Launch arguments:
   params_file  parameters file of the controller (default: the installed
                share/primary_controller/config/paper_2dof.yaml, the paper's 2-DOF arm).
   namespace    ROS namespace of both nodes (default '': the root namespace); in a namespace
-               every name becomes relative to it (/left/joint_states,
+               every name becomes relative to it (/left/primary_controller/joint_states,
                /left/primary_controller/plan_trajectory, ...).
   log_level    debug, info, warn, error or fatal (default info); the stream process logs at
                the same level.
 
 The node key of a parameters file must match the node's fully qualified name, or be a
-wildcard. The installed files use the key `primary_controller:`, which rcl reads as
-`/primary_controller`: it matches the node in the root namespace only. In a namespace the
-node is `/NAMESPACE/primary_controller`, the file's parameters are then silently ignored and
-the node runs with its defaults (the paper's arm). For a file used in a namespace, write the
-key as one of:
+wildcard; the file is passed to the node as it is and the node keeps its name. A key
+`primary_controller:` is read by rcl as `/primary_controller`: it matches the node in the root
+namespace only. In a namespace the node is `/NAMESPACE/primary_controller`, such a file's
+parameters are then silently ignored and the node runs with its defaults (the paper's arm).
+For a file used in a namespace, write the key as one of:
 
     /left/primary_controller:      # that namespace only
       ros__parameters: {...}

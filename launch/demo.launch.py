@@ -1,17 +1,22 @@
 """
 Launch the paper's case: ros2 launch primary_controller demo.launch.py.
 
-Starts the controller (controller.launch.py, in the root namespace, with the paper's
-config/paper_2dof.yaml) and the MCAP recorder (`recorder_node`, node `mcap_recorder`, with
-config/recorder.yaml), and sends the paper's request with the `plan_trajectory` client once the
-recorder has subscribed to /joint_states, /primary_controller/dynamics and
-/primary_controller/planned_path (it logs one "subscribed to NAME [TYPE]" line per topic; the
-handler below reads them): O_s from (0.5, 0.3) to (0.5, 0.5) m in 1.15 s.
+Starts the controller (controller.launch.py, with the paper's config/paper_2dof.yaml) and the
+MCAP recorder (`recorder_node`, node `mcap_recorder`, with config/recorder.yaml), and sends the
+paper's request with the `plan_trajectory` client once the recorder has subscribed to the
+controller's joint_states, dynamics and planned_path (it logs one "subscribed to NAME [TYPE]"
+line per topic; the handler below reads them): O_s from (0.5, 0.3) to (0.5, 0.5) m in 1.15 s.
 
     ros2 launch primary_controller demo.launch.py
     ros2 launch primary_controller demo.launch.py output_dir:=/tmp/runs split:=continuous
+    ros2 launch primary_controller demo.launch.py namespace:=left
 
 Launch arguments:
+  namespace      ROS namespace of every node of the demo (default '': the root). In `left`:
+                 /left/primary_controller (its topics /left/primary_controller/joint_states,
+                 ...), /left/primary_controller_stream, /left/mcap_recorder (recording the
+                 topics of /left, its bags as in the root) and the request's client, which
+                 calls /left/primary_controller/plan_trajectory.
   output_dir     directory of the recorder's bags (default out/recordings, relative to the
                  directory `ros2 launch` runs in).
   split          per_run (one bag per accepted trajectory, default) or continuous.
@@ -19,6 +24,12 @@ Launch arguments:
   request_delay  seconds from the recorder's last of those subscriptions to the request
                  (default 0.5). `plan_trajectory` waits for the controller's ~/plan_trajectory
                  service itself (--timeout 30).
+  params_file    (controller.launch.py's) parameters file of the controller.
+
+The parameters files are passed as they are installed and the nodes keep their own names
+(primary_controller, mcap_recorder): a file's node key must match the node in the namespace
+(`/**/primary_controller:`, see controller.launch.py); the recorder's topics and plan_topic
+are relative names, resolved in the namespace.
 
 Waiting for the subscriptions matters: the controller needs a few seconds to start on a busy
 machine, and a request sent a fixed time after the processes start can be accepted before the
@@ -31,15 +42,14 @@ the bag with the paper's closed forms:
 
     compare_run out/recordings/<run>/<run>_0.mcap
 
-`make demo` runs the same case without launch. The recorder's topics and plan_topic are
-absolute names: the demo runs in the root namespace only.
+`make demo` runs the same case without launch.
 """
 import os
 import re
 
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, IncludeLaunchDescription, LogInfo,
-                            RegisterEventHandler, TimerAction)
+                            OpaqueFunction, RegisterEventHandler, TimerAction)
 from launch.event_handlers import OnProcessExit, OnProcessIO
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
@@ -52,23 +62,31 @@ LOG_LEVELS = ['debug', 'info', 'warn', 'error', 'fatal']
 # The paper's case: (0.5, 0.3) -> (0.5, 0.5) m in 1.15 s (eq. (14), (15)).
 PAPER_REQUEST = ['--start', '0.5', '0.3', '--goal', '0.5', '0.5', '--duration', '1.15',
                  '--timeout', '30']
-# What the recorder must listen to before the request, for the whole run to be in the bag.
-RUN_TOPICS = ('/joint_states', '/primary_controller/dynamics',
-              '/primary_controller/planned_path')
+# What the recorder must listen to before the request, for the whole run to be in the bag:
+# the controller's topics, relative to the demo's namespace.
+RUN_TOPICS = ('primary_controller/joint_states', 'primary_controller/dynamics',
+              'primary_controller/planned_path')
 # The recorder's log line for each subscription (recorder_node.py, _subscribe).
 SUBSCRIBED = re.compile(r'subscribed to (/\S+) \[')
+
+
+def absolute_namespace(namespace):
+    """Return '' for the root namespace ('' or '/'), else '/NAME' ('left', '/left/' -> '/left')."""
+    name = namespace.strip('/')
+    return '/' + name if name else ''
 
 
 class RecorderWatch:
     """
     Follows the recorder's output until it has subscribed to every topic of RUN_TOPICS.
 
-    feed(text, stream) takes one chunk of the process output (any split of its lines) and
-    returns True once: for the chunk that completes the set.
+    The topics are those of the namespace ('' or '/': the root; 'left': /left/...). feed(text,
+    stream) takes one chunk of the process output (any split of its lines) and returns True
+    once: for the chunk that completes the set.
     """
 
-    def __init__(self, topics=RUN_TOPICS):
-        self.missing = set(topics)
+    def __init__(self, namespace=''):
+        self.missing = {f'{absolute_namespace(namespace)}/{t}' for t in RUN_TOPICS}
         self.partial = {}
         self.done = False
 
@@ -95,17 +113,14 @@ def _report(event, context):
     return LogInfo(msg=f'plan_trajectory exited with code {event.returncode}: {text}')
 
 
-def generate_launch_description():
-    """Return the description: the controller, the recorder and the paper request."""
+def _recorder_and_request(context):
+    """Return the recorder, the request and their handlers, in the namespace given."""
+    namespace = LaunchConfiguration('namespace').perform(context)
     log_level = LaunchConfiguration('log_level')
-    controller = IncludeLaunchDescription(
-        PythonLaunchDescriptionSource(
-            os.path.join(os.path.dirname(os.path.abspath(__file__)), 'controller.launch.py')),
-        launch_arguments={'namespace': '', 'log_level': log_level}.items(),
-    )
     recorder = Node(
         package=PACKAGE,
         executable='recorder_node',
+        namespace=namespace,
         parameters=[
             PathJoinSubstitution([FindPackageShare(PACKAGE), 'config', 'recorder.yaml']),
             {'output_dir': ParameterValue(LaunchConfiguration('output_dir'), value_type=str),
@@ -114,13 +129,17 @@ def generate_launch_description():
         ros_arguments=['--log-level', log_level],
         output='screen',
     )
+    # The client's node in the namespace too; it calls NAMESPACE/primary_controller/...
+    prefix = absolute_namespace(namespace)
+    target = ['--namespace', prefix] if prefix else []
     request = Node(
         package=PACKAGE,
         executable='plan_trajectory',
-        arguments=PAPER_REQUEST,
+        namespace=namespace,
+        arguments=PAPER_REQUEST + target,
         output='screen',
     )
-    watch = RecorderWatch()
+    watch = RecorderWatch(namespace)
 
     def on_recorder_output(event):
         stream = 'stderr' if event.from_stderr else 'stdout'
@@ -130,7 +149,27 @@ def generate_launch_description():
                             'paper request'),
                 TimerAction(period=LaunchConfiguration('request_delay'), actions=[request])]
 
+    return [
+        recorder,
+        RegisterEventHandler(OnProcessIO(
+            target_action=recorder, on_stdout=on_recorder_output,
+            on_stderr=on_recorder_output)),
+        RegisterEventHandler(OnProcessExit(target_action=request, on_exit=_report)),
+    ]
+
+
+def generate_launch_description():
+    """Return the description: the controller, the recorder and the paper request."""
+    controller = IncludeLaunchDescription(
+        PythonLaunchDescriptionSource(
+            os.path.join(os.path.dirname(os.path.abspath(__file__)), 'controller.launch.py')),
+        launch_arguments={'namespace': LaunchConfiguration('namespace'),
+                          'log_level': LaunchConfiguration('log_level')}.items(),
+    )
     return LaunchDescription([
+        DeclareLaunchArgument(
+            'namespace', default_value='',
+            description="ROS namespace of every node of the demo ('' = root)"),
         DeclareLaunchArgument(
             'output_dir', default_value='out/recordings',
             description="Directory of the recorder's bags (relative: to the working directory)"),
@@ -145,9 +184,5 @@ def generate_launch_description():
             description='Seconds from the recorder subscribing to the run topics to the paper '
                         'request'),
         controller,
-        recorder,
-        RegisterEventHandler(OnProcessIO(
-            target_action=recorder, on_stdout=on_recorder_output,
-            on_stderr=on_recorder_output)),
-        RegisterEventHandler(OnProcessExit(target_action=request, on_exit=_report)),
+        OpaqueFunction(function=_recorder_and_request),
     ])

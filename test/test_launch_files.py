@@ -14,6 +14,7 @@ import json
 import re
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -43,12 +44,16 @@ JAZZY_API = {
     ('launch.actions', 'GroupAction'): {'scoped', 'forwarding', 'launch_configurations',
                                         'condition'},
     ('launch.actions', 'ExecuteProcess'): {'cmd'} | _EXEC,
+    ('launch.actions', 'OpaqueFunction'): {'function', 'args', 'kwargs', 'condition'},
+    ('launch.conditions', 'IfCondition'): {'predicate_expression'},
     ('launch.event_handlers', 'OnProcessStart'): {'target_action', 'on_start'},
     ('launch.event_handlers', 'OnProcessExit'): {'target_action', 'on_exit'},
     ('launch.event_handlers', 'OnProcessIO'): {'target_action', 'on_stdin', 'on_stdout',
                                                'on_stderr'},
     ('launch.launch_description_sources', 'PythonLaunchDescriptionSource'): set(),
     ('launch.substitutions', 'LaunchConfiguration'): {'default'},
+    ('launch.substitutions', 'Command'): {'command', 'on_stderr'},
+    ('launch.substitutions', 'FindExecutable'): {'name'},
     ('launch.substitutions', 'PathJoinSubstitution'): set(),
     ('launch.substitutions', 'ThisLaunchFileDir'): set(),
     ('launch_ros.actions', 'Node'): {'executable', 'package', 'name', 'namespace', 'exec_name',
@@ -124,13 +129,23 @@ def _interface_topics():
     return topics
 
 
-def test_both_launch_files_exist():
-    assert [p.name for p in LAUNCH_FILES] == ['controller.launch.py', 'demo.launch.py']
+def test_the_launch_files():
+    assert [p.name for p in LAUNCH_FILES] == ['controller.launch.py', 'demo.launch.py',
+                                              'view.launch.py']
+
+
+def _exec_depends():
+    root = ET.parse(REPO / 'package.xml').getroot()
+    return {e.text.strip() for e in root.iter('exec_depend')}
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
 def test_named_executables_and_files_exist(path):
-    """Every executable of this package is a console script; every named file is in the tree."""
+    """
+    Every executable is a console script of ours or in a package of package.xml's exec_depend.
+
+    Every named file is in the tree.
+    """
     tree = _tree(path)
     constants = _constants(tree)
     scripts = _console_scripts()
@@ -140,11 +155,14 @@ def test_named_executables_and_files_exist(path):
             continue
         executable = _text(_keyword(node, 'executable'), constants)
         if executable is not None:
-            package = _keyword(node, 'package')
-            if package is None or _text(package, constants) == PACKAGE:
-                named.append(executable)
+            package = _text(_keyword(node, 'package'), constants)
+            assert package is not None, f'{path.name}:{node.lineno}: no package'
+            named.append((package, executable))
+            if package == PACKAGE:
                 assert executable in scripts, f'{path.name}: {executable} is not in setup.py'
-    assert named, f'{path.name} starts none of our executables'
+            else:
+                assert package in _exec_depends(), f'{path.name}: {package} not in package.xml'
+    assert named, f'{path.name} starts no executable'
     # PathJoinSubstitution([FindPackageShare(PACKAGE), 'config', 'x.yaml']): the share
     # directory mirrors the source tree (setup.py data_files), so 'config/x.yaml' must exist.
     for call in _calls(tree, 'PathJoinSubstitution'):
@@ -207,21 +225,48 @@ def test_controller_arguments():
 
 def test_demo_includes_the_controller_with_its_arguments():
     tree = _tree(LAUNCH_DIR / 'demo.launch.py')
-    assert _declared(tree, _constants(tree)) == {'output_dir', 'split', 'log_level',
+    assert _declared(tree, _constants(tree)) == {'namespace', 'output_dir', 'split', 'log_level',
                                                  'request_delay'}
     controller = _tree(LAUNCH_DIR / 'controller.launch.py')
     accepted = _declared(controller, _constants(controller))
     (include,) = _calls(tree, 'IncludeLaunchDescription')
     given = _keyword(include, 'launch_arguments').func.value
     assert {k.value for k in given.keys} <= accepted
+    # Each one is passed on as the demo's own argument of that name (the namespace was '',
+    # whatever namespace:= said), never a constant.
+    for key, value in zip(given.keys, given.values):
+        assert isinstance(value, ast.Call) and value.func.id == 'LaunchConfiguration'
+        assert value.args[0].value == key.value
+
+
+@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
+def test_every_node_in_the_namespace_keeping_its_name(path):
+    """Every Node gets namespace=LaunchConfiguration('namespace') and no name= of its own."""
+    tree = _tree(path)
+    nodes = _calls(tree, 'Node')
+    assert nodes and 'namespace' in _declared(tree, _constants(tree))
+    for call in nodes:
+        namespace = _keyword(call, 'namespace')
+        assert namespace is not None, f'{path.name}:{call.lineno}: no namespace'
+        if isinstance(namespace, ast.Name):   # namespace = LaunchConfiguration('namespace')
+            (namespace,) = [n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                            and getattr(n.targets[0], 'id', None) == namespace.id]
+        if isinstance(namespace, ast.Call) and isinstance(namespace.func, ast.Attribute):
+            assert namespace.func.attr == 'perform'   # LaunchConfiguration(...).perform(context)
+            namespace = namespace.func.value
+        assert isinstance(namespace, ast.Call), ast.dump(namespace)
+        assert namespace.func.id == 'LaunchConfiguration' and namespace.args[0].value == (
+            'namespace'), f'{path.name}:{call.lineno}'
+        # The installed params files are keyed by the node names of the executables.
+        assert _keyword(call, 'name') is None, f'{path.name}:{call.lineno}: renamed node'
 
 
 def _demo_helpers():
     """Compile RecorderWatch and its constants out of demo.launch.py (no launch needed)."""
     tree = _tree(LAUNCH_DIR / 'demo.launch.py')
-    wanted = ('RecorderWatch', 'RUN_TOPICS', 'SUBSCRIBED', 'PAPER_REQUEST')
+    wanted = ('RecorderWatch', 'RUN_TOPICS', 'SUBSCRIBED', 'PAPER_REQUEST', 'absolute_namespace')
     body = [n for n in tree.body
-            if isinstance(n, ast.ClassDef) and n.name in wanted
+            if isinstance(n, (ast.ClassDef, ast.FunctionDef)) and n.name in wanted
             or isinstance(n, ast.Assign) and getattr(n.targets[0], 'id', None) in wanted]
     names = {'re': re}
     exec(compile(ast.Module(body=body, type_ignores=[]), 'demo.launch.py', 'exec'), names)
@@ -238,13 +283,13 @@ def test_demo_gate_opens_once_on_the_recorder_subscriptions():
     helpers = _demo_helpers()
     source = (REPO / 'primary_controller' / 'ros' / 'recorder_node.py').read_text()
     assert "f'subscribed to {name} [{type_name}]" in source, 'the recorder log line changed'
-    assert set(helpers['RUN_TOPICS']) <= _interface_topics()
+    assert {'/' + t for t in helpers['RUN_TOPICS']} <= _interface_topics()
     text = ''.join([
         '[INFO] [1.0] [mcap_recorder]: recording joint_states, robot_description into out\n',
         _recorder_line('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
-        _recorder_line('/joint_states', 'sensor_msgs/msg/JointState'),
+        _recorder_line('/primary_controller/joint_states', 'sensor_msgs/msg/JointState'),
         _recorder_line('/primary_controller/dynamics', 'trajectory_msgs/msg/JointTrajectory'),
-        _recorder_line('/robot_description', 'std_msgs/msg/String'),
+        _recorder_line('/primary_controller/robot_description', 'std_msgs/msg/String'),
         _recorder_line('/primary_controller/planned_path', 'nav_msgs/msg/Path'),
         _recorder_line('/primary_controller/model_parameters', 'std_msgs/msg/String'),
     ])
@@ -259,11 +304,20 @@ def test_demo_gate_opens_once_on_the_recorder_subscriptions():
     assert not watch.feed(text.replace('/primary_controller/dynamics', '/other'))
     # Lines of stdout and stderr are read apart: a partial line of one does not glue to the other.
     watch = helpers['RecorderWatch']()
-    line = _recorder_line('/joint_states', 'sensor_msgs/msg/JointState')
+    line = _recorder_line('/primary_controller/joint_states', 'sensor_msgs/msg/JointState')
     assert not watch.feed(line[:30], 'stderr')
     assert not watch.feed('unrelated stdout\n', 'stdout')
     watch.feed(line[30:], 'stderr')
-    assert '/joint_states' not in watch.missing
+    assert '/primary_controller/joint_states' not in watch.missing
+    # A ros2_control bring-up's /joint_states is not the controller's.
+    watch = helpers['RecorderWatch']()
+    assert not watch.feed(text.replace('/primary_controller/joint_states', '/joint_states'))
+    # In a namespace: its topics, not the root's.
+    for namespace in ('left', '/left', '/left/'):
+        watch = helpers['RecorderWatch'](namespace)
+        assert not watch.feed(text)
+        assert watch.feed(text.replace(' /primary_controller/', ' /left/primary_controller/'))
+    assert helpers['absolute_namespace']('') == helpers['absolute_namespace']('/') == ''
 
 
 def test_demo_request_is_the_paper_case():
@@ -352,9 +406,13 @@ def test_foxglove_layout():
             f'/primary_controller/dynamics.points[{k}].effort[{j}]' for k in range(5)]
         assert {p['timestampMethod'] for p in paths} == {'headerStamp'}
     positions = [p['value'] for p in panels['Plot!positions']['paths']]
-    assert positions == ['/joint_states.position[0]', '/joint_states.position[1]']
-    urdf = panels['3D!arm']['topics']['/robot_description']
-    assert urdf['controlMode'] == 'jointStates' and urdf['jointStatesTopic'] == '/joint_states'
+    assert positions == ['/primary_controller/joint_states.position[0]',
+                         '/primary_controller/joint_states.position[1]']
+    urdf = panels['3D!arm']['topics']['/primary_controller/robot_description']
+    assert urdf['controlMode'] == 'jointStates'
+    assert urdf['jointStatesTopic'] == '/primary_controller/joint_states'
+    # Nothing a ros2_control bring-up owns (its /joint_states, /robot_description).
+    assert not topics & {'/joint_states', '/robot_description'}
 
 
 def _rviz_topics(value):
@@ -380,8 +438,14 @@ def test_rviz_config():
     assert {'rviz_default_plugins/RobotModel', 'rviz_default_plugins/TF',
             'rviz_default_plugins/Path'} <= classes
     topics = dict(_rviz_topics(manager['Displays']))
-    assert set(topics) == {'/robot_description', '/primary_controller/planned_path'}
+    assert set(topics) == {'/primary_controller/robot_description',
+                           '/primary_controller/planned_path'}
     assert set(topics) <= _interface_topics()
+    # view.launch.py remaps exactly these into its namespace.
+    view = _tree(LAUNCH_DIR / 'view.launch.py')
+    (rviz_topics,) = [n.value for n in view.body if isinstance(n, ast.Assign)
+                      and n.targets[0].id == 'RVIZ_TOPICS']
+    assert {'/' + e.value for e in rviz_topics.elts} == set(topics)
     for qos in topics.values():   # both are transient local: RViz may start after them
         assert qos['Durability Policy'] == 'Transient Local'
         assert qos['Reliability Policy'] == 'Reliable'
