@@ -216,6 +216,25 @@ def test_a_cycle_of_two_files_with_a_gap_by_hand(tmp_path, cycle_files, capsys):
     assert printed[-1] == 'PASS: every joint within its ratings'
 
 
+def test_cycle_holds_the_last_pose_after_the_last_run(tmp_path, cycle_files, capsys):
+    motors = motors_file(tmp_path)
+    report, printed = run_json(tmp_path, cycle_files, motors, capsys, extra=['--cycle', '3'])
+    assert report['cycle_duration_s'] == 3.0 and report['samples'] == 15
+    end = report['gaps_held'][-1]
+    assert (end['t_from'], end['t_to']) == (pytest.approx(2.4), 3.0)
+    assert end['where'] == "after the last run's end, to the end of --cycle"
+    assert end['Q'] == list(HOLD_B) and end['q'] == list(POSE_B)
+    for j, row in enumerate(report['joints']):
+        points = hand_points(j)
+        square = hand_rms(points) ** 2 * 2.4 + points[-1][2] ** 2 * 0.6    # held to 3 s
+        assert row['rms_torque'] == pytest.approx(math.sqrt(square / 3.0), rel=1e-12)
+    assert "to the end of --cycle, the last pose held after the last run's end" in printed[0]
+    assert size_motors.main([str(f) for f in cycle_files] + ['--motors', str(motors),
+                                                             '--cycle', '2']) == 2
+    assert capsys.readouterr().err == ('size_motors: --cycle 2: shorter than the runs (from '
+                                       "the first run's start to the last run's end: 2.4 s)\n")
+
+
 def test_the_efficiency_depends_on_who_drives(tmp_path, capsys):
     # One sample driving (Q q' > 0) and one driven back (Q q' < 0), same |Q|: N = 2, eta = 0.5.
     samples = [rest(0.0, POSE_A, (0.0, 0.0)), (0.1, POSE_A, (1.0, -1.0), (0.0, 0.0), (2.0, 2.0)),

@@ -2,9 +2,10 @@
 size_motors: the drive of each joint over a duty cycle against its data sheet (issue 21).
 
     size_motors RUN.mcap [more runs ...] --motors motors.yaml [--json F] [--csv F]
-                [--plots DIR] [--namespace NS]
+                [--plots DIR] [--cycle S] [--namespace NS]
 
-The cycle runs from the first run's start (t = 0) to the last run's end, over every recorded
+The cycle runs from the first run's start (t = 0) to the last run's end (or for --cycle S s, the
+last pose held after the last run: the dwell before the cycle starts again), over every recorded
 sample of the robot's joint states in between: the motions and what the stream publishes
 between them (the held pose, q' = 0, and the holding torque Q = G(q) there). A gap in the files
 (between two files, or a hole in one) is held: the pose and the holding torque of the sample
@@ -345,23 +346,40 @@ def _covered(t0, t1, stamps, period_ns):
                        ' s (first run start to last run end): a run is incomplete')
 
 
-def build_cycle(files):
-    """Return the `Cycle` of the `RunSamples` of the files (gaps held), or raise BadInput."""
+def build_cycle(files, cycle_s=None):
+    """
+    Return the `Cycle` of the `RunSamples` of the files (gaps held), or raise BadInput.
+
+    cycle_s: the cycle's length, s from the first run's start (None: to the last run's end);
+    the time after the last run's end is held at its last pose (the dwell before the cycle
+    starts again).
+    """
     files = tuple(sorted(files, key=lambda f: min(r[0] for r in f.runs)))
     _same_robot(files)
     t0, t1, stamps, origin, q, dq, ddq, Q, rec, overlap = _window(files)
     period = 1.0 / min(f.rate_hz for f in files)
     _covered(t0, t1, stamps, period * 1e9)
     t = (stamps - t0) * 1e-9
+    samples = len(t)
+    if cycle_s is not None:
+        if cycle_s < t[-1] - 1e-9:
+            raise BadInput(f"--cycle {cycle_s:g}: shorter than the runs (from the first run's "
+                           f"start to the last run's end: {t[-1]:.6g} s)")
+        if cycle_s > t[-1] + MAX_STEP_PERIODS * period:
+            t, origin = np.append(t, cycle_s), np.append(origin, origin[-1])
+            q, dq, ddq, Q = (np.vstack([v, v[-1:]]) for v in (q, dq, ddq, Q))
     rows_t, rows, held, gaps = hold_gaps(t, np.hstack([q, dq, ddq, Q]),
                                          MAX_STEP_PERIODS * period, period)
+    held[-1] |= len(t) > samples            # the end of --cycle: a copy too
     records, notes = [], []
     for gap in gaps:
         record, said = _gap_record(files, origin, t, q, dq, Q, gap, files[0].joint_names)
+        if gap[0] + 1 == samples:
+            record['where'] = "after the last run's end, to the end of --cycle"
         records.append(record)
         notes += said
     return Cycle(files, t0, rows_t, *np.split(rows, 4, axis=1), held=held,
-                 ddq_recorded=int(np.count_nonzero(rec)), samples=len(t), overlap=overlap,
+                 ddq_recorded=int(np.count_nonzero(rec)), samples=samples, overlap=overlap,
                  gaps=tuple(records), notes=tuple(notes))
 
 
@@ -454,11 +472,12 @@ def _worst(s):
 
 def format_report(cycle, sized):
     """Return the printed report of a cycle and its `JointSizing`s (lines, the verdict last)."""
-    span = cycle.t[-1]
+    last_end = max(b for f in cycle.files for _, b in f.runs)
+    end = ("the last run's end" if cycle.t[-1] <= (last_end - cycle.t0_ns) / 1e9
+           else "the end of --cycle, the last pose held after the last run's end")
     lines = [f'size_motors: a cycle of {sum(len(f.runs) for f in cycle.files)} run(s) in '
-             f"{len(cycle.files)} file(s), {span:.4f} s from the first run's start (t = 0, "
-             f'ROS time {cycle.t0_ns // 10**9}.{cycle.t0_ns % 10**9:09d} s) to the last '
-             "run's end"]
+             f"{len(cycle.files)} file(s), {cycle.t[-1]:.4f} s from the first run's start (t = "
+             f'0, ROS time {cycle.t0_ns // 10**9}.{cycle.t0_ns % 10**9:09d} s) to {end}']
     for f in cycle.files:
         runs = ', '.join(f'{(a - cycle.t0_ns) / 1e9:.4f} .. {(b - cycle.t0_ns) / 1e9:.4f} s'
                          for a, b in f.runs)
@@ -620,6 +639,9 @@ def parse_arguments(argv=None):
     p.add_argument('--json', metavar='FILE', help='also write the report as JSON')
     p.add_argument('--csv', metavar='FILE', help='write the operating points of the cycle')
     p.add_argument('--plots', metavar='DIR', help='write PNG figures (matplotlib) into DIR')
+    p.add_argument('--cycle', type=float, metavar='S',
+                   help="the cycle's length, s from the first run's start (default: to the "
+                        "last run's end); after the last run the arm holds its last pose")
     p.add_argument('--namespace', metavar='NS',
                    help='the robot of namespace NS in files that hold several')
     return p.parse_args(argv)
@@ -629,7 +651,7 @@ def size(args):
     """Return (cycle, sized) of the command line's files and motors; BadInput if unusable."""
     drives = read_motors(args.motors)
     files = [read_run_file(path, args.namespace) for path in args.runs]
-    cycle = build_cycle(files)
+    cycle = build_cycle(files, args.cycle)
     return cycle, size_joints(cycle, match_joints(args.motors, drives,
                                                   cycle.files[0].joint_names))
 
