@@ -35,7 +35,7 @@ PAPER_MOTORS = REPO / 'config' / 'motors_paper_2dof.yaml'
 
 
 def stamp(t):
-    """Return the stamp (ns) of t s after T0 on the 10 Hz grid."""
+    """Return the header stamp in ns of t s after T0, on the 10 Hz grid."""
     return T0 + round(t * 10) * PERIOD
 
 
