@@ -36,7 +36,7 @@ PARAMETERS = (
               "'' = the installed config/paper_2dof.urdf"),
     ParamSpec('xacro_arguments',
               'NAME:=VALUE arguments of a .xacro robot_description_file (a list of strings; '
-              '[] for none)', dynamic_typing=True),
+              '[] for none)', array='string'),
     ParamSpec('joint_limits_file',
               "YAML file (path or package://) shaped like MoveIt's joint_limits.yaml whose "
               "limits override the URDF's; joint_limits.NAME.KEY parameters override it; '' = "
@@ -44,17 +44,18 @@ PARAMETERS = (
     ParamSpec('base_link', 'first link of the chain'),
     ParamSpec('tip_link', 'end-effector link of the chain'),
     ParamSpec('motor_inertias',
-              'rotor inertia per joint, kg m^2, added to A_ii (eq. (20), (22))'),
+              'rotor inertia per joint, kg m^2, added to A_ii (eq. (20), (22))', array='double'),
     ParamSpec('gravity',
               'gravity in the base frame, m/s^2 (3 values); [] = not given: [0, 0, 0] for the '
               'built-in paper arm (horizontal), [0, 0, -9.81] for any other robot',
-              dynamic_typing=True),
+              array='double'),
     ParamSpec('allow_massless_chain',
               'accept a chain on which no moving link carries mass (a study of the motor '
               'inertias alone); false: such a description is refused'),
     ParamSpec('rate_hz', 'stream and sample rate, Hz', low=1.0, high=10000.0),
     ParamSpec('initial_positions',
-              'configuration at start-up and after ~/reset, rad or m (one per joint)'),
+              'configuration at start-up and after ~/reset, rad or m (one per joint)',
+              array='double'),
     ParamSpec('start_tolerance',
               'allowed distance of a request start from the current pose, m (rad)',
               read_only=False, low=1e-9, high=1.0),
@@ -79,14 +80,14 @@ PARAMETERS = (
               'lock the stream process memory in RAM (mlockall) when realtime_priority > 0'),
     ParamSpec('cpu_affinity',
               'CPUs the stream tick thread may run on (a list of integers); [] = any',
-              dynamic_typing=True),
+              array='integer'),
     ParamSpec('effort_command_topic',
               'also publish the efforts Q of every tick as std_msgs/Float64MultiArray on this '
               'topic, in command_joints order: the ~/commands input of effort_controllers/'
               "JointGroupEffortController (ros2_control); '' = off"),
     ParamSpec('command_joints',
               'joint order of effort_command_topic (a list of chain joint names); [] = the '
-              'joints of the chain in order', dynamic_typing=True),
+              'joints of the chain in order', array='string'),
     ParamSpec('joint_trajectory_topic',
               'also publish each accepted plan once as trajectory_msgs/JointTrajectory on this '
               'topic, as joint_trajectory_controller takes it on ~/joint_trajectory (header.stamp '

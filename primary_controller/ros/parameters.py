@@ -13,7 +13,8 @@ import numpy as np
 import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+                              ParameterAlreadyDeclaredException, ParameterException)
+from rclpy.parameter import Parameter
 
 from ..paths import config_file
 
@@ -27,8 +28,9 @@ class ParamSpec:
     """
     One parameter.
 
-    What it means, its range (low, high) or choices, whether it is fixed at start-up (read_only)
-    and whether it takes values of any type (dynamic_typing).
+    What it means, its range (low, high) or choices, whether it is fixed at start-up (read_only),
+    whether it takes values of any type (dynamic_typing), and for a list the type of its items
+    (array: 'string', 'double' or 'integer'; typed even when empty).
     """
 
     name: str
@@ -38,6 +40,7 @@ class ParamSpec:
     high: float = None
     choices: tuple = ()
     dynamic_typing: bool = False
+    array: str = None
 
 
 def config_defaults(file_name, node_name):
@@ -50,6 +53,8 @@ def descriptor(spec, default):
     """Return the ParameterDescriptor of spec (the range typed after the default's type)."""
     out = ParameterDescriptor(name=spec.name, description=spec.description,
                               read_only=spec.read_only, dynamic_typing=spec.dynamic_typing)
+    if spec.array:
+        out.type = ARRAY_TYPES[spec.array][0].value
     if spec.choices:
         out.additional_constraints = 'one of: ' + ', '.join(spec.choices)
     if spec.low is not None and isinstance(default, int) and not isinstance(default, bool):
@@ -78,20 +83,17 @@ def _expected(spec, default, given, error):
 
 
 def declare(node, specs, defaults):
-    """
-    Declare every spec on node with its default; return {name: value}, or raise ConfigError.
-
-    An empty list default (which has no ROS type) declares a dynamically typed parameter whose
-    value None means [] (a params file's `[]` is unset too).
-    """
+    """Declare every spec on node with its default; return {name: value}, or raise ConfigError."""
     overrides = getattr(node, '_parameter_overrides', {})
     values = {}
     for spec in specs:
         default = defaults[spec.name]
-        value = None if default == [] else default
         try:
-            values[spec.name] = node.declare_parameter(spec.name, value,
-                                                       descriptor(spec, default)).value
+            if spec.array:
+                values[spec.name] = _declare_array(node, spec, default, overrides)
+            else:
+                values[spec.name] = node.declare_parameter(spec.name, default,
+                                                           descriptor(spec, default)).value
         except (ParameterException, InvalidParameterTypeException,
                 InvalidParameterValueException) as error:
             given = overrides[spec.name].value if spec.name in overrides else '?'
@@ -101,6 +103,41 @@ def declare(node, specs, defaults):
             raise ConfigError(f'parameter {spec.name}={values[spec.name]!r}: expected one of '
                               f'{", ".join(spec.choices)}')
     return values
+
+
+# ParamSpec.array: (the ROS type, what its items are, the Python types an item may have)
+ARRAY_TYPES = {
+    'string': (Parameter.Type.STRING_ARRAY, 'strings', (str,)),
+    'double': (Parameter.Type.DOUBLE_ARRAY, 'numbers', (int, float)),
+    'integer': (Parameter.Type.INTEGER_ARRAY, 'integers', (int,)),
+}
+
+
+def _declare_array(node, spec, default, overrides):
+    """
+    Declare a list parameter typed as spec.array, empty or not; return its value (a list).
+
+    rclpy types an empty list as a byte array, and declare_parameter(name, Parameter.Type.X)
+    leaves the parameter uninitialized, which makes `ros2 param get` and `ros2 param dump` fail;
+    so the typed Parameter is declared as Node.declare_parameters itself declares it. A params
+    file's or -p's `[]` reaches rclpy untyped (NOT_SET): it means []. Integers are accepted for
+    a list of numbers ([0, 1] for [0.0, 1.0]).
+    """
+    ros_type, items, item_types = ARRAY_TYPES[spec.array]
+    value = list(default)
+    if spec.name in overrides:
+        given = overrides[spec.name]
+        value = [] if given.type_ == Parameter.Type.NOT_SET else given.value
+        if not isinstance(value, (list, tuple)) or isinstance(value, str) or not all(
+                isinstance(v, item_types) and not isinstance(v, bool) for v in value):
+            raise ConfigError(f'parameter {spec.name}={given.value!r}: expected a list of '
+                              f'{items} ([] for none)')
+    value = [float(v) for v in value] if spec.array == 'double' else list(value)
+    if spec.name in node._parameters:
+        raise ParameterAlreadyDeclaredException([spec.name])
+    node._declare_parameter_common([Parameter(spec.name, ros_type, value)],
+                                   {spec.name: descriptor(spec, default)})
+    return value
 
 
 def declare_prefixed(node, prefix, description):

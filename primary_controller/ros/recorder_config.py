@@ -29,12 +29,12 @@ PARAMETERS = (
     ParamSpec('topics',
               'topics to record; relative names resolve against the node namespace (against '
               'each of namespaces when given); * matches within one name level, ** across '
-              'levels'),
+              'levels', array='string'),
     ParamSpec('namespaces',
               'the robots to record, by namespace (relative ones resolve against the node '
               'namespace); [] = the node namespace. Relative topics, plan_topic and the stamp '
               'topic resolve in each; per_run: runs and files per namespace, in output_dir/NS',
-              dynamic_typing=True),
+              array='string'),
     ParamSpec('split',
               'per_run: one bag per accepted trajectory (plan_topic message) from acceptance '
               'to t_end + run_tail_s; continuous: one bag for the whole session',
