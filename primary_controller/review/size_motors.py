@@ -613,7 +613,7 @@ def _over_time(ax, cycle, s):
     ax.plot(cycle.t, s.torque, color='C0', lw=1.0, label='motor torque tau')
     if cycle.held.any():
         ax.plot(cycle.t[cycle.held], s.torque[cycle.held], 'o', ms=3, mfc='none', color='0.4',
-                label='gap held (its ends)')
+                label='held copies (a gap held at the sample before it)')
     for sign in (1, -1):
         ax.axhline(sign * d.rated_torque, color='C2', ls='--', lw=1.0,
                    label='rated torque' if sign > 0 else None)
