@@ -1,5 +1,5 @@
 """
-Offline comparison of a recorded run with an independent reference (pure numpy).
+Offline comparison of a recorded run with an independent reference (numpy; Pinocchio's route).
 
 The reference for the same plan, never from the recorded joint values (the recorded q at
 t_start only picks the inverse-geometry branch, as the paper's "a solution of the inverse
@@ -13,8 +13,9 @@ geometric model"), by one of `ROUTES`:
 - 'matrix': the matrix route for the paper's robot too;
 - 'pinocchio': Pinocchio's rnea of the recorded URDF on the same motion (`pinocchio_reference`).
 
-The motion of the line (q, q', q'' from the plan) is `core.planner.line_motion`, the
-controller's own inverse geometry and joint rates.
+The motion of the line (q, q', q'' from the plan) is `core.planner.line_motion` in every
+route but the paper's closed forms: the controller's own inverse geometry and joint rates
+(their fast kinematics kernels included), so the routes check the dynamics, not those.
 """
 from dataclasses import dataclass
 
@@ -77,7 +78,7 @@ class StreamSkip:
 class Reference:
     """The independent reference on the plan's grid: t (K,) s, q, dq, ddq, Q (K, n)."""
 
-    kind: str
+    kind: str                # what it is, in words (compare_run's "reference: ...")
     t: np.ndarray
     x: np.ndarray
     q: np.ndarray
@@ -147,7 +148,7 @@ def _line_motion(run, start, goal, t_f):
 
 
 def _pinocchio_forces(model, q, dq, ddq):
-    """Return (Q (N, n) of Pinocchio's rnea of the recorded robot, its route, its words)."""
+    """Return (Q (N, n) by Pinocchio's rnea of the recorded robot, its route, its words)."""
     chain = recorded_chain(model)
     route = f'pinocchio rnea {chain.version}'
     return chain.rnea(q, dq, ddq), route, (
@@ -166,21 +167,21 @@ def reference(run, route='independent'):
         raise ValueError('the recorded plan has fewer than 2 samples')
     if is_paper_robot(run.model) and route != 'matrix':
         t, x, q, dq, ddq, Q = _paper_motion(run, start, goal, t_f)
-        kind, words = PAPER_ROUTE, 'closed form eq. (20)-(24), closed-form 2R inverse geometry'
+        name, words = PAPER_ROUTE, 'closed form eq. (20)-(24), closed-form 2R inverse geometry'
         motion = 'the closed-form 2R inverse geometry'
     else:
         t, x, q, dq, ddq = _line_motion(run, start, goal, t_f)
-        kind, motion = MATRIX_ROUTE, 'eq. (14)-(15) from the recorded plan'
+        motion = 'eq. (14)-(15) from the recorded plan'
+        name, words = MATRIX_ROUTE, f'{MATRIX_ROUTE} on {motion}'
         Q = None if route == 'pinocchio' else matrix_forces(run.model, q, dq, ddq)
-        words = f'{MATRIX_ROUTE} on {motion}'
     if route == 'pinocchio':
-        Q, kind, words = _pinocchio_forces(run.model, q, dq, ddq)
+        Q, name, words = _pinocchio_forces(run.model, q, dq, ddq)
         words = f'{words} on {motion}'
     if len(t) != K:
         raise ValueError(f'the recorded plan has {K} samples, the reference {len(t)}: rate '
                          f'{run.rate_hz:g} Hz and duration {t_f:.9g} s disagree')
     deviation = float(np.max(np.linalg.norm(run.plan_x - x, axis=1)))
-    return Reference(words, t, x, q, dq, ddq, Q, deviation, kind)
+    return Reference(words, t, x, q, dq, ddq, Q, deviation, name)
 
 
 def first_of_each(sorted_keys):
