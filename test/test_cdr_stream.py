@@ -119,6 +119,41 @@ def test_every_stream_row_is_what_an_rclpy_publisher_sends():
         assert mine == wire, (k, type(messages[k]).__name__, len(mine), len(wire))
 
 
+def test_a_plans_g_rows_and_the_fixed_last_commands_decode_to_their_efforts():
+    """
+    With the effort topic, plan_rows carries the G rows after the topics' rows.
+
+    Each decodes to G(q) of its sample in command_joints order (here reversed), in the effort
+    layout; stop_row: zeros, NaN, None for 'hold' and 'none' and without the effort topic.
+    """
+    import math
+    from std_msgs.msg import Float64MultiArray
+    from chains import paper_model
+    from primary_controller.core.planner import plan_line, tip_pose
+    from primary_controller.ros.stream_rows import StreamRows
+    model = paper_model().with_extras(gravity=np.array([0.0, -9.81, 0.0]))
+    q0 = np.array([0.0, math.pi / 2])
+    start = tip_pose(model, q0)[0]
+    plan = plan_line(model, q0, start, start + [0.0, 0.1, 0.0], 0.5)
+    rows = StreamRows(model, 1e6, [1, 0])
+    out = rows.plan_rows(plan, rows.offsets_ns(len(plan.t)), shared=False)
+    assert len(out) == 4 and out[3].shape == out[2].shape
+    assert rows.bytes_per_sample() == sum(r.shape[1] for r in out)
+    for k in (0, 100, len(plan.t) - 1):
+        g = deserialize_message(out[3][k].tobytes(), Float64MultiArray).data
+        assert list(g) == plan.terms.gravity[k, [1, 0]].tolist() and any(g)
+    zero = deserialize_message(rows.stop_row('zero'), Float64MultiArray)
+    nan = deserialize_message(rows.stop_row('nan'), Float64MultiArray)
+    assert list(zero.data) == [0.0, 0.0] and all(math.isnan(v) for v in nan.data)
+    assert len(nan.data) == 2 and not nan.layout.dim
+    assert rows.stop_row('hold') is None and rows.stop_row('none') is None
+    assert StreamRows(model, 1e6).stop_row('zero') is None       # no effort topic
+    assert len(StreamRows(model, 1e6).plan_rows(plan, rows.offsets_ns(len(plan.t)),
+                                                shared=False)) == 2
+    with pytest.raises(ValueError, match="stop_command 'brake': one of hold, zero, nan, none"):
+        rows.stop_row('brake')
+
+
 def _plain(value):
     """Return a message of any reader (rclpy, rosbags, mcap_ros2) as nested lists and dicts."""
     import dataclasses

@@ -1,18 +1,28 @@
 """
 The stream process: its name in the graph, death on either side, SIGINT, refused real time.
 
-Each test runs the installed `controller_node` as a subprocess in a namespace of its own and
-watches it over DDS (the stream process is its child).
+Most tests run the installed `controller_node` as a subprocess in a namespace of its own and
+watch it over DDS (the stream process is its child). The queued motions and the last effort
+command are driven through a `StreamLink` of the test's own (or of a controller-like parent
+process, this file run as a script), as the controller drives it.
 """
+import json
+import math
 import os
 import signal
 import subprocess
+import sys
+import threading
 import time
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from ros_harness import (BIN, controller_status, gone, Harness, Listener, stamp_ns,
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_harness import (BIN, controller_status, gone, Harness, Listener, RawTopics, stamp_ns,
                          start_process, stream_pid, wait_for)
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 
 # What the watchdog says of a loaded machine (a stall: no tick for 50 ms, a skip), not of the
@@ -155,3 +165,205 @@ def test_real_time_when_permitted():
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=20)
+
+
+# ------------------------------------------------------------ a StreamLink of the test's own
+PERIOD_NS = 1_000_000
+Q0 = [0.0, math.pi / 2]
+LINK_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def gravity_model():
+    """Return the paper arm with gravity along -y (its plane): G(q) is not 0, nor Q mid-motion."""
+    from chains import paper_model
+    return paper_model().with_extras(gravity=np.array([0.0, -9.81, 0.0]))
+
+
+def line(model, q_from, goal, duration):
+    """Return the plan of a line from where q_from puts the tip to goal (x, y), at 1 kHz."""
+    from primary_controller.core.planner import PlannerSettings, plan_line, tip_pose
+    start = tip_pose(model, q_from)[0]
+    return plan_line(model, np.array(q_from, dtype=float), start,
+                     np.array([goal[0], goal[1], start[2]]), duration, PlannerSettings())
+
+
+def start_link(ns, stop_command='hold', on_event=None):
+    """Start a stream process as the controller does; return (link, its StreamRows)."""
+    from primary_controller.ros.stream_link import StreamLink
+    from primary_controller.ros.stream_rows import StreamRows
+    rows = StreamRows(gravity_model(), PERIOD_NS, [0, 1])
+    config = {
+        'node_name': 'link_stream', 'namespace': f'/{ns}',
+        'topics': [(f'/{ns}/joint_states', 'sensor_msgs/msg/JointState', 1000),
+                   (f'/{ns}/dynamics', 'trajectory_msgs/msg/JointTrajectory', 1000),
+                   (f'/{ns}/effort', 'std_msgs/msg/Float64MultiArray', 1000)],
+        'period_ns': PERIOD_NS, 'row_sizes': rows.row_sizes(),
+        'stamp_offsets': rows.stamp_offsets(), 'hold': rows.hold_rows(Q0), 'q': Q0,
+        'max_late_periods': 100, 'spin_margin_ns': 200_000,
+        'realtime': {'priority': 0, 'lock_memory': False, 'cpu_affinity': []},
+        'log_level': 'info', 'max_queued_motions': 16, 'stop_command': stop_command,
+        'stop_row': rows.stop_row(stop_command)}
+    return StreamLink(config, lambda reason: None, on_event), rows
+
+
+def offer(link, rows, plan, requested_start):
+    """Hand a plan over as the controller does; return (t_start, command id)."""
+    rel = rows.offsets_ns(len(plan.t))
+    return link.offer(rows.plan_rows(plan, rel), requested_start, 0, rows.hold_rows(plan.q[-1]),
+                      plan.q[-1])
+
+
+def plan_maps(pid):
+    """Return how many mappings of plan rows (memfd) the stream process pid holds."""
+    with open(f'/proc/{pid}/maps') as f:
+        return sum('memfd:primary_controller_plan' in line for line in f)
+
+
+@pytest.fixture
+def stream_topics(request):
+    """Return a function ns -> RawTopics of ns's joint_states and effort (a context of its own)."""
+    harness = Harness()
+    made = []
+
+    def listen(ns):
+        import rclpy
+        node = rclpy.create_node(f'link_listener_{len(made)}', context=harness.context)
+        made.append(node)
+        harness.add(node, events=True)
+        return RawTopics(node, (('joint', JointState, f'/{ns}/joint_states'),
+                                ('effort', Float64MultiArray, f'/{ns}/effort')), LINK_QOS)
+    yield listen
+    harness.close()
+
+
+def settled(topics, key):
+    """Wait until no message of key came for 0.3 s (the stream is over); return the count."""
+    count = -1
+    while count != topics.count(key):
+        count = topics.count(key)
+        time.sleep(0.3)
+    return count
+
+
+def test_two_queued_plans_run_back_to_back_through_the_stream_process(stream_topics):
+    """
+    A, and B queued at A's end stamp, handed to a real stream process at once.
+
+    The joint states run on one grid from A's start to B's end, each stamp once: A's samples
+    but its last, then B's (its first at A's end stamp). The status says B's end and two
+    motions; the plans' shared memory is unmapped as each ends; the hold reported is B's, not
+    A's (never held).
+    """
+    events = []
+    model = gravity_model()
+    a = line(model, Q0, (0.5, 0.4), 0.5)
+    b = line(model, a.q[-1], (0.5, 0.5), 1.5)
+    topics = stream_topics('queued')
+    link, rows = start_link('queued', on_event=events.append)
+    try:
+        wait_for(lambda: topics.count('joint') > 20, 20.0, 'no joint_states')
+        t_a, id_a = offer(link, rows, a, time.time_ns() + 500_000_000)
+        end_a = t_a + (len(a.t) - 1) * PERIOD_NS
+        t_b, id_b = offer(link, rows, b, end_a)
+        end_b = t_b + (len(b.t) - 1) * PERIOD_NS
+        assert t_b == end_a
+        assert (link.status.active_end_ns(), link.status.queued_motions()) == (end_b, 2)
+        wait_for(lambda: plan_maps(link.pid) == 8, 5.0, 'not 2 x 4 plan mappings')
+        wait_for(lambda: plan_maps(link.pid) == 4, 10.0, "A's rows were not unmapped")
+        wait_for(lambda: plan_maps(link.pid) == 0, 10.0, "B's rows were not unmapped")
+        wait_for(lambda: link.status.active_end_ns() == 0, 5.0, 'still busy')
+        assert link.status.queued_motions() == 0
+    finally:
+        link.stop()
+    run = [m for m in topics.messages('joint') if t_a <= stamp_ns(m.header.stamp) <= end_b]
+    stamps = np.array([stamp_ns(m.header.stamp) for m in run])
+    np.testing.assert_array_equal(stamps, t_a + PERIOD_NS * np.arange(len(a.t) + len(b.t) - 1))
+    expected = np.concatenate([a.q[:-1], b.q])
+    np.testing.assert_array_equal(np.array([m.position for m in run]), expected)
+    held = [(e['generation'], e['stamp_ns']) for e in events if e['event'] == 'held']
+    assert (id_b, end_b + PERIOD_NS) in held and id_a not in [g for g, _ in held], held
+
+
+def _parent(ns, stop_command):
+    """
+    Run the controller-like parent (this file as a script): a link, a plan on demand, a wait.
+
+    Prints the stream's pid, then, for a line on stdin (the listener hears the stream), offers
+    the plan and prints its t_start; SIGINT stops the link (as the controller's Ctrl-C does: the
+    'stop' command); a SIGKILL leaves the stream process to notice.
+    """
+    stopping = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stopping.set())
+    link, rows = start_link(ns, stop_command)
+    print(json.dumps({'pid': link.pid}), flush=True)
+    sys.stdin.readline()
+    t_start, _ = offer(link, rows, parent_plan(), time.time_ns() + 200_000_000)
+    print(json.dumps({'t_start': t_start}), flush=True)
+    stopping.wait()
+    link.stop()
+
+
+def parent_plan():
+    """Return the parent's plan: 3 s from Q0's tip to (0.5, 0.5), in gravity."""
+    return line(gravity_model(), Q0, (0.5, 0.5), 3.0)
+
+
+@pytest.mark.parametrize('stop_command, signum', [
+    ('hold', signal.SIGINT), ('hold', signal.SIGKILL), ('zero', signal.SIGINT),
+    ('nan', signal.SIGKILL), ('none', signal.SIGINT)])
+def test_the_stream_ends_with_one_last_effort_command(stream_topics, stop_command, signum):
+    """
+    Mid-motion, the controller-like parent is interrupted (it sends stop) or killed.
+
+    The effort topic gets exactly one message more than the last published sample's command
+    (Q of that sample): 'hold' its G row as sent with the plan (bytes equal; G differs from Q
+    mid-motion), 'zero' zeros, 'nan' NaN, 'none' none. No joint_states sample after it.
+    """
+    from primary_controller.ros.stream_rows import StreamRows
+    ns = f'last_{stop_command}_{signum}'
+    topics = stream_topics(ns)
+    parent = subprocess.Popen([sys.executable, __file__, ns, stop_command], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        pid = json.loads(parent.stdout.readline())['pid']
+        wait_for(lambda: topics.count('joint') > 20, 20.0, 'no joint_states')
+        parent.stdin.write('offer\n')
+        parent.stdin.flush()
+        t_start = json.loads(parent.stdout.readline())['t_start']
+        wait_for(lambda: (last := topics.last('joint')) is not None
+                 and stamp_ns(last.header.stamp) > t_start + 500_000_000, 20.0, 'no motion')
+        parent.send_signal(signum)
+        parent.wait(timeout=20)
+        wait_for(lambda: gone(pid), 10.0, 'the stream process outlived its parent')
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+    settled(topics, 'effort')
+    last_state = topics.last('joint')
+    k = (stamp_ns(last_state.header.stamp) - t_start) // PERIOD_NS
+    plan = parent_plan()
+    assert 0 < k < len(plan.t) - 1                                  # mid-motion
+    np.testing.assert_array_equal(last_state.position, plan.q[k])
+    efforts = topics.messages('effort', topics.count('effort') - 2)
+    rows = StreamRows(gravity_model(), PERIOD_NS, [0, 1])
+    g_rows = rows.plan_rows(plan, rows.offsets_ns(len(plan.t)), shared=False)[3]
+    if stop_command == 'none':
+        np.testing.assert_array_equal(efforts[-1].data, plan.terms.Q[k])
+        return
+    np.testing.assert_array_equal(efforts[0].data, plan.terms.Q[k])   # the last sample's
+    with topics.lock:
+        last_bytes = bytes(topics.raw['effort'][-1])
+    last = np.array(efforts[-1].data)
+    if stop_command == 'hold':
+        assert last_bytes == g_rows[k].tobytes()
+        np.testing.assert_array_equal(last, plan.terms.gravity[k])
+        assert not np.allclose(last, plan.terms.Q[k], atol=1e-3)
+    elif stop_command == 'zero':
+        np.testing.assert_array_equal(last, [0.0, 0.0])
+    else:
+        assert np.all(np.isnan(last))
+
+
+if __name__ == '__main__':
+    _parent(*sys.argv[1:])

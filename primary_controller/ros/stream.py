@@ -8,6 +8,22 @@ over from the next one; no stamp is published twice). It runs in the stream proc
 (`stream_process`), where commands (a plan, a reset, a withdrawal) are handled between two
 ticks, on the tick thread itself: nothing is shared, so nothing is locked.
 
+Motions queue up (FIFO), at most `max_queued_motions` accepted and not finished, the running one
+included. A plan is queued when its start stamp is at or after the end stamp (its last sample)
+of the last accepted one; a "start now" (requested start 0) or an earlier start is refused as
+busy while anything is queued or running. At the seam, no stamp twice and none missing:
+
+- a start exactly at the previous end stamp: the new plan's first sample replaces the previous
+  plan's last one (the same state: a quintic ends at rest, q' = q'' = 0, Q = G(q), and the new
+  plan starts from that configuration; only the dynamics' time_from_start says which);
+- a later start: the previous plan's last sample goes out, then its goal is held on the grid
+  (end + k period) up to the new start; a start on a tick of that grid replaces the hold sample
+  of that stamp, a start between two ticks goes out at its own stamp.
+
+A hold is reported (`on_hold`) when its first sample is out: one that the next queued plan
+replaces before that (a start at the end stamp, or within a period of it) was never held and
+is not reported; the last plan's hold always is.
+
 Late samples are not replayed: after a stall (the process frozen, or starved by the machine),
 when the next sample's deadline passed more than `max_late_periods` periods ago, every sample
 already due is skipped and the stream goes on with the next one at its own deadline, on the same
@@ -19,7 +35,12 @@ A sample's stamp is written into its serialized bytes when it is published (the 
 stamp), so a plan is handed over unstamped and "start now" is decided here, at the first tick
 of the grid after the requested lead. The counters and histograms the controller reports on
 /diagnostics are written into a `StreamStatus` (shared memory in the stream process).
+
+When the stream ends, `last_command` gives the one row to publish on the effort command topic
+(`stop_command`: 'hold' the holding torque G(q) of the last published sample, from the rows a
+plan carries for it; 'zero', 'nan' a fixed row; 'none' nothing).
 """
+from collections import deque
 from dataclasses import dataclass
 import struct
 import time
@@ -30,6 +51,8 @@ from ..core.errors import PlanRejected
 from ..stamps import format_ns, split_ns
 
 STAMP = struct.Struct('<iI')   # builtin_interfaces/Time in CDR: int32 sec, uint32 nanosec
+DEFAULT_MAX_QUEUED_MOTIONS = 16   # the controller's max_queued_motions default
+STOP_COMMANDS = ('hold', 'zero', 'nan', 'none')   # the last effort command, when the stream ends
 
 
 @dataclass(eq=False)
@@ -40,7 +63,10 @@ class Stream:
     buffers: per topic, a writable buffer of count rows of row_sizes[t] bytes (an mmap, so
     that a slice is the bytes a publisher takes); hold: the hold stream that follows a plan,
     None for a hold stream (one sample, repeated with a new stamp at every tick); q and
-    generation: what a hold stream holds and which command made it (reported by `on_hold`).
+    generation: what a hold stream holds and which command made it (reported by `on_hold`);
+    stop_rows: count rows in the layout of the scheduler's stop topic (the effort commands), the
+    holding torque G(q) of each sample: what `last_command` publishes when the stream ends
+    after that sample (a hold's own effort row, G(q) of what it holds; None: no stop topic).
     """
 
     buffers: list
@@ -50,6 +76,7 @@ class Stream:
     hold: 'Stream' = None
     q: tuple = ()          # a hold stream's configuration (rad or m), as the controller sent it
     generation: int = 0    # the command that made it (its id): the controller's bookkeeping
+    stop_rows: object = None
 
     @property
     def is_hold(self):
@@ -62,16 +89,17 @@ class StreamStatus:
     Counters and histograms of the stream, in a buffer the controller reads (int64 slots).
 
     Slots: ticks, late ticks (woke more than a period late), the largest wake and publish
-    lateness (ns), the end stamp of the active or queued plan (0 when idle), the monotonic time
-    of the last tick (CLOCK_MONOTONIC ns, the controller's watchdog reads it), the samples
-    skipped after stalls and the skips, then two histograms of 1 us bins (the last bin holds
-    everything above): publish lateness (deadline -> the last publish call of the tick
-    returned) and tick cost (woke -> published). Each slot is one aligned 8-byte word, written
-    by the stream process only.
+    lateness (ns), the end stamp of the last accepted plan not finished (queued or running; 0
+    when idle), the monotonic time of the last tick (CLOCK_MONOTONIC ns, the controller's
+    watchdog reads it), the samples skipped after stalls and the skips, the motions accepted
+    and not finished (the running one included), then two histograms of 1 us bins (the last
+    bin holds everything above): publish lateness (deadline -> the last publish call of the
+    tick returned) and tick cost (woke -> published). Each slot is one aligned 8-byte word,
+    written by the stream process only.
     """
 
     (TICKS, LATE_TICKS, MAX_WAKE_NS, MAX_PUBLISH_NS, ACTIVE_END_NS, LAST_TICK_NS, SKIPPED,
-     SKIPS) = range(8)
+     SKIPS, QUEUED) = range(9)
     HEADER = 16
     BINS = 10_000
 
@@ -111,13 +139,18 @@ class StreamStatus:
         """Return the CLOCK_MONOTONIC time (ns) of the last tick, 0 before the first."""
         return self.slots[self.LAST_TICK_NS]
 
-    def set_active_end(self, end_ns):
-        """Publish the end stamp of the active or queued plan (0: idle)."""
+    def set_queue(self, end_ns, motions):
+        """Publish the end stamp of the last accepted plan (0: idle) and the motions not done."""
         self.slots[self.ACTIVE_END_NS] = end_ns
+        self.slots[self.QUEUED] = motions
 
     def active_end_ns(self):
-        """Return the end stamp of the active or queued plan, 0 when idle."""
+        """Return the end stamp of the last accepted plan (queued or running), 0 when idle."""
         return self.slots[self.ACTIVE_END_NS]
+
+    def queued_motions(self):
+        """Return how many accepted motions are not finished, the running one included."""
+        return self.slots[self.QUEUED]
 
     def snapshot(self):
         """
@@ -132,7 +165,8 @@ class StreamStatus:
                                count=self.HEADER + 2 * self.BINS).copy()
         out = {'ticks': int(values[self.TICKS]), 'late_ticks': int(values[self.LATE_TICKS]),
                'max_lateness_us': float(values[self.MAX_WAKE_NS] * 1e-3),
-               'skipped_samples': int(values[self.SKIPPED]), 'skips': int(values[self.SKIPS])}
+               'skipped_samples': int(values[self.SKIPPED]), 'skips': int(values[self.SKIPS]),
+               'queued_motions': int(values[self.QUEUED])}
         for name, start, peak in (('publish_lateness', self._publish_at, self.MAX_PUBLISH_NS),
                                   ('tick_cost', self._cost_at, None)):
             hist = values[start:start + self.BINS]
@@ -164,15 +198,27 @@ class StreamScheduler:
     status: a `StreamStatus`; max_late_periods: when the next sample is due more than this many
     periods ago, every sample due is skipped (None: never); on_hold(stream, stamp_ns) when a
     hold stream's first sample is out (its q and generation: what the stream holds from then
-    on); on_skip(samples, late_ns, first_ns, last_ns) after late samples were skipped.
+    on); on_skip(samples, late_ns, first_ns, last_ns) after late samples were skipped;
+    max_queued_motions: accepted motions not finished (the running one included) beyond which a
+    plan is refused; stop_topic: the topic of `last_command` (the effort commands; None: none);
+    stop_command: one of STOP_COMMANDS; stop_row: the row of 'zero' or 'nan'.
     """
 
     def __init__(self, period_ns, hold, stamp_offsets, publishers, clock_ns=time.time_ns,
                  released=None, status=None, max_late_periods=None,
-                 monotonic_ns=time.monotonic_ns, on_hold=None, on_skip=None):
+                 monotonic_ns=time.monotonic_ns, on_hold=None, on_skip=None,
+                 max_queued_motions=DEFAULT_MAX_QUEUED_MOTIONS, stop_topic=None,
+                 stop_command='hold', stop_row=None):
+        if max_queued_motions < 1:
+            raise ValueError(f'max_queued_motions {max_queued_motions}: at least 1')
+        if stop_command not in STOP_COMMANDS:
+            raise ValueError(f'stop_command {stop_command!r}: one of {", ".join(STOP_COMMANDS)}')
+        if stop_command in ('zero', 'nan') and stop_topic is not None and stop_row is None:
+            raise ValueError(f'stop_command {stop_command!r} needs its row')
         self.period_ns = float(period_ns)
         self.stream, self.k = hold, 0
-        self.pending = None          # an accepted plan that has not started yet
+        self.queue = deque()         # accepted plans that have not started yet, in start order
+        self.max_queued_motions = int(max_queued_motions)
         self.stamp_offsets = [tuple(offsets) for offsets in stamp_offsets]
         self.publishers = list(publishers)
         self.clock_ns = clock_ns
@@ -183,8 +229,15 @@ class StreamScheduler:
                               else int(round(max_late_periods * self.period_ns)))
         self.on_hold = on_hold or (lambda stream, stamp_ns: None)
         self.on_skip = on_skip or (lambda samples, late_ns, first_ns, last_ns: None)
+        self.stop_topic = stop_topic
+        self.stop_command = stop_command
+        self.stop_row = stop_row
         self._reported_hold = None   # the hold stream last reported by on_hold
         self._reset_undo = None      # (hold, stream, k) of a reset whose first tick is not out
+        self._last_stream = None     # the stream and sample last published (None: not yet,
+        self._last_k = 0             # or its plan was released: then _last_row)
+        self._last_row = None        # the stop row of that sample, kept when its plan went
+        self.last_published_ns = 0   # the stamp of the last sample out (0: none yet)
         self.running = True
 
     def tick_ns(self, stream, k):
@@ -198,27 +251,48 @@ class StreamScheduler:
     def next_deadline(self):
         """Return the deadline of the next sample to publish."""
         deadline = self.tick_ns(self.stream, self.k)
-        if self.pending is not None and self.pending.anchor_ns < deadline:
-            return self.pending.anchor_ns
+        queue = self.queue
+        if queue and queue[0].anchor_ns < deadline:
+            return queue[0].anchor_ns
         return deadline
+
+    def last_accepted(self):
+        """Return the last accepted plan not finished (queued, else running), None when idle."""
+        if self.queue:
+            return self.queue[-1]
+        return None if self.stream.is_hold else self.stream
+
+    def motions(self):
+        """Return how many accepted plans are not finished, the running one included."""
+        return len(self.queue) + (0 if self.stream.is_hold else 1)
 
     # ------------------------------------------------------------- commands, between ticks
     def busy_reason(self):
-        """Return why a new plan or a reset cannot be taken now ('' when idle)."""
-        active = self.pending if self.pending is not None else (
-            None if self.stream.is_hold else self.stream)
-        return '' if active is None else busy_message(self.end_ns(active))
+        """Return why a reset cannot be taken now ('' when idle): a plan queued or running."""
+        last = self.last_accepted()
+        return '' if last is None else busy_message(self.end_ns(last))
 
     def offer(self, plan, requested_start, lead_ns):
         """
         Queue a plan stream and return its start t_start (ns), or raise PlanRejected.
 
         requested_start: 0 for "start now", i.e. the first tick of the hold grid at least
-        lead_ns from now, else the start stamp, which must lie ahead.
+        lead_ns from now, when nothing is queued or running; else the start stamp, which must
+        lie ahead, and at or after the end stamp of the last accepted plan (the seam rule: see
+        the module's docstring), with fewer than max_queued_motions accepted and not finished.
         """
-        busy = self.busy_reason()
-        if busy:
-            raise PlanRejected(busy)
+        last = self.last_accepted()
+        if last is not None:
+            end_ns = self.end_ns(last)
+            if requested_start == 0 or requested_start < end_ns:
+                raise PlanRejected(f'{busy_message(end_ns)}; a motion that starts at or after '
+                                   'it is queued')
+            motions = self.motions()
+            if motions >= self.max_queued_motions:
+                raise PlanRejected(
+                    f'too many motions: {motions} queued or running, the most '
+                    f'max_queued_motions ({self.max_queued_motions}) allows; the last ends at '
+                    f'{format_ns(end_ns)} s (ROS time)')
         now = self.clock_ns()
         if requested_start == 0:
             held = self.stream
@@ -232,18 +306,23 @@ class StreamScheduler:
         else:
             t_start = int(requested_start)
         plan.anchor_ns = t_start
-        end_ns = self.end_ns(plan)
-        plan.hold.anchor_ns = end_ns + int(round(self.period_ns))
-        self.pending = plan
-        self.status.set_active_end(end_ns)
+        plan.hold.anchor_ns = self.end_ns(plan) + int(round(self.period_ns))
+        self.queue.append(plan)
+        self._set_status()
         return t_start
 
     def withdraw(self, plan):
-        """Drop a queued plan before its first sample; return False if it started (or is gone)."""
-        if self.pending is not plan:
+        """
+        Drop the last queued plan before its first sample; return False if it is not that.
+
+        Only the last: a plan queued behind another starts from where that one ends (and the
+        controller withdraws the command it just sent, which is the last). False when the plan
+        started (or is gone), or when another was queued after it.
+        """
+        if not self.queue or self.queue[-1] is not plan:
             return False
-        self.pending = None
-        self.status.set_active_end(0)
+        self.queue.pop()
+        self._set_status()
         self.released(plan)
         return True
 
@@ -267,6 +346,23 @@ class StreamScheduler:
     def stop(self):
         """Make run() return before its next tick."""
         self.running = False
+
+    def last_command(self):
+        """
+        Return the row to publish on the stop topic once the stream ends, or None for nothing.
+
+        'hold': the stop row (G(q)) of the last published sample, mid-motion included; 'zero',
+        'nan': stop_row; 'none', no stop topic, or nothing published yet: None.
+        """
+        if self.stop_topic is None or self.stop_command == 'none':
+            return None
+        if self._last_stream is None and self._last_row is None:
+            return None          # nothing was published: no command to end
+        if self.stop_command != 'hold':
+            return self.stop_row
+        if self._last_stream is None:
+            return self._last_row
+        return self._stop_row_of(self._last_stream, self._last_k)
 
     # ------------------------------------------------------------- ticks
     def run(self, wait_until):
@@ -296,11 +392,11 @@ class StreamScheduler:
             self.status.record_skip(samples)
             self.on_skip(samples, wake_late, first_ns, last_ns)
             return True
-        pending = self.pending
-        if pending is not None and pending.anchor_ns <= deadline:
-            # The plan's first sample is due at or before this tick: it replaces the hold
-            # sample (a start between two ticks goes out at its own stamp).
-            self.stream, self.k, self.pending = pending, 0, None
+        queue = self.queue
+        if queue and queue[0].anchor_ns <= deadline:
+            # The next plan's first sample is due at or before this tick: it replaces the hold
+            # sample, or the last sample of the plan before it (the seam).
+            self._start_next()
         stream, k = self.stream, self.k
         sec, nanosec = split_ns(deadline)
         for buffer, size, offsets, publish in zip(stream.buffers, stream.row_sizes,
@@ -310,6 +406,8 @@ class StreamScheduler:
                 STAMP.pack_into(buffer, start + offset, sec, nanosec)
             if publish(buffer[start:start + size]) is False:
                 return False
+        self._last_stream, self._last_k = stream, k
+        self.last_published_ns = deadline
         done = time.perf_counter_ns()
         self.status.record_tick(wake_late, self.clock_ns() - deadline, done - woke,
                                 self.period_ns, self.monotonic_ns())
@@ -325,11 +423,46 @@ class StreamScheduler:
             self._finish_plan(stream)
         return True
 
+    def _set_status(self):
+        """Write the end of the last accepted plan and the motions not finished (status)."""
+        last = self.last_accepted()
+        self.status.set_queue(0 if last is None else self.end_ns(last), self.motions())
+
+    def _stop_row_of(self, stream, k):
+        """Return the bytes of sample k's stop row (None: the stream carries none)."""
+        rows = stream.stop_rows
+        if rows is None:
+            return None
+        size = stream.row_sizes[self.stop_topic]
+        start = k * size if stream.hold is not None else 0
+        return rows[start:start + size]
+
+    def _release(self, plan):
+        """Release a plan's buffers, keeping the stop row of its sample if it was the last out."""
+        if plan is self._last_stream:
+            row = None if self.stop_topic is None else self._stop_row_of(plan, self._last_k)
+            self._last_row = None if row is None else bytes(row)
+            self._last_stream = None
+        self.released(plan)
+
+    def _start_next(self):
+        """
+        Start the first queued plan: its first sample is the next one out.
+
+        When a plan runs, that sample takes the place of the plan's last one (the seam: the
+        same state), and the plan is done.
+        """
+        previous = self.stream
+        self.stream, self.k = self.queue.popleft(), 0
+        if not previous.is_hold:
+            self._release(previous)
+        self._set_status()
+
     def _finish_plan(self, plan):
         """Hold a plan's final configuration on the grid: its last sample is out (or skipped)."""
         self.stream, self.k = plan.hold, 0
-        self.status.set_active_end(0)
-        self.released(plan)
+        self._set_status()
+        self._release(plan)
 
     def _first_at_or_after(self, stream, k, t_ns):
         """Return the first sample index >= k of stream whose tick is at or after t_ns."""
@@ -342,15 +475,17 @@ class StreamScheduler:
         """
         Skip every sample due before limit_ns; return (samples, first stamp, last stamp).
 
-        Through a plan's start (the hold samples before it, then its own) and its end (then the
-        hold after it), as publishing them would have gone; arithmetic, not sample by sample.
+        Through the whole queue, as publishing would have gone: the hold samples before a plan's
+        start, the plan's own samples, its end (then the hold after it) or the seam with the
+        next plan (whose first sample takes the place of its last); arithmetic, not sample by
+        sample.
         """
         samples, first_ns, last_ns = 0, None, None
         self._reset_undo = None
         while True:
-            stream, k, pending = self.stream, self.k, self.pending
-            starts = pending is not None and pending.anchor_ns < limit_ns
-            until = pending.anchor_ns if starts else limit_ns
+            stream, k, queue = self.stream, self.k, self.queue
+            starts = bool(queue) and queue[0].anchor_ns < limit_ns
+            until = queue[0].anchor_ns if starts else limit_ns
             j = self._first_at_or_after(stream, k, until)
             ends = not stream.is_hold and j >= stream.count
             j = min(j, stream.count) if not stream.is_hold else j
@@ -362,6 +497,6 @@ class StreamScheduler:
             if ends:
                 self._finish_plan(stream)
             elif starts:
-                self.stream, self.k, self.pending = pending, 0, None
+                self._start_next()
             else:
                 return samples, first_ns, last_ns

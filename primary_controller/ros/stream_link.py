@@ -219,9 +219,14 @@ class StreamLink:
         """
         Hand a plan over; return (its t_start ns, its command id) or raise PlanRejected.
 
-        rows[t]: the `SharedRows` of topic t (unstamped; closed here); hold[t]: the bytes of the
-        hold sample after the plan, which holds q_end (n,): the stream reports it ('held', with
-        the command id as generation) once the plan is over.
+        rows: `StreamRows.plan_rows`: rows[t] the `SharedRows` of topic t (unstamped), then,
+        with the effort topic, the plan's G rows (the last command if the stream ends after a
+        sample); all closed here. hold[t]: the bytes of the hold sample after the plan, which
+        holds q_end (n,): the stream reports it ('held', with the command id as generation)
+        once its first sample is out. requested_start: 0 ("start now", only when nothing is
+        queued or running) or the start stamp (ns), at or after the end of the last accepted
+        plan to be queued behind it (`stream.StreamScheduler.offer`). Several plans may be
+        queued at once: each one's shared memory is freed when it is over (or withdrawn).
         """
         try:
             reply = self.request({'cmd': 'plan', 'count': rows[0].count,

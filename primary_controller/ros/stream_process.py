@@ -11,6 +11,12 @@ stamp into the row and publishes it (`stream.StreamScheduler`). SCHED_FIFO, mloc
 CPU set are asked for once (`realtime`). The process ignores SIGINT and SIGTERM, which the
 controller receives too: it stops on the controller's "stop" or when the controller's end of
 the socket closes (the controller died).
+
+When it stops, it publishes one last command on the effort command topic (the stream topic of
+type std_msgs/Float64MultiArray, when configured), chosen by the config's `stop_command`:
+'hold' (default) the holding torque G(q) of the last published sample, from the G rows each
+plan carries (this process computes no dynamics); 'zero'; 'nan' (the config's `stop_row`);
+'none' nothing. Joint states and dynamics get no extra sample.
 """
 import argparse
 import gc
@@ -25,8 +31,11 @@ import time
 from ..core.errors import PlanRejected
 from .realtime import configure_realtime
 from ..stamps import format_ns
-from .stream import Stream, StreamScheduler, StreamStatus
+from .stream import DEFAULT_MAX_QUEUED_MOTIONS, Stream, StreamScheduler, StreamStatus
 from .stream_link import receive, send
+
+EFFORT_TYPE = 'std_msgs/msg/Float64MultiArray'   # the effort command topic's type
+LAST_COMMAND_ACK_S = 0.5    # how long the last command waits for its readers' acknowledgement
 
 
 def _anonymous(data):
@@ -36,27 +45,39 @@ def _anonymous(data):
     return out
 
 
-def _hold_stream(message, sizes):
-    """Return the hold Stream of a command's 'hold' rows, 'q' and id (its generation)."""
-    return Stream([_anonymous(r) for r in message['hold']], list(sizes),
-                  q=tuple(message.get('q', ())), generation=message.get('id') or 0)
+def _hold_stream(message, sizes, stop_topic=None):
+    """
+    Return the hold Stream of a command's 'hold' rows, 'q' and id (its generation).
+
+    Its stop row is its own effort row (the holding torque G(q)).
+    """
+    buffers = [_anonymous(r) for r in message['hold']]
+    return Stream(buffers, list(sizes), q=tuple(message.get('q', ())),
+                  generation=message.get('id') or 0,
+                  stop_rows=None if stop_topic is None else buffers[stop_topic])
 
 
-def _plan_stream(message, fds, sizes):
+def _plan_stream(message, fds, sizes, stop_topic=None):
+    """Return the plan Stream of a command: its topics' rows, then (effort topic) its G rows."""
     buffers = []
     try:
-        for fd, size in zip(fds, sizes):
+        for fd, size in zip(fds, list(sizes) + ([sizes[stop_topic]] if stop_topic is not None
+                                                else [])):
             buffers.append(mmap.mmap(fd, max(message['count'] * size, 1)))
     finally:
         for fd in fds:
             os.close(fd)
-    return Stream(buffers, list(sizes), message['count'], generation=message['id'],
-                  hold=_hold_stream(message, sizes))
+    return Stream(buffers[:len(sizes)], list(sizes), message['count'], generation=message['id'],
+                  hold=_hold_stream(message, sizes, stop_topic),
+                  stop_rows=buffers[len(sizes)] if stop_topic is not None else None)
 
 
 def _release(stream):
+    """Unmap a plan's rows (its G rows too)."""
     for buffer in stream.buffers:
         buffer.close()
+    if stream.stop_rows is not None:
+        stream.stop_rows.close()
 
 
 class Commands:
@@ -70,10 +91,11 @@ class Commands:
     which comes before any later tick: commands are always handled before the next tick.
     """
 
-    def __init__(self, sock, scheduler, sizes, spin_margin_ns, logger):
+    def __init__(self, sock, scheduler, sizes, spin_margin_ns, logger, stop_topic=None):
         self.sock = sock
         self.scheduler = scheduler
         self.sizes = sizes
+        self.stop_topic = stop_topic      # the effort topic: a plan carries its G rows too
         self.spin_margin_ns = spin_margin_ns
         self.logger = logger
         self.taken = {}      # id -> the plan or reset hold a command queued (for a withdrawal)
@@ -114,7 +136,7 @@ class Commands:
         elif command == 'plan':
             self._plan(message, fds, reply)
         elif command == 'reset':
-            hold = _hold_stream(message, self.sizes)
+            hold = _hold_stream(message, self.sizes, self.stop_topic)
             reply['reason'] = self.scheduler.reset(hold)
             if not reply['reason']:
                 self.taken = {message['id']: hold}
@@ -125,7 +147,15 @@ class Commands:
         send(self.sock, reply)
 
     def _plan(self, message, fds, reply):
-        plan = _plan_stream(message, fds, self.sizes)
+        expected = len(self.sizes) + (self.stop_topic is not None)
+        if len(fds) != expected:      # the controller's bug: say it, take nothing
+            for fd in fds:
+                os.close(fd)
+            what = 'one per topic' + (', then the G rows' if self.stop_topic is not None else '')
+            reply.update(accepted=False, reason=f'internal error: the plan came with {len(fds)} '
+                                                f'row buffers, not {expected} ({what})')
+            return
+        plan = _plan_stream(message, fds, self.sizes, self.stop_topic)
         try:
             reply['t_start'] = self.scheduler.offer(plan, message['requested_start'],
                                                     message['lead_ns'])
@@ -168,6 +198,25 @@ def _events(sock, logger):
     return on_hold, on_skip
 
 
+def _publish_last_command(scheduler, publisher, topic, logger):
+    """Publish the stream's last command on the effort topic (if any) and wait for its acks."""
+    from rclpy.duration import Duration
+    row = scheduler.last_command()
+    if row is None:
+        return
+    what = {'hold': 'G(q) of the last published sample', 'zero': 'zeros',
+            'nan': 'NaN'}[scheduler.stop_command]
+    try:
+        publisher.publish(row)
+        publisher.wait_for_all_acked(Duration(seconds=LAST_COMMAND_ACK_S))
+    except Exception as exc:  # noqa: B902 -- the context went down: nothing more to do
+        logger.warning(f'the last command on {topic} ({what}) could not be sent: {exc}')
+        return
+    logger.info(f'stream stopped: last command on {topic}: {what} (stop_command '
+                f'{scheduler.stop_command}; the last sample was stamped '
+                f'{format_ns(scheduler.last_published_ns)} s)')
+
+
 def run(sock, config, status_buffer):
     """Create the node and publishers, apply the real-time settings, tick until stopped."""
     import rclpy
@@ -185,21 +234,28 @@ def run(sock, config, status_buffer):
             qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST)
-            publishers.append(node.create_publisher(message_class(type_name), name, qos).publish)
+            publishers.append(node.create_publisher(message_class(type_name), name, qos))
+        types = [type_name for _, type_name, _ in config['topics']]
+        stop_topic = types.index(EFFORT_TYPE) if EFFORT_TYPE in types else None
         sizes = config['row_sizes']
         period_ns = config['period_ns']
-        hold = _hold_stream({'hold': config['hold'], 'q': config['q'], 'id': 0}, sizes)
+        hold = _hold_stream({'hold': config['hold'], 'q': config['q'], 'id': 0}, sizes,
+                            stop_topic)
         on_hold, on_skip = _events(sock, logger)
-        scheduler = StreamScheduler(period_ns, hold, config['stamp_offsets'], publishers,
-                                    released=_release, status=StreamStatus(status_buffer),
-                                    max_late_periods=config['max_late_periods'],
-                                    on_hold=on_hold, on_skip=on_skip)
+        scheduler = StreamScheduler(
+            period_ns, hold, config['stamp_offsets'], [p.publish for p in publishers],
+            released=_release, status=StreamStatus(status_buffer),
+            max_late_periods=config['max_late_periods'], on_hold=on_hold, on_skip=on_skip,
+            max_queued_motions=config.get('max_queued_motions', DEFAULT_MAX_QUEUED_MOTIONS),
+            stop_topic=stop_topic, stop_command=config.get('stop_command', 'hold'),
+            stop_row=config.get('stop_row'))
         realtime = config['realtime']
         held, warning = configure_realtime(realtime['priority'], realtime['lock_memory'],
                                            realtime['cpu_affinity'])
         if warning:
             logger.warning(warning)
-        commands = Commands(sock, scheduler, sizes, config['spin_margin_ns'], logger)
+        commands = Commands(sock, scheduler, sizes, config['spin_margin_ns'], logger,
+                            stop_topic)
         logger.info(f'streaming {", ".join(n for n, _, _ in config["topics"])} at '
                     f'{1e9 / period_ns:g} Hz ({held})')
         gc.collect()
@@ -208,7 +264,12 @@ def run(sock, config, status_buffer):
         hold.anchor_ns = time.time_ns() + int(period_ns)
         send(sock, {'id': None, 'ready': True, 'pid': os.getpid(), 'realtime': held,
                     'warning': warning})
-        scheduler.run(commands.wait_until)
+        try:
+            scheduler.run(commands.wait_until)
+        finally:       # stopped, or the controller went away (a reply's broken pipe)
+            if stop_topic is not None:
+                _publish_last_command(scheduler, publishers[stop_topic],
+                                      config['topics'][stop_topic][0], logger)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

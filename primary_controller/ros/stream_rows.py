@@ -6,6 +6,12 @@ Each stream topic (joint_states: q, q', Q; ~/dynamics: q, q', q'', Q and the fou
 (`cdr_stream.FixedLayout`), so a whole plan is serialized at once with numpy, unstamped: the
 stream process writes each sample's stamp when it publishes it (at the offsets of
 `stamp_offsets`). A plan's rows go to the stream process in shared memory (`SharedRows`).
+
+With the effort topic, a plan also carries its G rows: the holding torque G(q) of each sample
+in the effort layout, which the stream process publishes once, as the last command, when the
+stream ends after that sample (`stop_command` 'hold'), so that it never computes dynamics; a
+hold sample's own effort row is G(q) already. `stop_row` gives the fixed last command of 'zero'
+and 'nan'.
 """
 from builtin_interfaces.msg import Duration, Time
 import numpy as np
@@ -15,6 +21,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..core.planner import holding_torque
 from .cdr_stream import FixedLayout
+from .stream import STOP_COMMANDS
 from .stream_link import SharedRows
 
 
@@ -78,6 +85,29 @@ class StreamRows:
         """Return the bytes of one sample of each topic."""
         return [len(layout.template) for layout in self.layouts]
 
+    def plan_layouts(self):
+        """Return the layouts of a plan's rows: the topics', then (effort topic) its G rows'."""
+        return self.layouts + ([self.layouts[2]] if self.command_order is not None else [])
+
+    def bytes_per_sample(self):
+        """Return the serialized bytes a plan keeps per sample: every topic's row, G rows too."""
+        return sum(len(layout.template) for layout in self.plan_layouts())
+
+    def stop_row(self, stop_command):
+        """
+        Return the effort row of the last command 'zero' or 'nan' (bytes), else None.
+
+        None for 'hold' (the stream takes the G row of its last published sample) and 'none',
+        and without the effort topic (no last command at all). ValueError for another word.
+        """
+        if stop_command not in STOP_COMMANDS:
+            raise ValueError(f'stop_command {stop_command!r}: one of {", ".join(STOP_COMMANDS)}')
+        if self.command_order is None or stop_command not in ('zero', 'nan'):
+            return None
+        value = 0.0 if stop_command == 'zero' else np.nan
+        row = np.full((1, len(self.command_order)), value)
+        return self.layouts[2].encode(row, np.zeros((1, 0), dtype=np.int64))[0].tobytes()
+
     def stamp_offsets(self):
         """Return, per topic, where in a row its stamp goes."""
         return [stamp_offsets(layout) for layout in self.layouts]
@@ -108,21 +138,25 @@ class StreamRows:
 
     def plan_rows(self, plan, rel, shared=True):
         """
-        Return the plan's serialized samples per topic (`SharedRows` if shared, else arrays).
+        Return the plan's serialized samples (`SharedRows` if shared, else arrays).
 
-        Times from the start (rel, ns per sample) are written; header stamps are written by the
-        stream process when it publishes a sample.
+        One per topic, then, with the effort topic, the G rows (G(q) of each sample in the
+        effort layout: the stream's last command if it ends after that sample). Times from the
+        start (rel, ns per sample) are written; header stamps are written by the stream process
+        when it publishes a sample.
         """
         T = plan.terms
         values = self.topic_values(plan.q, plan.dq, plan.ddq, T.Q, T.inertial, T.coriolis,
                                    T.centrifugal, T.gravity)
-        times = [np.repeat(rel[:, None], len(layout.time_offsets), axis=1)
-                 for layout in self.layouts]
+        if self.command_order is not None:
+            values.append(T.gravity[:, self.command_order])
+        layouts = self.plan_layouts()
+        times = [np.repeat(rel[:, None], len(layout.time_offsets), axis=1) for layout in layouts]
         if not shared:
-            return [layout.encode(v, t) for layout, v, t in zip(self.layouts, values, times)]
+            return [layout.encode(v, t) for layout, v, t in zip(layouts, values, times)]
         out = []
         try:
-            for layout, v, t in zip(self.layouts, values, times):
+            for layout, v, t in zip(layouts, values, times):
                 out.append(SharedRows(len(rel), len(layout.template)))
                 layout.encode(v, t, out[-1].rows)
         except BaseException:
