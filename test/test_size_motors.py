@@ -216,6 +216,17 @@ def test_a_cycle_of_two_files_with_a_gap_by_hand(tmp_path, cycle_files, capsys):
     assert printed[-1] == 'PASS: every joint within its ratings'
 
 
+def test_a_pose_changed_over_a_gap_is_warned_about(tmp_path, capsys):
+    a = write_run(tmp_path, 'a', RUN_A, [(0.0, 0.5)], MOTOR_INERTIAS)
+    moved = [(t, (0.2, 1.2), *rest) if t < 2.05 else (t, q, *rest) for t, q, *rest in RUN_B]
+    b = write_run(tmp_path, 'moved', moved, [(2.0, 2.4)], MOTOR_INERTIAS)
+    report, printed = run_json(tmp_path, [a, b], motors_file(tmp_path), capsys)
+    assert report['notes'][0] == ('warning: over the gap at t = 0.7000 .. 1.8000 s the pose '
+                                  'changes (joint1: 0.1 -> 0.2): a motion or a ~/reset that is '
+                                  'not in the files')
+    assert report['notes'][0] in printed
+
+
 def test_cycle_holds_the_last_pose_after_the_last_run(tmp_path, cycle_files, capsys):
     motors = motors_file(tmp_path)
     report, printed = run_json(tmp_path, cycle_files, motors, capsys, extra=['--cycle', '3'])

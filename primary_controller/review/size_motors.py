@@ -309,6 +309,12 @@ def _window(files):
         Q[keep_once], rec[keep_once], overlap
 
 
+def _changes(values, i, bound):
+    """Return the joint whose values (M, n) change most from sample i to i + 1 if > bound."""
+    change = np.abs(values[i + 1] - values[i])
+    return int(np.argmax(change)) if np.max(change) > bound else None
+
+
 def _gap_record(files, origin, t, q, dq, Q, gap, joint_names):
     """Return (the gap's dict for the report, notes); BadInput if the arm moves over it."""
     i, t_from, t_to = gap
@@ -319,19 +325,15 @@ def _gap_record(files, origin, t, q, dq, Q, gap, joint_names):
         raise BadInput(f'no sample from t = {t_from:.4f} to {t_to:.4f} s of the cycle ({where}) '
                        f"while the arm moves (|q'| = {moving:.3g}): a run is incomplete, the "
                        'cycle cannot be sized')
-    notes = []
-    jump = np.abs(q[i + 1] - q[i])
-    if np.max(jump) > 1e-6:
-        j = int(np.argmax(jump))
-        notes.append(f'warning: over the gap at t = {t_from:.4f} .. {t_to:.4f} s the pose '
-                     f'changes ({joint_names[j]}: {q[i, j]:.6g} -> {q[i + 1, j]:.6g}): a '
-                     'motion or a ~/reset that is not in the files')
-    change = np.abs(Q[i + 1] - Q[i])
-    if np.max(change) > 1e-9:
-        j = int(np.argmax(change))
-        notes.append(f'note: the holding torque changes over the gap at t = {t_from:.4f} .. '
-                     f'{t_to:.4f} s ({joint_names[j]}: {Q[i, j]:.6g} -> {Q[i + 1, j]:.6g}); the '
-                     'one before it is held')
+    notes, span, names = [], f'the gap at t = {t_from:.4f} .. {t_to:.4f} s', joint_names
+    j = _changes(q, i, 1e-6)
+    if j is not None:
+        notes.append(f'warning: over {span} the pose changes ({names[j]}: {q[i, j]:.6g} -> '
+                     f'{q[i + 1, j]:.6g}): a motion or a ~/reset that is not in the files')
+    j = _changes(Q, i, 1e-9)
+    if j is not None:
+        notes.append(f'note: the holding torque changes over {span} ({names[j]}: '
+                     f'{Q[i, j]:.6g} -> {Q[i + 1, j]:.6g}); the one before it is held')
     return {'t_from': t_from, 't_to': t_to, 'where': where, 'q': q[i].tolist(),
             'Q': Q[i].tolist()}, notes
 
