@@ -187,6 +187,25 @@ def busy_message(end_ns):
             'sample)')
 
 
+def queue_refusal(requested_start, end_ns, motions, max_queued_motions):
+    """
+    Return why a plan starting at requested_start (ns, 0: now) cannot be queued, '' if it can.
+
+    end_ns: the end stamp of the last accepted motion not finished (0: idle, nothing to wait
+    for); motions: those accepted and not finished, the running one included. The stream's rule
+    (`StreamScheduler.offer`), and the controller's check before it plans (from `StreamStatus`).
+    """
+    if not end_ns:
+        return ''
+    if requested_start == 0 or requested_start < end_ns:
+        return f'{busy_message(end_ns)}; a motion that starts at or after it is queued'
+    if motions >= max_queued_motions:
+        return (f'too many motions: {motions} queued or running, the most max_queued_motions '
+                f'({max_queued_motions}) allows; the last ends at {format_ns(end_ns)} s (ROS '
+                'time)')
+    return ''
+
+
 class StreamScheduler:
     """
     Publishes one sample per tick of the grid; takes plans, resets and withdrawals between ticks.
@@ -282,17 +301,10 @@ class StreamScheduler:
         the module's docstring), with fewer than max_queued_motions accepted and not finished.
         """
         last = self.last_accepted()
-        if last is not None:
-            end_ns = self.end_ns(last)
-            if requested_start == 0 or requested_start < end_ns:
-                raise PlanRejected(f'{busy_message(end_ns)}; a motion that starts at or after '
-                                   'it is queued')
-            motions = self.motions()
-            if motions >= self.max_queued_motions:
-                raise PlanRejected(
-                    f'too many motions: {motions} queued or running, the most '
-                    f'max_queued_motions ({self.max_queued_motions}) allows; the last ends at '
-                    f'{format_ns(end_ns)} s (ROS time)')
+        refused = queue_refusal(requested_start, 0 if last is None else self.end_ns(last),
+                                self.motions(), self.max_queued_motions)
+        if refused:
+            raise PlanRejected(refused)
         now = self.clock_ns()
         if requested_start == 0:
             held = self.stream
