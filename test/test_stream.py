@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from primary_controller.core.errors import PlanRejected
-from primary_controller.ros.stream import (busy_message, queue_refusal, Stream, StreamScheduler,
-                                          StreamStatus)
+from primary_controller.ros.stream import (busy_message, queue_refusal, Stream,
+                                          StreamScheduler, StreamStatus)
 from primary_controller.stamps import format_ns
 
 PERIOD = 1_000_000          # ns: 1 kHz
@@ -594,7 +594,6 @@ def test_a_stall_over_two_seams_skips_through_the_queue_in_one_skip():
     assert [g for g, _ in world.holds] == [0, 4]
 
 
-
 def test_queue_refusal_is_the_rule_the_controller_can_check_from_the_status():
     """Idle (end 0): nothing refused; else busy before the end, the bound at the end or after."""
     end = T0 + 5 * PERIOD
@@ -603,6 +602,7 @@ def test_queue_refusal_is_the_rule_the_controller_can_check_from_the_status():
     assert queue_refusal(end - 1, end, 1, 16).startswith(busy_message(end))
     assert queue_refusal(end, end, 15, 16) == '' and queue_refusal(end + 1, end, 15, 16) == ''
     assert queue_refusal(end, end, 16, 16).startswith('too many motions: 16 queued or running')
+
 
 def test_only_the_last_queued_plan_can_be_withdrawn():
     """
