@@ -13,7 +13,7 @@ import pytest
 
 from primary_controller.core.errors import PlanRejected
 from primary_controller.ros.stream import (busy_message, queue_refusal, Stream,
-                                          StreamScheduler, StreamStatus)
+                                           StreamScheduler, StreamStatus)
 from primary_controller.stamps import format_ns
 
 PERIOD = 1_000_000          # ns: 1 kHz
