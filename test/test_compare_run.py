@@ -302,7 +302,7 @@ def test_general_engine_reference_for_another_robot():
     run = RecordedRun('planar', model, 1000.0, t_ns, plan.x, plan.R, t_ns, t_ns, plan.q,
                       plan.dq, plan.terms.Q)
     ref = reference(run)
-    assert ref.kind.startswith('general engine')
+    assert ref.route == 'core.dynamics matrix route eq. (7)-(13)'
     np.testing.assert_allclose(ref.Q, plan.terms.Q, atol=1e-9)
     facts, joints = compare(run, ref)
     ok, reason = verdict(facts, joints, 1e-6)
