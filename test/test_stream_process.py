@@ -54,7 +54,7 @@ def harness():
 
 def test_graph_names_and_remapped_topics(harness):
     """The stream node is <controller>_stream in its namespace and keeps the remappings."""
-    proc = run_controller('names', '-r', '__node:=arm', '-r', 'joint_states:=/names/js')
+    proc = run_controller('names', '-r', '__node:=arm', '-r', '~/joint_states:=/names/js')
     try:
         listener = Listener(harness, ns='/names')
         node = listener.node
@@ -66,7 +66,7 @@ def test_graph_names_and_remapped_topics(harness):
         assert (info.node_name, info.node_namespace) == ('arm_stream', '/names')
         (dyn,) = node.get_publishers_info_by_topic('/names/arm/dynamics')
         assert dyn.node_name == 'arm_stream'
-        assert not node.get_publishers_info_by_topic('/names/joint_states')
+        assert not node.get_publishers_info_by_topic('/names/arm/joint_states')
     finally:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=20)
