@@ -1,0 +1,1 @@
+../../../../../launch/view.launch.py
