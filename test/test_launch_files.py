@@ -11,9 +11,13 @@ recorder-output gate works on the recorder's own log lines.
 import ast
 import importlib.util
 import json
+import os
 import re
+import signal
 import subprocess
 import sys
+import threading
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -336,31 +340,325 @@ def test_launch_files_lint():
     assert pep257.returncode == 0, pep257.stdout + pep257.stderr
 
 
-def _launch_ros():
-    pytest.importorskip(
-        'launch_ros',
-        reason='launch_ros is not installed: the ros-jazzy-launch / ros-jazzy-launch-ros wheels '
-               'are not on PyPI (the PyPI package named "launch" is an unrelated project); '
-               'run this test on a ROS 2 Jazzy install')
-    import launch
-    return launch
+# -- the launch files run: ros2 launch from the Jazzy wheels of ../shared ----------------------
+# `launch`, `launch_ros` and ros2cli are not on PyPI. Where the wheels built from their jazzy
+# sources are at hand (../shared/ros2-jazzy-wheels, or PC_ROS2_WHEELS), a module fixture installs
+# them into a directory of its own (pip --target, off the venv) and the tests below run the real
+# `ros2 launch` / `ros2 run` / `ros2 pkg` on the package; elsewhere they skip, saying why.
+WHEELS = Path(os.environ.get('PC_ROS2_WHEELS', REPO.parent / 'shared' / 'ros2-jazzy-wheels'))
+EDITABLE_PREFIX = REPO / 'resource' / 'editable_prefix'
 
 
-def _load(path):
-    spec = importlib.util.spec_from_file_location(path.name.replace('.', '_'), path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+class Ros2:
+    """The `ros2` command of the wheels installed in target, in an environment of its own."""
+
+    def __init__(self, target, prefixes):
+        self.target = target
+        self.env = dict(os.environ)
+        self.env['PYTHONPATH'] = os.pathsep.join(
+            [str(target)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p])
+        self.env['AMENT_PREFIX_PATH'] = os.pathsep.join([str(p) for p in prefixes]
+                                                        + [sys.prefix])
+        # our console scripts and xacro (the venv), the wheels' ros2
+        self.env['PATH'] = os.pathsep.join([str(BIN), str(target / 'bin'),
+                                            os.environ.get('PATH', '')])
+        self.env['PYTHONUNBUFFERED'] = '1'
+
+    def command(self, *args):
+        return [sys.executable, str(self.target / 'bin' / 'ros2'), *map(str, args)]
+
+    def run(self, *args, timeout=120, env=None, cwd=None):
+        return subprocess.run(self.command(*args), env=env or self.env, cwd=cwd,
+                              capture_output=True, text=True, timeout=timeout)
+
+    def popen(self, *args, env=None, cwd=None):
+        return Launched(subprocess.Popen(
+            self.command(*args), env=env or self.env, cwd=cwd, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True, start_new_session=True))
+
+
+class Launched:
+    """A `ros2 launch` process whose output is read as it comes, stopped with SIGINT."""
+
+    def __init__(self, process):
+        self.process = process
+        self.lines = []
+        self._changed = threading.Condition()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.process.stdout:
+            with self._changed:
+                self.lines.append(line)
+                self._changed.notify_all()
+        with self._changed:
+            self._changed.notify_all()
+
+    @property
+    def output(self):
+        return ''.join(self.lines)
+
+    def wait_for(self, pattern, timeout=120.0):
+        """
+        Return the match of pattern in the output, once there.
+
+        Fail after timeout s, when launch has ended, or when one of its processes died.
+        """
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while True:
+                output = self.output
+                match = re.search(pattern, output)
+                if match:
+                    return match
+                left = deadline - time.monotonic()
+                ended = self.process.poll() is not None and not self._reader.is_alive()
+                if left <= 0 or ended or 'process has died' in output:
+                    pytest.fail(f'no {pattern!r} in the launch output:\n{output}')
+                self._changed.wait(min(left, 0.5))
+
+    def stop(self, timeout=30.0):
+        """SIGINT (Ctrl-C) to ros2 launch; return its exit code (SIGKILL to its group if hung)."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            code = self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            code = self.process.wait()
+        self._reader.join(10)
+        return code
+
+
+def install_ros2_wheels(target):
+    """Install the Jazzy launch / ros2cli wheels into target, or skip the calling test."""
+    wheels = sorted(WHEELS.glob('*.whl'))
+    if not wheels:
+        pytest.skip(f'no ROS 2 Jazzy launch / ros2cli wheels in {WHEELS} (not on PyPI; a '
+                    'ROS 2 Jazzy install has the real packages)')
+    pip = [sys.executable, '-m', 'pip', 'install', '-q', '--disable-pip-version-check',
+           '--target', str(target)]
+    subprocess.run(pip + ['--no-deps'] + [str(w) for w in wheels], check=True,
+                   capture_output=True)
+    # Their PyPI dependencies the venv lacks (the wheels' README; psutil: ros2 node list).
+    missing = [name for module, name in (('osrf_pycommon', 'osrf-pycommon'),
+                                         ('importlib_metadata', 'importlib-metadata'),
+                                         ('psutil', 'psutil'))
+               if importlib.util.find_spec(module) is None]
+    if missing:
+        out = subprocess.run(pip + missing, capture_output=True, text=True)
+        if out.returncode != 0:
+            pytest.skip(f'pip could not install {missing} for the wheels: {out.stderr[-300:]}')
+    return target
+
+
+@pytest.fixture(scope='module')
+def ros2(tmp_path_factory):
+    """Return the wheels' `ros2` with the package found through resource/editable_prefix."""
+    target = install_ros2_wheels(tmp_path_factory.mktemp('ros2_wheels'))
+    return Ros2(target, [EDITABLE_PREFIX])
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
-def test_descriptions_build(path):
-    launch = _launch_ros()
-    description = _load(path).generate_launch_description()
-    assert isinstance(description, launch.LaunchDescription)
+def test_descriptions_build(ros2, path):
+    """launch_ros loads each file; `ros2 launch --show-args` lists what the file declares."""
+    code = ('import json, sys, importlib.util, launch\n'
+            'spec = importlib.util.spec_from_file_location("f", sys.argv[1])\n'
+            'module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module)\n'
+            'd = module.generate_launch_description()\n'
+            'assert isinstance(d, launch.LaunchDescription)\n'
+            'print(json.dumps([a.name for a in d.get_launch_arguments()]))\n')
+    out = subprocess.run([sys.executable, '-c', code, str(path)], env=ros2.env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
     tree = _tree(path)
-    names = {a.name for a in description.get_launch_arguments()}
-    assert _declared(tree, _constants(tree)) <= names
+    assert _declared(tree, _constants(tree)) <= set(json.loads(out.stdout))
+    shown = ros2.run('launch', '--show-args', PACKAGE, path.name)
+    assert shown.returncode == 0, shown.stdout + shown.stderr
+    for name in _declared(tree, _constants(tree)):
+        assert f"'{name}':" in shown.stdout, shown.stdout
+
+
+def _wildcard_params(tmp_path, **values):
+    """Return a copy of the installed paper_2dof.yaml under the key /**/primary_controller."""
+    document = yaml.safe_load((REPO / 'config' / 'paper_2dof.yaml').read_text())
+    (parameters,) = [v['ros__parameters'] for k, v in document.items()
+                     if k.rsplit('/', 1)[-1] == PACKAGE]
+    parameters.update(values)
+    path = tmp_path / 'wildcard.yaml'
+    path.write_text(yaml.safe_dump({f'/**/{PACKAGE}': {'ros__parameters': parameters}}))
+    return path
+
+
+def _mcap_topics(path):
+    from mcap.reader import make_reader
+    with open(path, 'rb') as f:
+        return {c.topic for c in make_reader(f).get_summary().channels.values()}
+
+
+@pytest.mark.timeout(300)
+def test_demo_runs_in_the_namespace_given(ros2, tmp_path):
+    """
+    ros2 launch primary_controller demo.launch.py namespace:=left: every node in /left.
+
+    The controller gets the params_file given to the demo (a /**/primary_controller key, at
+    500 Hz: the request's 1.15 s are 576 samples, not 1151), the recorder records /left's
+    topics, the request goes to /left/primary_controller/plan_trajectory and is accepted.
+    Before the fix the namespace was '' whatever namespace:= said.
+    """
+    out = tmp_path / 'runs'
+    params = _wildcard_params(tmp_path, rate_hz=500.0)
+    demo = ros2.popen('launch', PACKAGE, 'demo.launch.py', 'namespace:=left',
+                      f'output_dir:={out}', f'params_file:={params}', cwd=tmp_path)
+    try:
+        demo.wait_for(r'plan_trajectory exited with code \d+', timeout=180)
+        assert 'plan_trajectory exited with code 0' in demo.output, demo.output
+        assert re.search(r'accepted: 576 samples', demo.output), demo.output
+        closed = demo.wait_for(r'closed run file (\S+) \((\d+) messages\)', timeout=60)
+        wanted = {'/left/primary_controller', '/left/primary_controller_stream',
+                  '/left/mcap_recorder'}
+        listed = set()
+        for _ in range(5):   # discovery on a loaded machine: a node may come in a later look
+            nodes = ros2.run('node', 'list', '--no-daemon', '--spin-time', '3')
+            listed |= set(nodes.stdout.split())
+            if wanted <= listed:
+                break
+    finally:
+        code = demo.stop()
+    assert code == 0, demo.output
+    assert wanted <= listed, (listed, nodes.stderr)
+    assert not {'/primary_controller', '/primary_controller_stream', '/mcap_recorder'} & listed
+    # Each node logs under its namespace.name, the request's client too.
+    for logger in ('left.primary_controller', 'left.primary_controller_stream',
+                   'left.mcap_recorder', 'left.plan_trajectory_client'):
+        assert f'[{logger}]:' in demo.output, logger
+    assert 'subscribed to /left/primary_controller/joint_states' in demo.output
+    topics = _mcap_topics(closed.group(1))
+    assert {'/left/primary_controller/joint_states', '/left/primary_controller/dynamics',
+            '/left/primary_controller/planned_path',
+            '/left/primary_controller/robot_description'} <= topics, topics
+    assert not any(t.startswith('/primary_controller/') for t in topics), topics
+
+
+FAKE_NODE = """#!{python}
+# A stand-in of {package}'s {executable} for test_launch_files.py: starts a node as the real one
+# does (its name, the launch's arguments), reports what it was given and what it received.
+import json, os, sys, time
+import xml.etree.ElementTree as ET
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+rclpy.init(args=sys.argv)
+node = rclpy.create_node({node!r}, automatically_declare_parameters_from_overrides=True)
+argv = rclpy.utilities.remove_ros_args(sys.argv)[1:]
+report = {{'node': node.get_fully_qualified_name(), 'argv': argv,
+          'parameters': {{n: p.value for n, p in node._parameters.items()}}, 'topics': {{}}}}
+got = {{}}
+if {executable!r} == 'robot_state_publisher':
+    wanted = {{'joint_states': JointState}}
+    report['topics'] = {{'joint_states': node.resolve_topic_name('joint_states')}}
+else:   # rviz2: the topics of its displays in the -d configuration
+    import yaml
+    with open(argv[argv.index('-d') + 1]) as f:
+        displays = yaml.safe_load(f)['Visualization Manager']['Displays']
+    report['topics'] = {{d[k]['Value']: node.resolve_topic_name(d[k]['Value'])
+                        for d in displays for k in d if k.endswith('Topic')}}
+    wanted = {{d['Description Topic']['Value']: String for d in displays
+              if 'Description Topic' in d}}
+for name, kind in wanted.items():
+    qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL if kind is String
+                     else DurabilityPolicy.VOLATILE)
+    node.create_subscription(kind, name, lambda msg, n=name: got.setdefault(n, msg), qos)
+deadline = time.monotonic() + 60
+while len(got) < len(wanted) and time.monotonic() < deadline:
+    rclpy.spin_once(node, timeout_sec=0.1)
+report['received'] = {{n: (list(m.name) if isinstance(m, JointState)
+                          else [j.get('name') for j in ET.fromstring(m.data).iter('joint')])
+                      for n, m in got.items()}}
+with open(os.path.join(os.environ['FAKE_REPORTS'], {executable!r} + '.json'), 'w') as f:
+    json.dump(report, f)
+"""
+
+
+def _fake_prefix(root):
+    """Return an ament prefix with stand-ins of robot_state_publisher and rviz2."""
+    for package, executable, node in (('robot_state_publisher', 'robot_state_publisher',
+                                       'robot_state_publisher'), ('rviz2', 'rviz2', 'rviz')):
+        marker = root / 'share' / 'ament_index' / 'resource_index' / 'packages' / package
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.write_text('')
+        (root / 'share' / package).mkdir(parents=True, exist_ok=True)
+        exe = root / 'lib' / package / executable
+        exe.parent.mkdir(parents=True, exist_ok=True)
+        exe.write_text(FAKE_NODE.format(python=sys.executable, package=package,
+                                        executable=executable, node=node))
+        exe.chmod(0o755)
+    return root
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize('namespace', ['', 'left'])
+def test_view_follows_the_controller(ros2, tmp_path, namespace):
+    """
+    view.launch.py next to controller.launch.py, in the root and in /left.
+
+    robot_state_publisher and rviz2 are stand-ins (not installable here) that start their node
+    from the launch's command line as the real ones do: robot_state_publisher gets the URDF as
+    its robot_description string parameter and receives the controller's joint states on its
+    remapped joint_states; RViz's configuration topics resolve to the controller's
+    ~/robot_description (the URDF received, transient local) in the namespace.
+    """
+    fake = _fake_prefix(tmp_path / 'fake_prefix')
+    reports = tmp_path / 'reports'
+    reports.mkdir()
+    env = dict(ros2.env, FAKE_REPORTS=str(reports),
+               AMENT_PREFIX_PATH=os.pathsep.join([str(fake), ros2.env['AMENT_PREFIX_PATH']]))
+    ns = f'/{namespace}' if namespace else ''
+    controller = ros2.popen('launch', PACKAGE, 'controller.launch.py',
+                            f'namespace:={namespace}', env=env, cwd=tmp_path)
+    try:
+        controller.wait_for(r'stream process pid \d+', timeout=120)
+        view = ros2.run('launch', PACKAGE, 'view.launch.py', f'namespace:={namespace}',
+                        env=env, cwd=tmp_path, timeout=180)
+    finally:
+        code = controller.stop()
+    assert view.returncode == 0, view.stdout + view.stderr
+    assert code == 0, controller.output
+    rsp = json.loads((reports / 'robot_state_publisher.json').read_text())
+    rviz = json.loads((reports / 'rviz2.json').read_text())
+    assert rsp['node'] == f'{ns}/robot_state_publisher' and rviz['node'] == f'{ns}/rviz'
+    assert rsp['topics'] == {'joint_states': f'{ns}/primary_controller/joint_states'}
+    assert rsp['received'] == {'joint_states': ['joint1', 'joint2']}
+    urdf = ET.fromstring(rsp['parameters']['robot_description'])
+    paper = ET.parse(REPO / 'config' / 'paper_2dof.urdf').getroot()
+    assert [j.get('name') for j in urdf.iter('joint')] == [
+        j.get('name') for j in paper.iter('joint')]
+    assert rviz['argv'][0] == '-d' and Path(rviz['argv'][1]).samefile(
+        REPO / 'config' / 'primary_controller.rviz')
+    assert rviz['topics'] == {f'/{PACKAGE}/{t}': f'{ns}/{PACKAGE}/{t}'
+                              for t in ('robot_description', 'planned_path')}
+    assert rviz['received'] == {'/primary_controller/robot_description': [
+        j.get('name') for j in paper.iter('joint')]}
+
+
+def test_ros2_finds_the_package_through_the_editable_prefix(ros2, tmp_path):
+    """The README's editable route: ros2 pkg / ros2 run resolve primary_controller."""
+    prefix = ros2.run('pkg', 'prefix', PACKAGE)
+    assert prefix.returncode == 0 and Path(prefix.stdout.strip()) == EDITABLE_PREFIX, (
+        prefix.stdout + prefix.stderr)
+    executables = ros2.run('pkg', 'executables', PACKAGE)
+    assert {f'{PACKAGE} {name}' for name in _console_scripts()} <= set(
+        executables.stdout.splitlines()), executables.stdout + executables.stderr
+    demo = ros2.run('run', PACKAGE, 'paper_demo', cwd=tmp_path)
+    assert demo.returncode == 0, demo.stdout + demo.stderr
+    assert f'model: {EDITABLE_PREFIX}/share/{PACKAGE}/config/paper_2dof.urdf' in demo.stdout
+    # The venv alone (AMENT_PREFIX_PATH=$PWD/.venv, the route before) does not register it.
+    venv_only = dict(ros2.env, AMENT_PREFIX_PATH=sys.prefix)
+    before = ros2.run('pkg', 'prefix', PACKAGE, env=venv_only)
+    assert before.returncode != 0 and 'Package not found' in before.stdout + before.stderr
 
 
 # -- live view: RViz config and Foxglove layout ------------------------------------------------
