@@ -529,9 +529,10 @@ def test_demo_runs_in_the_namespace_given(ros2, tmp_path):
     assert code == 0, demo.output
     assert wanted <= listed, (listed, nodes.stderr)
     assert not {'/primary_controller', '/primary_controller_stream', '/mcap_recorder'} & listed
-    # Each node logs under its namespace.name, the request's client too.
+    # Each node logs under its namespace.name (the request's client prints, does not log: its
+    # call reached /left/primary_controller/plan_trajectory, it was accepted).
     for logger in ('left.primary_controller', 'left.primary_controller_stream',
-                   'left.mcap_recorder', 'left.plan_trajectory_client'):
+                   'left.mcap_recorder'):
         assert f'[{logger}]:' in demo.output, logger
     assert 'subscribed to /left/primary_controller/joint_states' in demo.output
     topics = _mcap_topics(closed.group(1))
@@ -617,12 +618,13 @@ def test_view_follows_the_controller(ros2, tmp_path, namespace):
     env = dict(ros2.env, FAKE_REPORTS=str(reports),
                AMENT_PREFIX_PATH=os.pathsep.join([str(fake), ros2.env['AMENT_PREFIX_PATH']]))
     ns = f'/{namespace}' if namespace else ''
-    controller = ros2.popen('launch', PACKAGE, 'controller.launch.py',
-                            f'namespace:={namespace}', env=env, cwd=tmp_path)
+    given = [f'namespace:={namespace}'] if namespace else []   # '': the default
+    controller = ros2.popen('launch', PACKAGE, 'controller.launch.py', *given, env=env,
+                            cwd=tmp_path)
     try:
         controller.wait_for(r'stream process pid \d+', timeout=120)
-        view = ros2.run('launch', PACKAGE, 'view.launch.py', f'namespace:={namespace}',
-                        env=env, cwd=tmp_path, timeout=180)
+        view = ros2.run('launch', PACKAGE, 'view.launch.py', *given, env=env, cwd=tmp_path,
+                        timeout=180)
     finally:
         code = controller.stop()
     assert view.returncode == 0, view.stdout + view.stderr
