@@ -114,30 +114,45 @@ def test_pip_only_requirements_are_pip_only():
     assert not set(pip_only) & set(depend_keys((REPO / 'package.xml').read_text()))
 
 
-def _rosdep_install(tmp_path, package_xml_text):
-    """Run `rosdep install --simulate` on a copy of the package, offline, on the copies."""
+def rosdep_install(src, work):
+    """
+    Run `rosdep install --from-paths SRC --ignore-src -y` for Ubuntu noble, simulated, offline.
+
+    rosdep reads the copies of test/data/rosdistro (its sources list, cache and index in work);
+    the ament prefixes are left out of its environment (--ignore-src would skip the venv's
+    rclpy and messages): every key goes through its rule, as on a machine without ROS.
+    """
     if not ROSDEP.exists():
         pytest.skip(f'rosdep is not installed ({ROSDEP}; requirements.txt has it)')
-    src = tmp_path / 'src' / 'primary_controller'
-    src.mkdir(parents=True, exist_ok=True)
-    (src / 'package.xml').write_text(package_xml_text)
-    sources = tmp_path / 'sources.list.d'
-    sources.mkdir(exist_ok=True)
+    sources = work / 'sources.list.d'
+    sources.mkdir(parents=True, exist_ok=True)
     (sources / '10-rosdistro-copy.list').write_text(
         ''.join(f'yaml {(ROSDISTRO / n).as_uri()}\n' for n in ('base.yaml', 'python.yaml')))
-    env = dict(os.environ, ROSDEP_SOURCE_PATH=str(sources), ROS_HOME=str(tmp_path / 'ros_home'),
+    env = dict(os.environ, ROSDEP_SOURCE_PATH=str(sources), ROS_HOME=str(work / 'ros_home'),
                ROSDISTRO_INDEX_URL=(ROSDISTRO / 'index.yaml').as_uri(), ROS_DISTRO='jazzy')
-    # --ignore-src also skips what the ament prefixes hold (the venv's rclpy, messages): a
-    # machine without ROS, where every key goes through its rule.
     env.pop('AMENT_PREFIX_PATH', None)
     env.pop('ROS_PACKAGE_PATH', None)
     update = subprocess.run([str(ROSDEP), 'update', '--rosdistro', 'jazzy'], env=env,
                             capture_output=True, text=True, timeout=120)
     assert update.returncode == 0, update.stdout + update.stderr
     return subprocess.run(
-        [str(ROSDEP), 'install', '--from-paths', str(tmp_path / 'src'), '--ignore-src', '-y',
-         '--simulate', '--reinstall', '--rosdistro', 'jazzy', '--os', 'ubuntu:noble'],
+        [str(ROSDEP), 'install', '--from-paths', str(src), '--ignore-src', '-y', '--simulate',
+         '--reinstall', '--rosdistro', 'jazzy', '--os', 'ubuntu:noble'],
         env=env, capture_output=True, text=True, timeout=120)
+
+
+def installed_by(out):
+    """Return the system packages of rosdep's simulated install (one per key)."""
+    return re.findall(r'^\s+(?:apt-get install -y|pip3 install -U -I) (\S+)$', out.stdout,
+                      re.MULTILINE)
+
+
+def _rosdep_install(tmp_path, package_xml_text):
+    """rosdep_install on a package made of package_xml_text alone."""
+    src = tmp_path / 'src' / 'primary_controller'
+    src.mkdir(parents=True, exist_ok=True)
+    (src / 'package.xml').write_text(package_xml_text)
+    return rosdep_install(tmp_path / 'src', tmp_path)
 
 
 def test_rosdep_install_resolves_package_xml(tmp_path):
@@ -146,8 +161,7 @@ def test_rosdep_install_resolves_package_xml(tmp_path):
     out = _rosdep_install(tmp_path, text)
     assert out.returncode == 0, out.stdout + out.stderr
     # One system package per key ('apt-get install -y NAME', 'pip3 install -U -I NAME').
-    installed = re.findall(r'^\s+(?:apt-get install -y|pip3 install -U -I) (\S+)$', out.stdout,
-                           re.MULTILINE)
+    installed = installed_by(out)
     assert len(installed) == len(set(depend_keys(text))), out.stdout
     assert {'ros-jazzy-rclpy', 'ros-jazzy-launch-ros', 'ros-jazzy-rviz2', 'ros-jazzy-pinocchio',
             'python3-numpy', 'mujoco', 'mcap-ros2-support', 'rosbags'} <= set(installed)
