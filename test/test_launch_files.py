@@ -265,6 +265,74 @@ def test_every_node_in_the_namespace_keeping_its_name(path):
         assert _keyword(call, 'name') is None, f'{path.name}:{call.lineno}: renamed node'
 
 
+def rcl_key_matches(key, fqn):
+    """
+    Return whether a params file's node key applies to the node fqn, as rcl_yaml_param_parser.
+
+    A key without a leading '/' is absolute ('primary_controller' is '/primary_controller');
+    '*' stands for one name token, '**' for any number of them (none included).
+    """
+    pattern = '/'.join({'*': '[^/]+', '**': '.*'}.get(part, re.escape(part))
+                       for part in key.strip('/').split('/'))
+    pattern = pattern.replace('.*/', '(?:.*/)?')   # '/**/name' matches '/name' too
+    return re.fullmatch(pattern, fqn.strip('/')) is not None
+
+
+def test_rcl_key_matching():
+    assert rcl_key_matches('primary_controller', '/primary_controller')
+    assert not rcl_key_matches('primary_controller', '/left/primary_controller')
+    for key in ('/**/primary_controller', '/**', '/left/primary_controller',
+                '/*/primary_controller'):
+        assert rcl_key_matches(key, '/left/primary_controller'), key
+    assert rcl_key_matches('/**/primary_controller', '/primary_controller')
+    assert not rcl_key_matches('/**/primary_controller', '/left/primary_controller_stream')
+    assert not rcl_key_matches('/right/primary_controller', '/left/primary_controller')
+
+
+# The node names of our executables (what the installed params files are keyed by).
+NODE_NAMES = {'controller_node': 'primary_controller', 'recorder_node': 'mcap_recorder',
+              'plant_node': 'plant'}
+
+
+def _installed_params_files(tree, constants):
+    """Yield (executable, config file name) of every installed params file a Node gets."""
+    defaults = {_text(c.args[0], constants): _keyword(c, 'default_value')
+                for c in _calls(tree, 'DeclareLaunchArgument')}
+    for call in _calls(tree, 'Node'):
+        executable = _text(_keyword(call, 'executable'), constants)
+        parameters = _keyword(call, 'parameters')
+        for item in (parameters.elts if parameters is not None else []):
+            if isinstance(item, ast.Name):   # params_file = LaunchConfiguration('params_file')
+                (item,) = [n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                           and getattr(n.targets[0], 'id', None) == item.id]
+            if isinstance(item, ast.Call) and item.func.id == 'LaunchConfiguration':
+                item = defaults[item.args[0].value]
+            if isinstance(item, ast.Call) and item.func.id == 'PathJoinSubstitution':
+                parts = [_text(e, constants) for e in item.args[0].elts[1:]]
+                assert parts[0] == 'config', parts
+                yield executable, parts[-1]
+
+
+@pytest.mark.parametrize('namespace', ['', '/left', '/left/arm'])
+def test_installed_params_files_apply_in_the_namespace(namespace):
+    """
+    Every installed params file a launch file passes has a key for the node in the namespace.
+
+    The files are passed as they are and the nodes keep their names, so the files' own keys
+    (/**/primary_controller, ...) must match /NAMESPACE/NODE; a file that matches nothing is
+    silently ignored by rcl and the node runs on its defaults.
+    """
+    passed = []
+    for path in LAUNCH_FILES:
+        tree = _tree(path)
+        passed += list(_installed_params_files(tree, _constants(tree)))
+    assert {e for e, _ in passed} == {'controller_node', 'recorder_node'}, passed
+    for executable, name in passed:
+        keys = list(yaml.safe_load((REPO / 'config' / name).read_text()))
+        fqn = f'{namespace}/{NODE_NAMES[executable]}'
+        assert any(rcl_key_matches(k, fqn) for k in keys), (name, keys, fqn)
+
+
 def _demo_helpers():
     """Compile RecorderWatch and its constants out of demo.launch.py (no launch needed)."""
     tree = _tree(LAUNCH_DIR / 'demo.launch.py')
@@ -732,8 +800,9 @@ def test_rviz_config():
     rviz = yaml.safe_load((REPO / 'config' / 'primary_controller.rviz').read_text())
     manager = rviz['Visualization Manager']
     base = yaml.safe_load((REPO / 'config' / 'paper_2dof.yaml').read_text())
-    assert manager['Global Options']['Fixed Frame'] == (
-        base['primary_controller']['ros__parameters']['base_link'])
+    (parameters,) = [v['ros__parameters'] for k, v in base.items()
+                     if k.rsplit('/', 1)[-1] == PACKAGE]
+    assert manager['Global Options']['Fixed Frame'] == parameters['base_link']
     classes = {d['Class'] for d in manager['Displays']}
     assert {'rviz_default_plugins/RobotModel', 'rviz_default_plugins/TF',
             'rviz_default_plugins/Path'} <= classes
