@@ -1,6 +1,7 @@
 """
-The README's "In a ROS 2 Jazzy workspace" recipe, as far as this machine allows; and the venv's
-editable route (resource/editable_prefix) giving the same ament install layout.
+The README's "In a ROS 2 Jazzy workspace" recipe, as far as this machine allows.
+
+And the venv's editable route (resource/editable_prefix), with the same ament install layout.
 
 The recipe, in a workspace whose src/ holds a copy of the sources (the work tree gets no build/,
 install/ or log/):
