@@ -116,6 +116,10 @@ def _report(event, context):
 def _recorder_and_request(context):
     """Return the recorder, the request and their handlers, in the namespace given."""
     namespace = LaunchConfiguration('namespace').perform(context)
+    # Where the nodes end up: a relative namespace goes under one an including file pushed
+    # (PushROSNamespace), as launch_ros's Node puts it.
+    pushed = context.launch_configurations.get('ros_namespace', '') or ''
+    where = namespace if namespace.startswith('/') else f'{pushed}/{namespace}'
     log_level = LaunchConfiguration('log_level')
     recorder = Node(
         package=PACKAGE,
@@ -130,7 +134,7 @@ def _recorder_and_request(context):
         output='screen',
     )
     # The client's node in the namespace too; it calls NAMESPACE/primary_controller/...
-    prefix = absolute_namespace(namespace)
+    prefix = absolute_namespace(where)
     target = ['--namespace', prefix] if prefix else []
     request = Node(
         package=PACKAGE,
@@ -139,7 +143,7 @@ def _recorder_and_request(context):
         arguments=PAPER_REQUEST + target,
         output='screen',
     )
-    watch = RecorderWatch(namespace)
+    watch = RecorderWatch(where)
 
     def on_recorder_output(event):
         stream = 'stderr' if event.from_stderr else 'stdout'
