@@ -20,7 +20,9 @@ Launch arguments:
   description_file  the URDF or .xacro file robot_state_publisher gets as its
                     robot_description parameter, expanded by xacro (a plain URDF comes out as
                     the same XML): the controller's robot_description_file (default: the
-                    installed config/paper_2dof.urdf, the controller's default).
+                    installed config/paper_2dof.urdf, the controller's default). A path: for
+                    the controller's package://PKG/PATH give
+                    $(ros2 pkg prefix --share PKG)/PATH.
   xacro_arguments   NAME:=VALUE mappings for xacro, space separated (the controller's
                     xacro_arguments; default: none).
   rviz              true (default) or false: robot_state_publisher alone (e.g. for Foxglove).
