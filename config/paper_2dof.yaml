@@ -1,7 +1,7 @@
 # Parameters of the primary_controller node for the paper's 2-DOF arm (Badoiu, fig. 2).
 # This file is the node's default when no --params-file is given; every key is declared, with
 # its description and range, in primary_controller/ros/controller_config.py (PARAMETERS), one to one.
-primary_controller:
+/**/primary_controller:
   ros__parameters:
     # URDF text of the robot; when non-empty it wins over robot_description_file. (read-only)
     robot_description: ''
@@ -82,8 +82,41 @@ primary_controller:
     # joint_trajectory_controller takes it on ~/joint_trajectory, e.g.
     # /joint_trajectory_controller/joint_trajectory; '' = off. (read-only)
     joint_trajectory_topic: ''
+    # The point fields joint_trajectory_topic carries, of positions, velocities, accelerations
+    # and effort (= Q). joint_trajectory_controller refuses a trajectory with effort unless its
+    # command_interfaces include effort (then, effort alone: Q is added to its PID output as
+    # feedforward; position and effort: Q is passed to the effort interface). (read-only)
+    joint_trajectory_fields: [positions, velocities, accelerations]
     # joint_trajectory_topic carries every this-many-th planned sample and the last. (read-only)
     joint_trajectory_stride: 1
+    # The last message on effort_command_topic when the stream ends (the node stops, or dies
+    # and the stream process notices): hold = the holding torque G(q) of the last published
+    # sample (mid-motion too), zero, nan (for hardware that treats NaN as "no command") or
+    # none. A SIGKILL of the stream process sends nothing: the hardware's own command timeout
+    # must act then (README, Feeding ros2_control). (read-only)
+    effort_stop_command: hold
+    # The robot's measured state, a sensor_msgs/JointState (joint_state_broadcaster's
+    # /joint_states in a ros2_control bring-up; joints matched by name, others ignored): each
+    # plan starts from it, and is refused when the stream holds a state farther from it than
+    # start_tolerance (tip, m; joints, rad or m); ~/reset then holds the measured state.
+    # '' = off: plans start from what the stream holds. (read-only)
+    measured_joint_states_topic: ''
+    # A measured state older than this refuses the plan, s.
+    measured_state_max_age_s: 0.5
+    # Accepted motions not finished, the running one included, at most: a plan_trajectory
+    # whose start stamp is at or after the end of the last accepted motion, starting at its
+    # goal, is queued and runs back to back. (read-only)
+    max_queued_motions: 16
+    # A payload: a rigid body held by tip_link, added to its inertial; 0 kg = the URDF as is.
+    # Set with ros2 param set; it takes effect at the next request (plan, check or reset) and
+    # is recorded in ~/model_parameters.
+    payload:
+      # kg
+      mass: 0.0
+      # its centre of mass in tip_link's frame, m
+      center_of_mass: [0.0, 0.0, 0.0]
+      # [ixx, iyy, izz, ixy, ixz, iyz] about its centre of mass, tip_link's axes, kg m^2
+      inertia: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # Latest accepted scheduled start (a non-zero start stamp), s after the request.
     max_start_delay: 60.0
     # Earliest start of a "start now" request after its plan is computed, s: time to publish

@@ -1,7 +1,7 @@
 # Parameters of the MuJoCo plant (executable plant_node, node plant). See docs/sim.md.
 # One key per parameter declared in primary_controller/ros/plant_node.py (PARAMETERS), one to
 # one; all are read-only: set them here or with --ros-args -p NAME:=VALUE at start-up.
-plant:
+/**/plant:
   ros__parameters:
     # URDF text of the plant; when non-empty it wins over robot_description_file and the topic.
     # '' (with robot_description_file '') = the URDF the controller publishes on its

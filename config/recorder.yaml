@@ -1,7 +1,7 @@
 # Parameters of the MCAP recorder (executable recorder_node, node mcap_recorder).
 # One key per parameter declared in primary_controller/ros/recorder_config.py (PARAMETERS); all
 # are read-only: set them here or with --ros-args -p NAME:=VALUE at start-up. See docs/recorder.md.
-mcap_recorder:
+/**/mcap_recorder:
   ros__parameters:
     # Directory receiving one rosbag2 bag directory (NAME/NAME_0.mcap + metadata.yaml) per
     # file; created if missing. Relative paths are relative to the working directory.

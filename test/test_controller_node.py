@@ -413,7 +413,7 @@ def test_six_joint_robot_tracks_orientation():
     import yaml
     from primary_controller.core.planner import tip_pose
     with open(config_file('puma560.yaml')) as f:
-        values = yaml.safe_load(f)['primary_controller']['ros__parameters']
+        values = yaml.safe_load(f)['/**/primary_controller']['ros__parameters']
     harness = Harness()
     try:
         node = harness.add(PrimaryController(

@@ -235,40 +235,47 @@ class PathLayout(SequenceLayout):
         return self.encode_elements(np.concatenate([x, quat], axis=1), stamps_ns, header_ns)
 
 
+TRAJECTORY_FIELDS = ('positions', 'velocities', 'accelerations', 'effort')
+
+
 class TrajectoryLayout(SequenceLayout):
     """
     Serialized trajectory_msgs/JointTrajectory of N points (`SequenceLayout`).
 
-    Each point has positions, velocities, accelerations and effort for the n joints and its
-    time_from_start; header.stamp is the start.
+    Each point has the chosen fields (of positions, velocities, accelerations and effort; the
+    others empty) for the n joints and its time_from_start; header.stamp is the start.
     """
 
-    def __init__(self, joint_names, frame_id):
+    def __init__(self, joint_names, frame_id, fields=TRAJECTORY_FIELDS):
         from trajectory_msgs.msg import JointTrajectory
         names = list(joint_names)
+        self.fields = tuple(f for f in TRAJECTORY_FIELDS if f in fields)
         super().__init__(lambda k, vals, times: _trajectory_message(
-            JointTrajectory, names, frame_id, k, vals, times), 4 * len(names), JointTrajectory)
+            JointTrajectory, names, frame_id, self.fields, k, vals, times),
+            len(self.fields) * len(names), JointTrajectory)
 
     def encode(self, q, dq, ddq, effort, from_start_ns, start_ns):
-        """Return the serialized trajectory of (N, n) q, q', q'', effort at from_start_ns."""
-        return self.encode_elements(np.concatenate([q, dq, ddq, effort], axis=1), from_start_ns,
-                                    start_ns)
+        """Return the serialized trajectory of (N, n) q, q', q'', effort (the chosen fields)."""
+        given = dict(zip(TRAJECTORY_FIELDS, (q, dq, ddq, effort)))
+        return self.encode_elements(np.concatenate([given[f] for f in self.fields], axis=1),
+                                    from_start_ns, start_ns)
 
 
-def _trajectory_message(JointTrajectory, names, frame_id, k, vals, times):
+def _trajectory_message(JointTrajectory, names, frame_id, fields, k, vals, times):
     from builtin_interfaces.msg import Duration, Time
     from trajectory_msgs.msg import JointTrajectoryPoint
-    n = len(names)
+    n, width = len(names), len(fields) * len(names)
     msg = JointTrajectory(joint_names=names)
     msg.header.frame_id = frame_id
     msg.header.stamp = Time(sec=int(times[0][0]), nanosec=int(times[0][1]))
     points = []
     for j in range(k):
-        v = [float(c) for c in vals[4 * n * j:4 * n * (j + 1)]]
-        points.append(JointTrajectoryPoint(
-            positions=v[:n], velocities=v[n:2 * n], accelerations=v[2 * n:3 * n],
-            effort=v[3 * n:], time_from_start=Duration(sec=int(times[j + 1][0]),
-                                                       nanosec=int(times[j + 1][1]))))
+        v = [float(c) for c in vals[width * j:width * (j + 1)]]
+        point = JointTrajectoryPoint(time_from_start=Duration(sec=int(times[j + 1][0]),
+                                                              nanosec=int(times[j + 1][1])))
+        for i, field in enumerate(fields):
+            setattr(point, field, v[i * n:(i + 1) * n])
+        points.append(point)
     msg.points = points
     return msg
 

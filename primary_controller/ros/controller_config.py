@@ -19,13 +19,16 @@ from ..core.errors import ModelError
 from ..core.joint_limits import merge_limits
 from ..core.urdf import load_chain
 from ..paths import config_file
-from .parameters import (config_defaults, ConfigError, finite_number, number_list, ParamSpec,
-                         string_list)
+from .parameters import (config_defaults, ConfigError, finite_number, node_parameters,
+                         number_list, ParamSpec, string_list)
 from .robot_description import read_description, read_joint_limits_file
+from .stream import STOP_COMMANDS
 
 NODE_NAME = 'primary_controller'
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)   # m/s^2 in the base frame: a robot's, unless given
 DEFAULTS_FILE = 'paper_2dof.yaml'
+
+TRAJECTORY_FIELDS = ('positions', 'velocities', 'accelerations', 'effort')
 
 # Every parameter, in one place; config/paper_2dof.yaml holds the defaults, one to one.
 PARAMETERS = (
@@ -92,9 +95,39 @@ PARAMETERS = (
               'also publish each accepted plan once as trajectory_msgs/JointTrajectory on this '
               'topic, as joint_trajectory_controller takes it on ~/joint_trajectory (header.stamp '
               "= t_start; positions, velocities, accelerations, effort = Q); '' = off"),
+    ParamSpec('joint_trajectory_fields',
+              'the point fields joint_trajectory_topic carries, of positions, velocities, '
+              'accelerations, effort (joint_trajectory_controller refuses a trajectory with '
+              'effort unless its command_interfaces include effort)', array='string'),
     ParamSpec('joint_trajectory_stride',
               'joint_trajectory_topic carries every this-many-th sample (and the last)',
               low=1, high=1000000),
+    ParamSpec('effort_stop_command',
+              'the last message on effort_command_topic when the stream ends (the node stops or '
+              'dies): hold = the holding torque G(q) of the last sample, zero, nan (no command, '
+              'for hardware that ignores NaN) or none', dynamic_typing=True),
+    ParamSpec('measured_joint_states_topic',
+              "sensor_msgs/JointState of the robot's measured state (joint_state_broadcaster's "
+              '/joint_states, joints matched by name): each plan starts from it, a plan is '
+              'refused when the stream holds another state (start_tolerance), ~/reset holds '
+              "it; '' = off (plans start from what the stream holds)"),
+    ParamSpec('measured_state_max_age_s',
+              'a measured state older than this refuses the plan, s',
+              read_only=False, low=0.001, high=3600.0),
+    ParamSpec('max_queued_motions',
+              'accepted motions not finished (the running one included) at most: a plan whose '
+              'start stamp is at or after the end of the last one, from its goal, is queued',
+              low=1, high=1000),
+    ParamSpec('payload.mass',
+              'a rigid body held by tip_link, kg (0: the URDF as is); takes effect at the next '
+              'request', read_only=False, low=0.0, high=1e6),
+    ParamSpec('payload.center_of_mass',
+              "the payload's centre of mass in tip_link's frame, m (3 values)",
+              read_only=False, array='double'),
+    ParamSpec('payload.inertia',
+              "the payload's inertia [ixx, iyy, izz, ixy, ixz, iyz] about its centre of mass in "
+              "tip_link's axes, kg m^2 (zeros when payload.mass is 0)", read_only=False,
+              array='double'),
     ParamSpec('max_start_delay', 'latest accepted scheduled start, s after the request',
               read_only=False, low=0.0, high=86400.0),
     ParamSpec('start_delay',
@@ -139,6 +172,8 @@ class Config:
     cpu_affinity: tuple = ()
     command_order: tuple = ()   # chain indices of command_joints
     gravity_note: str = 'given'   # how the gravity in use was chosen (the start-up log says it)
+    trajectory_fields: tuple = ('positions', 'velocities', 'accelerations')
+    stop_command: str = 'hold'
 
 
 def config_from_file(params_file=None):
@@ -153,23 +188,12 @@ def config_from_file(params_file=None):
     given = {}
     if params_file is not None:
         with open(params_file, encoding='utf-8') as f:
-            given = _flat(yaml.safe_load(f)[NODE_NAME]['ros__parameters'])
+            given = node_parameters(yaml.safe_load(f), NODE_NAME, any_namespace=True)
     values = {**default_parameters(), **given}
 
     def prefixed(prefix):
         return {k[len(prefix) + 1:]: v for k, v in values.items() if k.startswith(prefix + '.')}
     return load_config(values.__getitem__, prefixed)
-
-
-def _flat(mapping, prefix=''):
-    """Return {'a.b': v} of {'a': {'b': v}} (a params file's nested maps, as ROS reads them)."""
-    out = {}
-    for key, value in mapping.items():
-        if isinstance(value, dict):
-            out.update(_flat(value, f'{prefix}{key}.'))
-        else:
-            out[f'{prefix}{key}'] = value
-    return out
 
 
 def _nested(flat):
@@ -226,7 +250,31 @@ def load_config(get, prefixed=lambda prefix: {}):
         finite_number(key, get(key))
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')),
                   command_order(model, string_list('command_joints', get('command_joints'))),
-                  gravity_note)
+                  gravity_note, trajectory_fields(get('joint_trajectory_fields')),
+                  stop_command(get('effort_stop_command')))
+
+
+def stop_command(value):
+    """Return effort_stop_command as one of STOP_COMMANDS, or raise (YAML reads nan a number)."""
+    if isinstance(value, float) and math.isnan(value):
+        return 'nan'
+    if value not in STOP_COMMANDS:
+        raise ConfigError(f'parameter effort_stop_command={value!r}: expected one of '
+                          f'{", ".join(STOP_COMMANDS)}')
+    return value
+
+
+def trajectory_fields(value):
+    """Return the point fields of joint_trajectory_topic (joint_trajectory_fields), or raise."""
+    fields = string_list('joint_trajectory_fields', value)
+    unknown = [f for f in fields if f not in TRAJECTORY_FIELDS]
+    if unknown or not fields or len(set(fields)) < len(fields):
+        raise ConfigError(f'parameter joint_trajectory_fields={fields!r}: expected some of '
+                          f'{", ".join(TRAJECTORY_FIELDS)}, each once')
+    if 'positions' not in fields:
+        raise ConfigError(f'parameter joint_trajectory_fields={fields!r}: positions are '
+                          'required (joint_trajectory_controller refuses points without them)')
+    return tuple(fields)
 
 
 def _description(get, source):

@@ -14,20 +14,22 @@ import time
 import traceback
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ..core.errors import PlanRejected
+from ..core.errors import ModelError, PlanRejected
 from ..core.inverse_geometry import structural_rank
+from ..core.payload import with_payload
 from ..core.planner import plan_line, PlannerSettings, tip_pose
 from ..core.sizing import motor_sizing
 from ..core.trajectory import matrix_quaternion, sample_count
@@ -37,26 +39,27 @@ from ..stamps import format_ns
 from .cdr_stream import PathLayout, TrajectoryLayout
 from .controller_config import (default_parameters, load_config, NODE_NAME, PARAMETERS,
                                 PREFIXED_PARAMETERS)
+from .measured_state import check_start, MeasuredState
 from . import name_claim
 from .node_main import spin_node
 from .parameters import ConfigError, declare, declare_prefixed, unknown_parameters
 from .plan_request import clip, orientations, parse_request, PathResponse
-from .stream import busy_message
+from .run_time_parameters import payload_values, refusal
+from .stream import busy_message, queue_refusal
 from .stream_health import StreamHealth
 from .stream_link import StreamLink, StreamLost
 from .stream_rows import StreamRows
+from .stream_watch import StreamWatch
 
 STREAM_DEPTH = 1000   # history of the stream publishers (reliable, volatile)
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 BIG_PLAN = 100_000    # samples: after a request this long, memory is handed back to the OS
 RESPONSE_BYTES_PER_POSE = 500   # a PoseStamped of the response, in Python and converted
-WATCH_PERIOD_S = 0.01           # the watchdog reads the stream's last tick this often
-STALL_REPEAT_S = 1.0            # while a stall lasts, its ERROR is repeated this often
 HOLD_REPORT_WAIT_S = 0.5        # a plan's hold is reported a period after its last sample
 
 
-class PrimaryController(Node):
+class PrimaryController(StreamWatch, Node):
     """ROS shell: parameters, the plan services, the stream process and its watchdog."""
 
     def __init__(self, **kwargs):
@@ -90,7 +93,12 @@ class PrimaryController(Node):
             raise ConfigError('parameter use_sim_time=true: not supported (the stream is timed '
                               'by the system clock)')
         self.config = load_config(values.__getitem__, prefixed.get)
-        self.model = self.config.model
+        self.payload = payload_values(values.__getitem__)
+        try:
+            self.model = with_payload(self.config.model, *self.payload)
+        except ModelError as exc:
+            raise ConfigError(f'parameter {exc}') from None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.rate_hz = self.config.rate_hz
         self.period_ns = 1e9 / self.rate_hz
         self.rank = structural_rank(self.model)
@@ -100,9 +108,9 @@ class PrimaryController(Node):
         # What the node keeps per planned sample besides the planner's arrays: the value rows,
         # their serialized rows and the response's pose (a 120 s check of the paper arm peaked
         # at ~1.5 kB per sample in all, planner included).
-        self.bytes_per_sample = (88 * self.model.n + sum(len(layout.template)
-                                                         for layout in self.rows.layouts)
+        self.bytes_per_sample = (88 * self.model.n + self.rows.bytes_per_sample()
                                  + RESPONSE_BYTES_PER_POSE)
+        self.max_queued_motions = values['max_queued_motions']
         self.path_layout = PathLayout(self.model.base_link)
         self.path_response = PathResponse(self.model.base_link)
         self.stream_failure = None
@@ -134,10 +142,24 @@ class PrimaryController(Node):
         self.trajectory_stride = values['joint_trajectory_stride']
         self.pub_trajectory = None
         if values['joint_trajectory_topic']:
-            self.trajectory_layout = TrajectoryLayout(self.model.joint_names, self.model.base_link)
+            self.trajectory_layout = TrajectoryLayout(self.model.joint_names, self.model.base_link,
+                                                      self.config.trajectory_fields)
+            # Transient local for late readers that ask for it (a recorder, a tool);
+            # joint_trajectory_controller's subscription is volatile: it gets what is
+            # published after it matched (start it first; a plan published to nobody: WARN).
             self.pub_trajectory = self.create_publisher(
-                JointTrajectory, values['joint_trajectory_topic'],
-                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+                JointTrajectory, values['joint_trajectory_topic'], latched)
+        self.measured = None
+        if values['measured_joint_states_topic']:
+            self.measured = MeasuredState(self.resolve_topic_name(
+                values['measured_joint_states_topic']), self.model.joint_names,
+                self.get_parameter('measured_state_max_age_s').value)
+            # Best effort matches a reliable publisher (joint_state_broadcaster) and a sensor
+            # data one alike.
+            self.create_subscription(
+                JointState, values['measured_joint_states_topic'],
+                lambda msg: self.measured.take(msg.name, msg.position),
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.pub_diag = self.create_publisher(
             DiagnosticArray, '/diagnostics',
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
@@ -178,6 +200,9 @@ class PrimaryController(Node):
             'hold': self.rows.hold_rows(self.config.initial_positions),
             'q': [float(v) for v in self.config.initial_positions],
             'max_late_periods': values['max_late_periods'],
+            'max_queued_motions': values['max_queued_motions'],
+            'stop_command': self.config.stop_command,
+            'stop_row': self.rows.stop_row(self.config.stop_command),
             'spin_margin_ns': int(min(values['spin_margin_us'] * 1e3, self.period_ns / 4)),
             'realtime': {'priority': values['realtime_priority'],
                          'lock_memory': values['lock_memory'],
@@ -209,97 +234,6 @@ class PrimaryController(Node):
             serialize_message(response)
         except PlanRejected as exc:   # e.g. initial_positions at a singularity: say so
             self.get_logger().warning(f'warm-up plan at initial_positions rejected: {exc}')
-
-    # ---------------------------------------------------------------- the stream process
-    def _on_stream_lost(self, reason):
-        """Report the unasked end of the stream process on /diagnostics and stop (exit 1)."""
-        self.stream_failure = reason
-        self.stopping.set()      # the watchdog: no stall to report of a process that is gone
-        message = f'{reason}: no torque stream; the controller stops'
-        self.get_logger().error(message)
-        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=f'{self.status_name}: stream',
-                                  message=message, hardware_id=self.model.name)
-        if self._publish_diag(status):
-            try:
-                self.pub_diag.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
-            except Exception:  # noqa: B902 -- the context is shutting down already
-                pass
-        self.context.try_shutdown()
-
-    def _publish_diag(self, *statuses):
-        """
-        Publish statuses on /diagnostics; return False when the context is down already.
-
-        From the executor, the watchdog and the stream link's threads alike: once the stream
-        process is lost the context goes down under them ("publisher's context is invalid"
-        came out of the status timer as a task exception nobody retrieved).
-        """
-        if not self.context.ok():
-            return False
-        try:
-            self.pub_diag.publish(DiagnosticArray(header=self._header_now(),
-                                                  status=list(statuses)))
-        except Exception:  # noqa: B902 -- RCLError, InvalidHandle: the context went down
-            return False
-        return True
-
-    def _on_stream_event(self, message):
-        """Take an event of the stream process (its reader thread): what it holds, skips."""
-        if message['event'] == 'held':
-            self.health.on_held(message['q'], message['generation'])
-        elif message['event'] == 'skipped':
-            self.health.on_skipped(message['samples'])
-            text = (f'skipped {message["samples"]} samples after a stall of '
-                    f'{message["late_ns"] * 1e-6:.0f} ms (stamps {format_ns(message["first_ns"])}'
-                    f' to {format_ns(message["last_ns"])})')
-            self.get_logger().warning(text)
-            self._stream_status(DiagnosticStatus.WARN, text, {
-                'skipped_samples': message['samples'], 'stall_ms': message['late_ns'] * 1e-6,
-                'first_skipped_ns': message['first_ns'], 'last_skipped_ns': message['last_ns']})
-
-    def _stream_status(self, level, message, values=None):
-        """Publish a `<node>: stream` status on /diagnostics (no-op once the context is down)."""
-        figures = dict(self.health.figures(), **(values or {}))
-        status = DiagnosticStatus(
-            level=level, name=f'{self.status_name}: stream', message=message,
-            hardware_id=self.model.name,
-            values=[KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
-                    for k, v in figures.items()])
-        self._publish_diag(status)
-
-    def _watch(self):
-        """Watch the stream: a stall starts (ERROR at once, then every second) and ends (WARN)."""
-        said = 0.0
-        while not self.stopping.wait(WATCH_PERIOD_S):
-            if self.stream.closed:      # gone, not stalled: _on_stream_lost says it
-                return
-            self.health.stall_ns = int(self.get_parameter('stream_stall_s').value * 1e9)
-            now = time.monotonic_ns()
-            report = self.health.check(now, self.stream.status.last_tick_ns())
-            if report is not None and not report.started:
-                text = (f'stream recovered after a stall of {report.duration_ns * 1e-6:.0f} ms '
-                        f'({report.stalls} stalls so far, the longest '
-                        f'{report.longest_ns * 1e-6:.0f} ms)')
-                self.get_logger().warning(text)
-                self._stream_status(DiagnosticStatus.WARN, text,
-                                    {'stall_ms': report.duration_ns * 1e-6})
-            stalled = self.stall_reason(now)
-            if stalled and (report is not None or time.monotonic() - said >= STALL_REPEAT_S):
-                said = time.monotonic()
-                if report is not None:
-                    self.get_logger().error(stalled)
-                self._stream_status(DiagnosticStatus.ERROR, stalled)
-
-    def stall_reason(self, now_ns=None):
-        """Return 'stream stalled for N ms since T' while the stream stalls, else ''."""
-        now_ns = time.monotonic_ns() if now_ns is None else now_ns
-        stalled = self.health.stalled(now_ns)
-        if not stalled:
-            return ''
-        since = time.time_ns() - (time.monotonic_ns() - now_ns) - stalled
-        return (f'stream stalled for {stalled * 1e-6:.0f} ms since {format_ns(since)} s (no '
-                f'tick for longer than stream_stall_s '
-                f'{self.get_parameter("stream_stall_s").value:g} s)')
 
     # ---------------------------------------------------------------- services
     def on_plan(self, request, response):
@@ -353,6 +287,10 @@ class PrimaryController(Node):
         quat = matrix_quaternion(plan.R)
         self.pub_path.publish(self.path_layout.encode(plan.x, quat, stamps, stamps[0]))
         if self.pub_trajectory is not None:
+            if self.pub_trajectory.get_subscription_count() == 0:
+                self.get_logger().warning(
+                    f'no subscriber on {self.pub_trajectory.topic_name}: the trajectory of this '
+                    'plan reaches no joint_trajectory_controller (start it before planning)')
             self.pub_trajectory.publish(self._trajectory_bytes(plan, rel, t_start))
         response.plan = self.path_response.message(plan.x, quat, stamps, self.stopping.is_set)
         sizing = motor_sizing(plan.t, plan.dq, plan.terms.Q)
@@ -411,13 +349,23 @@ class PrimaryController(Node):
         return self.trajectory_layout.encode(plan.q[keep], plan.dq[keep], plan.ddq[keep],
                                              plan.terms.Q[keep], from_start, t_start)
 
-    def busy_reason(self):
-        """Return why a new plan cannot start now ('' when idle): a stall, or a plan running."""
+    def busy_reason(self, start_ns=0):
+        """
+        Return why a plan starting at start_ns (0: now) cannot be taken ('' when it can).
+
+        A stall; or a motion queued or running that it would overlap: a plan whose start stamp
+        is at or after the end of the last accepted one is queued (the stream checks the bound).
+        """
         stalled = self.stall_reason()
         if stalled:
             return stalled
-        end_ns = self.stream.status.active_end_ns()
-        return busy_message(end_ns) if end_ns else ''
+        status = self.stream.status
+        if start_ns and status.active_end_ns() and self.pub_trajectory is not None:
+            return (f'{busy_message(status.active_end_ns())}; motions are not queued with '
+                    'joint_trajectory_topic set (joint_trajectory_controller replaces the '
+                    'trajectory it runs with each new one)')
+        return queue_refusal(start_ns, status.active_end_ns(), status.queued_motions(),
+                             self.max_queued_motions)
 
     def _stream_holds(self):
         """
@@ -438,15 +386,48 @@ class PrimaryController(Node):
                 f'{_numbers(believed)}: planning from what the stream holds')
         return q
 
+    def _start_state(self):
+        """
+        Return the configuration the next plan starts from.
+
+        Behind a queued or running motion: its goal. Idle: what the stream holds, or with a
+        measured state, the robot's (refused when the stream holds another: start_tolerance).
+        """
+        if self.stream.status.active_end_ns():
+            with self.lock:
+                return self.held_q.copy()
+        held = self._stream_holds()
+        if self.measured is None:
+            return held
+        self.measured.max_age_s = self.get_parameter('measured_state_max_age_s').value
+        q = self.measured.positions()
+        check_start(q, held, tip_pose(self.model, q)[0], tip_pose(self.model, held)[0],
+                    self.get_parameter('start_tolerance').value)
+        return q
+
+    def _take_payload(self):
+        """Rebuild the model when the payload parameters changed (at a request): ModelError."""
+        payload = payload_values(lambda name: self.get_parameter(name).value)
+        if payload == self.payload:
+            return
+        model = with_payload(self.config.model, *payload)
+        self.model, self.payload = model, payload
+        self.rows = StreamRows(model, self.period_ns, self.rows.command_order)
+        self.pub_model.publish(String(data=model_parameters_yaml(model, self.rate_hz)))
+        self.get_logger().info(f'payload {payload[0]:g} kg at {list(payload[1])} m in '
+                               f'{model.tip_link} (inertia {list(payload[2])} kg m^2): the '
+                               'model from this request on')
+
     def _plan(self, request):
         """Return (the checked plan of a request, its requested start ns); PlanRejected."""
         line = parse_request(request, self.model.base_link, self.get_clock().now().nanoseconds,
                              self.get_parameter('max_start_delay').value)
-        busy = self.busy_reason()
+        busy = self.busy_reason(line.start_ns)
         if busy:
             raise PlanRejected(busy)
         self.request_samples = sample_count(line.duration, self.rate_hz)
-        q_now = self._stream_holds()
+        self._take_payload()
+        q_now = self._start_state()
         R0 = R1 = None
         if self.model.task_dim == 6:
             R0, R1 = orientations(line, tip_pose(self.model, q_now)[1])
@@ -460,6 +441,12 @@ class PrimaryController(Node):
         plan = plan_line(self.model, q_now, line.start, line.goal, line.duration, settings, R0,
                          R1, self.rank)
         return plan, line.start_ns
+
+    def _on_set_parameters(self, parameters):
+        """Refuse use_sim_time=true and a payload no body has, before anything is set."""
+        reason = refusal(parameters, lambda name: self.get_parameter(name).value,
+                         self.config.model.tip_link)
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def _reject(self, reason, service='plan_trajectory'):
         self.get_logger().error(f'{service} rejected: {reason}')
@@ -476,10 +463,18 @@ class PrimaryController(Node):
         return msg
 
     def on_reset(self, request, response):
-        """Handle ~/reset (std_srvs/srv/Trigger): when idle, hold initial_positions."""
-        q = self.config.initial_positions
+        """Handle ~/reset (std_srvs/srv/Trigger): when idle, hold initial_positions (measured)."""
+        q, what = self.config.initial_positions, 'initial_positions'
         # The stream switches to it at its next tick (no stamp twice).
         busy = self.busy_reason()
+        if not busy:
+            try:
+                self._take_payload()
+                if self.measured is not None:
+                    q = self.measured.positions()
+                    what = f'the state measured on {self.measured.topic}'
+            except (PlanRejected, ModelError) as exc:
+                busy = str(exc)
         if not busy:
             busy, command = self.stream.reset(self.rows.hold_rows(q), q)
         if not busy:
@@ -487,7 +482,7 @@ class PrimaryController(Node):
                 self.held_q = q.copy()
                 self.expected_generation = command
         response.success = not busy
-        response.message = busy or f'holding initial_positions {q.tolist()}'
+        response.message = busy or f'holding {what} {q.tolist()}'
         # rclpy ties a severity to a call site: one call per severity.
         if busy:
             self.get_logger().warning(f'reset refused: {response.message}')
@@ -531,6 +526,9 @@ class PrimaryController(Node):
             self.stopping.set()
         if getattr(self, 'stream', None) is not None:
             self.stream.stop()
+        if getattr(self, '_name_lock', None) is not None:
+            self._name_lock.close()       # the name is free again (flock ends with the file)
+            self._name_lock = None
 
 
 def _numbers(values):

@@ -9,7 +9,9 @@ import sys
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
+
 from rclpy.executors import ExternalShutdownException
+from .parameters import unmatched_params_files
 
 PARAMETER_ERRORS = (ParameterException, InvalidParameterTypeException,
                     InvalidParameterValueException)
@@ -53,6 +55,9 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=()):
     node = None
     try:
         node = make_node()
+        for line in unmatched_params_files(list(sys.argv if args is None else args),
+                                           node.get_fully_qualified_name()):
+            node.get_logger().warning(line)
         executor = make_executor()
         executor.add_node(node)
         executor.spin()

@@ -49,8 +49,8 @@ from ..recording.lanes import flush_tick_s, OutputError, prepare_output_dir
 from ..recording.recorder import DRAIN_TIMEOUT_S, Failure, Recorder
 from .messages import message_class
 from .node_main import unknown_arguments
-from .parameters import ConfigError
-from .recorder_config import declare_parameters, lane_specs, NODE_NAME
+from .parameters import ConfigError, unknown_parameters, unmatched_params_files
+from .recorder_config import declare_parameters, lane_specs, NODE_NAME, PARAMETERS
 from .taken import poll_events, take_queued, TakeLoop, TakenGroup
 
 
@@ -115,6 +115,9 @@ class RecorderNode(Node):
     def __init__(self, core_class=Recorder, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self.config = config = declare_parameters(self)
+        unknown = unknown_parameters(self, PARAMETERS)
+        if unknown:
+            self.get_logger().warning(unknown)
         prepare_output_dir(config.output_dir)
         shared, specs = lane_specs(config, self.get_namespace(),
                                    self.get_fully_qualified_name())
@@ -311,6 +314,9 @@ def main(args=None, core_class=Recorder):
         rclpy.try_shutdown()
         return 2 if isinstance(err, ConfigError) else 1
     nodes.append(node)
+    for line in unmatched_params_files(list(sys.argv if args is None else args),
+                                       node.get_fully_qualified_name()):
+        node.get_logger().warning(line)
     if len(signals) > 1:
         node.give_up()
     executor = SingleThreadedExecutor()

@@ -1,0 +1,40 @@
+"""
+The controller's parameters set at run time (`ros2 param set`): checked before they are taken.
+
+rclpy calls `refusal` with the parameters of one set request before any is set; a non-empty
+reason refuses them all, and `ros2 param set` prints it. use_sim_time=true is refused as at
+start-up (the stream's deadlines and stamps are system time: a /clock would make every stamp a
+lie and the diagnostics silent). A payload is checked as a whole (mass, centre of mass and
+inertia together, as `core.payload.checked_payload` takes them) and takes effect at the next
+request.
+"""
+from ..core.errors import ModelError
+from ..core.payload import checked_payload
+
+PAYLOAD = ('payload.mass', 'payload.center_of_mass', 'payload.inertia')
+SIM_TIME_REFUSED = ('use_sim_time=true: not supported (the stream is timed by the system clock: '
+                    'its deadlines and stamps are system time)')
+
+
+def refusal(parameters, current, tip_link):
+    """
+    Return why a set of parameters is refused ('' to accept them).
+
+    parameters: the rclpy Parameters of one set request; current(name) -> the value now (the
+    payload's other parameters); tip_link: the link that holds the payload.
+    """
+    given = {p.name: p.value for p in parameters}
+    if given.get('use_sim_time'):
+        return SIM_TIME_REFUSED
+    if any(name in given for name in PAYLOAD):
+        values = [given[name] if name in given else current(name) for name in PAYLOAD]
+        try:
+            checked_payload(tip_link, *values)
+        except ModelError as exc:
+            return str(exc)
+    return ''
+
+
+def payload_values(get):
+    """Return (mass, center_of_mass, inertia) of the payload parameters, get(name) -> value."""
+    return tuple(get(name) for name in PAYLOAD)
