@@ -8,6 +8,7 @@ as a stalled VM or an overloaded machine would do to it:
 - the watchdog says ERROR within 2 s, plans are refused while the freeze lasts, and a WARN
   with the stall count says when it is over;
 - after a stall in a motion the late samples are skipped, not replayed, and the skip is said;
+  the recorder calls that run incomplete and compare_run fails it (exit 3), never PASS;
 - the next plan starts from what the stream holds, whatever the controller believed;
 - Ctrl-C during a long check ends the node at once; a second node of the same name is refused.
 """
@@ -174,6 +175,44 @@ def test_a_stall_in_a_motion_skips_its_late_samples_and_says_how_many(harness):
     finally:
         code, log = controller.stop()
     assert code == 0, log
+
+
+def test_a_run_with_a_stall_longer_than_the_skip_limit_is_incomplete_never_pass(
+        harness, tmp_path, capsys):
+    """A real recorder beside the frozen stream: the run's report and compare_run say why."""
+    from test_recorder_support import Recorder
+    from primary_controller.review import compare_run
+    recorder = Recorder(tmp_path, ros_args=['-r', '__ns:=/skiprec'])
+    controller = None
+    try:
+        recorder.wait_for_line('recording primary_controller/*', timeout=60.0)
+        controller = Controller(harness, 'skiprec')
+        recorder.wait_for_line('subscribed to /skiprec/primary_controller/joint_states',
+                               timeout=60.0)
+        listener = controller.listener
+        response = listener.plan(START, GOAL, 1.5)
+        t_start = stamp_ns(response.plan.poses[0].header.stamp)
+        while not listener.count() or stamp_ns(
+                listener.joint_states(listener.count() - 1)[0].header.stamp) < t_start + 4e8:
+            time.sleep(0.005)
+        controller.freeze()
+        time.sleep(0.4)                     # 400 periods: beyond max_late_periods (100)
+        controller.thaw()
+        (line,) = recorder.wait_for_line(' incomplete: ', timeout=30.0)
+        assert ' of 1501 samples recorded; ' in line, line
+        assert 'samples skipped after a stall of' in line, line
+    finally:
+        if controller is not None:
+            code, log = controller.stop()
+            assert code == 0, log
+        assert recorder.stop() == 0, recorder.output
+    (bag,) = [p for p in tmp_path.rglob('*.mcap')]
+    capsys.readouterr()
+    assert compare_run.main([str(bag)]) == 3
+    out = capsys.readouterr().out
+    first = out.splitlines()[0]
+    assert first.startswith('incomplete run: ') and 'skipped after a stall of' in first, out
+    assert 'PASS' not in out
 
 
 def test_the_next_plan_starts_from_what_the_stream_holds(harness, capfd):
