@@ -317,6 +317,49 @@ def test_use_sim_time_is_refused_at_run_time_too_and_the_node_goes_on():
         harness.close()
 
 
+# ------------------------------------------------------------------------------ payload
+def test_a_payload_set_at_run_time_streams_the_paper_torques_of_the_heavier_load():
+    """ros2 param set payload.mass 1.0 -> the next plan's Q is eq. (20)-(24) with m_s 1.5 kg."""
+    import dataclasses
+    from primary_controller.core import paper_2dof as paper
+    harness = Harness()
+    try:
+        node = make_node(harness, 'payload')
+        listener = Listener(harness, '/payload')
+        listener.wait_for_stream()
+        got = []
+        probe = harness.add(rclpy.create_node('params_probe', context=harness.context),
+                            events=True)
+        from std_msgs.msg import String
+        probe.create_subscription(String, '/payload/primary_controller/model_parameters',
+                                  got.append, QoSProfile(
+                                      depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        wait_for(lambda: got, 10.0, 'model parameters')
+        assert 'payload' not in yaml.safe_load(got[-1].data)
+        (result,) = node.set_parameters([Parameter('payload.mass', value=1.0)])
+        assert result.successful, result.reason
+        first = listener.count()
+        response = listener.plan(START, GOAL, 1.15)
+        t0, t1 = (p.header.stamp.sec * 10 ** 9 + p.header.stamp.nanosec
+                  for p in (response.plan.poses[0], response.plan.poses[-1]))
+
+        def stamps():
+            return [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                    for m in listener.joint_states(first)]
+        wait_for(lambda: stamps() and stamps()[-1] >= t1, 10.0, 'the motion streamed')
+        run = [m for m, t in zip(listener.joint_states(first), stamps()) if t0 <= t <= t1]
+        Q = np.array([m.effort for m in run[:1151]])
+        *_, expected = paper.paper_case(arm=dataclasses.replace(paper.PAPER, m_s=1.5))
+        np.testing.assert_allclose(Q, expected, rtol=0, atol=1e-9)
+        *_, lighter = paper.paper_case()
+        assert np.abs(Q - lighter).max() > 0.1            # the payload made a difference
+        wait_for(lambda: 'payload' in yaml.safe_load(got[-1].data), 5.0, 'republished')
+        assert yaml.safe_load(got[-1].data)['payload']['mass'] == 1.0
+    finally:
+        harness.close()
+
+
 # ------------------------------------------------------------------------------ Ctrl-C
 @pytest.mark.parametrize('after_s', [0.3, 0.6, 1.0, 1.6])
 def test_ctrl_c_at_any_moment_of_start_up_exits_0_without_a_traceback(after_s):
