@@ -361,10 +361,10 @@ def test_a_payload_set_at_run_time_streams_the_paper_torques_of_the_heavier_load
 
 
 # ------------------------------------------------------------------------------ Ctrl-C
-@pytest.mark.parametrize('after_s', [0.3, 0.6, 1.0, 1.6])
+@pytest.mark.parametrize('after_s', [0.06, 0.15, 0.3, 0.6, 1.0, 1.6])
 def test_ctrl_c_at_any_moment_of_start_up_exits_0_without_a_traceback(after_s):
     proc = subprocess.Popen([str(BIN / 'controller_node'), '--ros-args', '-r',
-                             f'__ns:=/ctrlc{int(after_s * 10)}'], stdout=subprocess.PIPE,
+                             f'__ns:=/ctrlc{int(after_s * 100)}'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     time.sleep(after_s)
     proc.send_signal(signal.SIGINT)
