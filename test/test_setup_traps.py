@@ -135,6 +135,24 @@ def test_unknown_keys_of_a_params_file_are_named_in_one_warning(tmp_path, capfd)
             'mean rate_hz?): ignored') in warnings[0], warnings
 
 
+def test_the_recorder_names_unknown_keys_too(tmp_path):
+    """recorder_node: `output_dri` is named with the closest key, and it records as before."""
+    from test_recorder_support import Recorder
+    path = tmp_path / 'rec.yaml'
+    path.write_text(yaml.safe_dump({'/**/mcap_recorder': {'ros__parameters': {
+        'output_dri': 'elsewhere', 'split': 'continuous'}}}))
+    recorder = Recorder(tmp_path / 'out', ros_args=['-r', '__ns:=/rectypo', '--params-file',
+                                                    str(path)])
+    try:
+        (line,) = recorder.wait_for_line('unknown parameter', timeout=30.0)
+        recorder.wait_for_line('recording ', timeout=30.0)
+    finally:
+        assert recorder.stop() == 0, recorder.output
+    assert '[WARN]' in line and ('unknown parameter output_dri (did you mean output_dir?): '
+                                 'ignored') in line, line
+    assert '(continuous,' in recorder.output      # the file's known key applied
+
+
 def test_an_unknown_command_line_option_is_refused(tmp_path, capfd):
     code, err = start_up(capfd, tmp_path, 'bogusarg', {}, '--bogus')
     assert code == 2
