@@ -3,12 +3,13 @@ What the recorder records and where: its options, the lanes (robots), the topics
 
 No rclpy. A `LaneSpec` per robot namespace (its plan, model-parameters and stamp topics, the
 patterns of its relative topics, its per_run directory) becomes a `Lane` of `recorder.Recorder`
-(the run it follows, its run file, its pre-roll); a `Topic` is a recorded topic with its roles
-in the lanes, its latched copy and its loss counts.
+(the runs it follows, `LaneRun`, with their run files; the runs queued, `QueuedRun`; its
+pre-roll); a `Topic` is a recorded topic with its roles in the lanes, its latched copy and its
+loss counts.
 """
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -78,11 +79,14 @@ class LaneSpec:
 @dataclass(eq=False)
 class Lane:
     """
-    One robot (namespace) at run time: its topics, the run followed, (per_run) its run file.
+    One robot (namespace) at run time: its topics, the runs followed and queued.
 
-    per_run: also its own pre-roll (files per namespace); continuous: the session file holds
-    every lane's topics and the pre-roll keeps only its stamp topic's messages (to count a
-    late run's). label: '' with one unnamed lane (the log lines as for one robot), else 'NS: '.
+    runs: the `LaneRun`s open, oldest first (per_run: each with its file; runs of back-to-back
+    motions overlap by the tail of one and the pre-roll of the next); queued: the `QueuedRun`s
+    whose plans came before their pre-roll began, by t_start. pre_roll: the items received
+    lately (per_run: every item of the lane; continuous: its stamp topic's), kept for the
+    pre-roll of a run and for a plan delivered late. label: '' with one unnamed lane (the log
+    lines as for one robot), else 'NS: '.
     """
 
     namespace: str
@@ -93,17 +97,43 @@ class Lane:
     out_dir: Path
     label: str
     splitter: RunSplitter
-    pre_roll: PreRoll         # written items (topic, log_time, publish_time, data, seq)
-    run: object = None        # the open `runs.Run`
-    span: object = None       # the `cdr.PlanSpan` of the open run
-    run_lost: int = 0         # samples of the open run found lost so far (holes, DDS)
-    run_skipped: int = 0      # ... found skipped by the stream after a stall
+    pre_roll: PreRoll         # items (topic, log_time, publish_time, data, seq)
     rate_hz: float = None     # rate_hz of the latest model parameters
-    file: object = None       # per_run: the open run file (_File)
+    runs: list = field(default_factory=list)      # open `LaneRun`s, oldest first
+    queued: list = field(default_factory=list)    # `QueuedRun`s, by t_start
 
-    def start_run(self, run, span):
-        """Follow a new run (a `runs.Run` of the plan span, a `cdr.PlanSpan`)."""
-        self.run, self.span, self.run_lost, self.run_skipped = run, span, 0, 0
+    def known_runs(self):
+        """Return the runs open and queued (objects with a span)."""
+        return self.runs + self.queued
+
+
+@dataclass(eq=False)
+class LaneRun:
+    """A run being followed: its `runs.Run`, plan span, per_run file (_File), losses so far."""
+
+    lane: Lane
+    run: object
+    span: object
+    file: object = None       # per_run: its run file; continuous: None (the session file)
+    lost: int = 0             # samples found lost so far (holes, DDS)
+    skipped: int = 0          # ... found skipped by the stream after a stall
+
+
+@dataclass(eq=False)
+class QueuedRun:
+    """
+    A run whose plan came while others were open or queued and before its pre-roll began.
+
+    It opens at open_ns (t_start - pre_roll_s); its file then starts with latched: the latched
+    topics' latest messages when its plan came ({Topic: (data, log_time, publish_time)}, its
+    plan included), logged at log_time (the plan's).
+    """
+
+    run: object
+    span: object
+    log_time: int
+    latched: dict
+    open_ns: int
 
 
 @dataclass(eq=False)

@@ -13,13 +13,14 @@ one that brings the rmw message-lost counts up to date; so it runs without DDS i
 (test/test_recorder_core.py). One thread uses it: the node's take thread (then, once that one
 ended, the main thread closes the files). See docs/recorder.md.
 """
+import bisect
 import operator
 import time
 from dataclasses import dataclass, field
 
 from . import rosbag2
 from .cdr import plan_span
-from .lanes import bag_name, flush_tick_s, Lane, Topic
+from .lanes import bag_name, flush_tick_s, Lane, LaneRun, QueuedRun, Topic
 from .losses import (CUSTOM_DATA_PREFIX, loss_custom_data, loss_summary, LossLog,
                      sequence_gaps)
 from .runs import model_rate_hz, plan_period_ns, PreRoll, RunSplitter
@@ -36,6 +37,7 @@ class _File:
 
     bag: object                 # rosbag2.Ros2BagWriter
     lane: Lane = None           # per_run: the lane whose run it holds; None: the session file
+    run: LaneRun = None         # per_run: the run it holds
     channels: dict = field(default_factory=dict)       # Topic -> channel id
     lost_at_open: dict = field(default_factory=dict)   # Topic -> (lost, rmw_lost)
 
@@ -50,6 +52,11 @@ class Failure:
 
 def _received(item):
     return item[0]
+
+
+def _first_at(items, t_ns):
+    """Return the index of the first item (topic, log_time, ...) logged at or after t_ns."""
+    return bisect.bisect_left(items, t_ns, key=operator.itemgetter(1))
 
 
 def _ignore(*_):
@@ -95,6 +102,7 @@ class Recorder:
         self._flush_lead_s = flush_tick_s(options.max_unflushed_s) + HORIZON_LAG_NS / 1e9
         self.topics = []          # Topics taken from (adopted)
         self._carry = []          # taken items for the next batch (received after its limit)
+        self._taken_to = 0        # the received time up to which the last batch took all
         self._session_file = None    # continuous: the one _File (per_run: each lane's file)
         self._session = dict.fromkeys(('runs', 'runs_incomplete', 'runs_failed', 'samples_lost',
                                        'samples_skipped'), 0)   # continuous
@@ -185,6 +193,7 @@ class Recorder:
             items = [item for item in items if item[0] <= end]
         items.sort(key=_received)
         self._carry = later
+        self._taken_to = end
         return items, end < limit
 
     def _check_sequence(self, topic, sequence, publishers):
@@ -234,56 +243,93 @@ class Recorder:
                     self._write_lane(lane, mine)
 
     def _write_lane(self, lane, items):
-        """per_run: into the lane's run file, or its pre-roll while no run is open."""
-        if lane.file is None:
-            lane.pre_roll.add_many(items)
-        else:
-            self._write_file(lane.file, items)
+        """
+        per_run: into the lane's open run files; a queued run's file opens at its first item due.
+
+        Every item is kept for the pre-roll too (a run that opens later, a plan delivered late).
+        """
+        while lane.queued and items and not self.failure:
+            cut = _first_at(items, lane.queued[0].open_ns)
+            if cut == len(items):
+                break
+            self._write_runs(lane, items[:cut])
+            items = items[cut:]
+            self._open_queued(lane)
+        self._write_runs(lane, items)
+        lane.pre_roll.add_many(items)
+
+    def _write_runs(self, lane, items):
+        """per_run: write items into every open run file of the lane."""
+        if items:
+            for follow in list(lane.runs):
+                self._write_file(follow.file, items)
+
+    def _follow(self, lane, items):
+        """continuous: the lane's runs note their samples; queued runs begin when due; kept."""
+        while lane.queued and items:
+            cut = _first_at(items, lane.queued[0].open_ns)
+            if cut == len(items):
+                break
+            self._note_runs(lane, items[:cut])
+            items = items[cut:]
+            self._open_queued(lane)
+        self._note_runs(lane, items)
+        lane.pre_roll.add_many(items)   # for a plan that may arrive late
+
+    def _note_runs(self, lane, items):
+        for follow in lane.runs:
+            self._note_samples(follow, self._session_file, items)
 
     def _write_file(self, file, items):
         """Write items into one file; the runs it holds note their samples (holes)."""
-        if file is None:
+        if file is None or not items:
             return
         channels = file.channels
         self._guard(file, file.bag.write_batch,
                     [(channels[s], t, p, d) for s, t, p, d, _ in items])
-        for lane in (self.lanes if file.lane is None else (file.lane,)):
-            if lane.run is not None:
-                self._note_samples(lane, file,
-                                   [item for item in items if item[0].stamped is lane])
-            elif file.lane is None:   # continuous: kept for a plan that may arrive late
-                lane.pre_roll.add_many([item for item in items if item[0].stamped is lane])
+        if self.failure:
+            return
+        if file.run is not None:      # per_run: the run it holds
+            lane = file.run.lane
+            self._note_samples(file.run, file,
+                               [item for item in items if item[0].stamped is lane])
+        elif file.lane is None:       # continuous: every lane's runs
+            for lane in self.lanes:
+                self._follow(lane, [item for item in items if item[0].stamped is lane])
 
     def _write_one(self, file, topic, log_time, publish_time, data):
         """Write one message into a file (a latched copy, a plan, model parameters)."""
         self._guard(file, file.bag.write_batch,
                     [(file.channels[topic], log_time, publish_time, data)])
 
-    def _note_samples(self, lane, file, items):
-        """Note the samples of the lane's run (items: topic, log_time, publish_time, data, seq)."""
+    def _note_samples(self, follow, file, items):
+        """Note a run's (`LaneRun`) samples, items (topic, log_time, publish_time, data, seq)."""
+        if not items:
+            return
         received = [item[1] for item in items] if self._receive_times else None
         # Sequence numbers are per publisher: they say what was published only with one.
         sequence = [item[4] if item[0].publishers == 1 else None for item in items]
-        holes = lane.run.note_samples([item[3] for item in items], received, sequence)
+        holes = follow.run.note_samples([item[3] for item in items], received, sequence)
         if holes:
-            self._note_holes(lane, file, holes)
+            self._note_holes(follow, file, holes)
 
-    def _note_holes(self, lane, file, holes):
+    def _note_holes(self, follow, file, holes):
         """Count the holes a run's samples revealed; log them (one line a second per kind)."""
+        lane = follow.lane
         where = f'of {lane.stamp_topic} in the run of {file.bag.path}'
         for hole in holes:
-            t = f't = {hole.first * lane.run.period_ns / 1e9:.3f} s'
+            t = f't = {hole.first * follow.run.period_ns / 1e9:.3f} s'
             if hole.skipped:
-                lane.run_skipped += hole.count
+                follow.skipped += hole.count
                 self._log_loss(('skipped', lane.namespace),
                                f'the stream skipped {hole.count} samples {where} after a stall '
                                f'of {hole.stall_ns / 1e6:.0f} ms (samples {hole.span} from {t}; '
-                               f'{lane.run_skipped} skipped in the run so far)')
+                               f'{follow.skipped} skipped in the run so far)')
             else:
-                lane.run_lost += hole.count
+                follow.lost += hole.count
                 self._log_loss(('samples', lane.namespace),
                                f'lost {hole.count} samples {where} (samples {hole.span} from '
-                               f'{t}; {lane.run_lost} lost in the run so far)')
+                               f'{t}; {follow.lost} lost in the run so far)')
 
     def _record_special(self, topic, data, log_time, publish_time):
         if topic.transient_local:
@@ -291,11 +337,9 @@ class Recorder:
         lane = topic.rate
         if lane is not None:
             lane.rate_hz = model_rate_hz(data) or lane.rate_hz
-            if lane.run is not None:   # a run opened before them: a grid if none yet
-                lane.run.set_period(plan_period_ns(lane.span, lane.rate_hz))
-        written = None   # the new run file already holds this message (with the latched ones)
-        if topic.plan is not None and self._on_plan(topic.plan, data, log_time):
-            written = topic.plan.file
+            for known in lane.known_runs():   # runs opened before them: a grid if none yet
+                known.run.set_period(plan_period_ns(known.span, lane.rate_hz))
+        started = topic.plan is not None and self._on_plan(topic.plan, data, log_time)
         if self.failure:
             return
         if not self._per_run:
@@ -303,20 +347,30 @@ class Recorder:
                 self._write_one(self._session_file, topic, log_time, publish_time, data)
             return
         for lane in topic.lanes:
-            file = lane.file
-            if file is not None and file is not written and not self.failure:
-                self._write_one(file, topic, log_time, publish_time, data)
-            elif file is None and not topic.transient_local:
+            if started and lane is topic.plan:
+                continue   # its own run's file holds it (a latched copy); no other run's does
+            for follow in list(lane.runs):
+                if self.failure:
+                    return
+                self._write_one(follow.file, topic, log_time, publish_time, data)
+            if not topic.transient_local:
                 lane.pre_roll.add_many([(topic, log_time, publish_time, data, None)])
 
     def _on_plan(self, lane, data, log_time):
         """
-        Start a run of the lane at a plan message if it is a new one still ahead.
+        Start or queue a run of the lane at a plan message if it is a new one still ahead.
 
-        Or one delivered late whose samples were kept meanwhile (late_plan_s).
+        Or one delivered late whose samples were kept meanwhile (late_plan_s). Returns True if
+        the message starts a run (this message is then in that run's file only).
 
-        per_run: the lane's open file closes and a new one opens (True: this message is in it);
-        continuous: the run is followed in the session file.
+        With no run of the lane open or queued, the run begins now, from pre_roll_s before the
+        plan message (before t_start if it came later). A plan that starts at or after the end
+        of every run open or queued (a queued motion, or one sent while the last run's tail is
+        recorded) leaves them alone: its run begins pre_roll_s before its t_start (now, with the
+        messages kept since then, if that is past); the runs overlap by the tail of one and the
+        pre-roll of the next (per_run: two files open). A plan that overlaps one of them
+        replaces them all (the controller was restarted): the open runs end ('a new plan
+        arrived'), the queued ones are dropped with a WARN.
         """
         try:
             span = plan_span(data)
@@ -335,44 +389,97 @@ class Recorder:
             return False
         if note:
             self._log.warning(lane.label + note)
+        known = lane.known_runs()
+        if any(span.t_start < other.span.t_end and other.span.t_start < span.t_end
+               for other in known):
+            self._replace_runs(lane, span)
+            known = []
+        latched = self._latched(lane)
+        if not known:
+            return self._start_run(lane, run, span, log_time, latched,
+                                   lane.pre_roll.take(log_time, span.t_start))
+        open_ns = span.t_start - lane.pre_roll.before_ns
+        if open_ns > log_time:
+            bisect.insort(lane.queued, QueuedRun(run, span, log_time, latched, open_ns),
+                          key=lambda queued: queued.span.t_start)
+            return True
+        return self._start_run(lane, run, span, log_time, latched,
+                               lane.pre_roll.take(span.t_start, span.t_start))
+
+    def _latched(self, lane):
+        """Return {Topic: (data, log_time, publish_time)}: the lane's latched topics' latest."""
+        return {topic: topic.latest for topic in self.topics
+                if topic.transient_local and topic.latest is not None and lane in topic.lanes}
+
+    def _replace_runs(self, lane, span):
+        """A plan overlapping the lane's runs came: the open ones end, the queued ones drop."""
+        for queued in lane.queued:
+            self._log.warning(f'{lane.label}plan with t_start {queued.span.t_start} not '
+                              f'recorded: a plan that overlaps it (t_start {span.t_start}) '
+                              'arrived before its run began')
+        lane.queued.clear()
+        for follow in list(lane.runs):
+            if self._per_run:
+                self._close_file(follow.file, 'a new plan arrived')
+            else:
+                self._end_follow(follow, 'a new plan arrived')
+            if self.failure:
+                return
+
+    def _open_queued(self, lane):
+        """Begin the lane's first queued run (its pre-roll begins)."""
+        queued = lane.queued.pop(0)
+        self._start_run(lane, queued.run, queued.span, queued.log_time, queued.latched, [])
+
+    def _start_run(self, lane, run, span, log_time, latched, kept):
+        """
+        Follow a run of the lane from now on; True if it began.
+
+        per_run: its file opens with the latched copies (latched, else the topics' latest,
+        logged at log_time: the plan's acceptance), then the messages kept (kept: items of the
+        pre-roll). continuous: the session file holds them already; the run notes the samples.
+        """
+        follow = LaneRun(lane, run, span)
         if not self._per_run:
-            self._end_run(lane, 'a new plan arrived')
-            lane.start_run(run, span)
-            # The session file holds them already: the run counts the samples kept meanwhile.
-            self._note_samples(lane, self._session_file,
-                               lane.pre_roll.take(log_time, span.t_start))
-            return False
-        if lane.file is not None:
-            self._close_file(lane.file, 'a new plan arrived')
+            lane.runs.append(follow)
+            self._note_samples(follow, self._session_file,
+                               [item for item in kept if item[0].stamped is lane])
+            return True
         file = self._open_file(lane, bag_name('run', span.t_start))
         if file is None:
             return False
-        lane.start_run(run, span)
+        file.run, follow.file = follow, file
+        lane.runs.append(follow)
         for topic in self.topics:
-            if topic.transient_local and topic.latest is not None and topic in file.channels:
-                cached, _, publish_time = topic.latest
-                self._write_one(file, topic, log_time, publish_time, cached)
+            copy = latched.get(topic, topic.latest) if topic.transient_local else None
+            if copy is not None and topic in file.channels:
+                self._write_one(file, topic, log_time, copy[2], copy[0])
                 if self.failure:
                     return True
         # Samples that arrived before the plan message (the stream may start first).
-        self._write_lane(lane, lane.pre_roll.take(log_time, span.t_start))
+        self._write_file(file, kept)
         return True
 
     # -- runs ----------------------------------------------------------------------------------
     def _log_report(self, report, where):
         """INFO if complete, WARN if incomplete, ERROR if failed (positions jump); ERROR: holes."""
-        log = {'complete': self._log.info, 'incomplete': self._log.warning,
-               'failed': self._log.error}[report.state]
-        log(f'{where} {report.describe()}')
+        # One call site per severity: rclpy's logger refuses a call site whose severity changes.
+        text = f'{where} {report.describe()}'
+        if report.state == 'complete':
+            self._log.info(text)
+        elif report.state == 'incomplete':
+            self._log.warning(text)
+        else:
+            self._log.error(text)
         if report.lost:
             self._log.error(f'{where}: {report.describe_lost()}')
 
-    def _end_run(self, lane, why):
-        """continuous: the lane's open run ended; log its report and add it to the session's."""
-        report = None if lane.run is None else lane.run.report(why)
-        lane.run = None
-        if report is None:
-            return
+    def _end_follow(self, follow, why):
+        """continuous: a run ended; log its report and add it to the session's."""
+        lane = follow.lane
+        if follow in lane.runs:
+            lane.runs.remove(follow)
+        report = follow.run.report(why)
         session = self._session
         session['runs'] += 1
         session['runs_incomplete'] += not report.complete
@@ -384,23 +491,29 @@ class Recorder:
                          if file is not None else f'{lane.label}run of t_start {report.t_start}')
 
     def housekeeping(self):
-        """End the runs that are over (per_run: close their files); flush what is due."""
+        """Begin the queued runs due, end the runs that are over (per_run: their files); flush."""
         now = None
         for lane in self.lanes:
-            run = lane.run
-            if run is None:
+            if not lane.runs and not lane.queued:
                 continue
             now = self._clock_ns() if now is None else now
+            # No message opened it (the stream is silent): it opens once every message received
+            # before its time is written (the batches lag the clock), so it holds none of them.
+            taken_to = now if self._sim_time() else self._taken_to
+            while lane.queued and lane.queued[0].open_ns <= taken_to and not self.failure:
+                self._open_queued(lane)
             stamped = any(topic.stamped is lane for topic in self.topics)
-            if not run.over(now, stamped):
-                continue
-            why = ('samples lost or the stream stopped' if lane.run_lost or lane.run_skipped
-                   else 'the stream stopped')
-            if self._per_run:
-                if lane.file is not None:
-                    self._close_file(lane.file, why)
-            else:
-                self._end_run(lane, why)
+            for follow in list(lane.runs):
+                if self.failure:
+                    return
+                if not follow.run.over(now, stamped):
+                    continue
+                why = ('samples lost or the stream stopped' if follow.lost or follow.skipped
+                       else 'the stream stopped')
+                if self._per_run:
+                    self._close_file(follow.file, why)
+                else:
+                    self._end_follow(follow, why)
             if self.failure:
                 return
         for file in self._open_files():
@@ -412,7 +525,7 @@ class Recorder:
         if not self._per_run:
             return [self._session_file] if self._session_file is not None else []
         lanes = self.lanes if topic is None else topic.lanes
-        return [lane.file for lane in lanes if lane.file is not None]
+        return [follow.file for lane in lanes for follow in lane.runs]
 
     def _add_channel(self, file, topic):
         file.lost_at_open[topic] = (topic.lost, topic.rmw_lost)
@@ -432,8 +545,6 @@ class Recorder:
         file = _File(bag, lane)
         if lane is None:
             self._session_file = file
-        else:
-            lane.file = file
         self._refresh_losses(self.topics)
         for topic in self.topics:
             if lane is None or lane in topic.lanes:
@@ -448,21 +559,22 @@ class Recorder:
         if file.lane is None:
             if self._session_file is file:
                 self._session_file = None
-        elif file.lane.file is file:
-            file.lane.file, file.lane.run = None, None
+        elif file.run in file.lane.runs:
+            file.lane.runs.remove(file.run)
 
     def _close_file(self, file, why):
         """Finish a file; why: how its run ended if before t_end (see RunReport)."""
         p = CUSTOM_DATA_PREFIX
         lane = file.lane
         if lane is not None:
-            report = None if lane.run is None else lane.run.report(why)
+            report = None if file.run is None else file.run.run.report(why)
             custom = report.custom_data(p) if report is not None else {}
             if self.options.multi:
                 custom[p + 'namespace'] = lane.namespace
         else:
             for each in self.lanes:
-                self._end_run(each, why)
+                for follow in list(each.runs):
+                    self._end_follow(follow, why)
             report, custom = None, {p + k: str(v) for k, v in self._session.items()}
             if self.options.multi:
                 custom[p + 'namespaces'] = ', '.join(each.namespace for each in self.lanes)
@@ -487,6 +599,11 @@ class Recorder:
 
     def close_all(self, why):
         """Finish every open file (the recorder stops); why: how their runs ended."""
+        for lane in self.lanes:
+            for queued in lane.queued:
+                self._log.info(f'{lane.label}plan with t_start {queued.span.t_start} not '
+                               f'recorded: {why} before its run began')
+            lane.queued.clear()
         for file in self._open_files():
             self._close_file(file, why)
 
