@@ -260,9 +260,10 @@ class Recorder:
 
     def _write_runs(self, lane, items):
         """per_run: write items into every open run file of the lane."""
-        if items:
-            for follow in list(lane.runs):
-                self._write_file(follow.file, items)
+        for follow in list(lane.runs) if items else ():
+            if self.failure:
+                return
+            self._write_file(follow.file, items)
 
     def _follow(self, lane, items):
         """continuous: the lane's runs note their samples; queued runs begin when due; kept."""
@@ -412,7 +413,7 @@ class Recorder:
                 if topic.transient_local and topic.latest is not None and lane in topic.lanes}
 
     def _replace_runs(self, lane, span):
-        """A plan overlapping the lane's runs came: the open ones end, the queued ones drop."""
+        """End the open runs of the lane and drop its queued ones: an overlapping plan came."""
         for queued in lane.queued:
             self._log.warning(f'{lane.label}plan with t_start {queued.span.t_start} not '
                               f'recorded: a plan that overlaps it (t_start {span.t_start}) '
