@@ -361,14 +361,30 @@ def test_a_payload_set_at_run_time_streams_the_paper_torques_of_the_heavier_load
 
 
 # ------------------------------------------------------------------------------ Ctrl-C
-@pytest.mark.parametrize('after_s', [0.06, 0.15, 0.3, 0.6, 1.0, 1.6])
+def package_code_runs(pid):
+    """Return True once the interpreter has started and imports the package (numpy mapped)."""
+    try:
+        with open(f'/proc/{pid}/maps') as f:
+            return 'numpy' in f.read()
+    except OSError:
+        return True
+
+
+@pytest.mark.parametrize('after_s', [0.0, 0.05, 0.15, 0.3, 0.6, 1.0, 1.6])
 def test_ctrl_c_at_any_moment_of_start_up_exits_0_without_a_traceback(after_s):
+    """
+    SIGINT at any moment from the package's first import on (numpy mapped): exit 0.
+
+    Through rclpy, the model, the stream process and the warm-up, no traceback. Before that the interpreter itself initialises (~20-40 ms, more under load): a SIGINT there
+    is Python's own fatal error, before any code of the package runs (README).
+    """
     proc = subprocess.Popen([str(BIN / 'controller_node'), '--ros-args', '-r',
                              f'__ns:=/ctrlc{int(after_s * 100)}'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    time.sleep(after_s)
-    proc.send_signal(signal.SIGINT)
     try:
+        wait_for(lambda: package_code_runs(proc.pid), 20.0, 'the interpreter did not start')
+        time.sleep(after_s)
+        proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
     finally:
         if proc.poll() is None:

@@ -39,7 +39,9 @@ def outputs():
             Parameter('effort_command_topic', value='/effort_controller/commands'),
             Parameter('command_joints', value=['joint2', 'joint1']),
             Parameter('joint_trajectory_topic', value='/jtc/joint_trajectory'),
-            Parameter('joint_trajectory_stride', value=10)]))
+            Parameter('joint_trajectory_stride', value=10),
+            Parameter('joint_trajectory_fields',
+                      value=['positions', 'velocities', 'accelerations', 'effort'])]))
     listener = Listener(harness, ns=NS)
     received = {'effort': [], 'trajectory': []}
     lock = threading.Lock()

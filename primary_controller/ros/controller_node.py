@@ -57,6 +57,7 @@ SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 BIG_PLAN = 100_000    # samples: after a request this long, memory is handed back to the OS
 RESPONSE_BYTES_PER_POSE = 500   # a PoseStamped of the response, in Python and converted
 HOLD_REPORT_WAIT_S = 0.5        # a plan's hold is reported a period after its last sample
+STALL_GRACE_S = 0.25            # a request that finds the stream stalled waits this long
 
 
 class PrimaryController(StreamWatch, Node):
@@ -356,7 +357,7 @@ class PrimaryController(StreamWatch, Node):
         A stall; or a motion queued or running that it would overlap: a plan whose start stamp
         is at or after the end of the last accepted one is queued (the stream checks the bound).
         """
-        stalled = self.stall_reason()
+        stalled = self._stalled_after_grace()
         if stalled:
             return stalled
         status = self.stream.status
@@ -385,6 +386,20 @@ class PrimaryController(StreamWatch, Node):
                 f'the stream holds q = {_numbers(q)}, the controller believed '
                 f'{_numbers(believed)}: planning from what the stream holds')
         return q
+
+    def _stalled_after_grace(self):
+        """
+        Return the stall reason if the stream is still stalled STALL_GRACE_S from now, else ''.
+
+        A request that meets a hiccup of a few tens of ms (a loaded machine, a VM's steal time)
+        waits for the next tick rather than being refused; a real stall is refused after it.
+        """
+        deadline = time.monotonic() + STALL_GRACE_S
+        stalled = self.stall_reason()
+        while stalled and time.monotonic() < deadline and not self.stopping.is_set():
+            time.sleep(0.01)
+            stalled = self.stall_reason()
+        return stalled
 
     def _start_state(self):
         """
