@@ -333,3 +333,50 @@ def test_recorder_per_run_a_complete_file_per_queued_motion_compare_run_passes(i
         printed = capsys.readouterr().out
         assert printed.splitlines()[-1].startswith('PASS'), printed
         assert f'{n} of {n} samples recorded, 0 missing, 0 duplicated' in printed, printed
+
+
+def set_payload(listener, mass):
+    """Set payload.mass on the controller through its parameter service (ros2 param set)."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    client = AsyncParameterClient(listener.node, '/primary_controller')
+    assert client.wait_for_services(10.0)
+    future = client.set_parameters([Parameter('payload.mass', value=mass)])
+    wait_for(future.done, 10.0, 'no answer to set_parameters')
+    (result,) = future.result().results
+    assert result.successful, result.reason
+
+
+@pytest.mark.slow
+def test_a_payload_change_between_queued_motions_is_each_runs_own_model(idle, tmp_path,
+                                                                        capsys):
+    """
+    The payload set while the first motion runs, the second queued behind it: both files PASS.
+
+    The controller republishes ~/model_parameters at the second request, while the first run's
+    file is still open: compare_run takes the parameters in effect at each run's plan (before:
+    the file's last ones, and the first run failed by 0.44 N m).
+    """
+    recorder = Recorder(tmp_path / 'runs')
+    try:
+        for topic in ('joint_states', 'dynamics', 'planned_path', 'model_parameters',
+                      'robot_description'):
+            recorder.wait_for_line(f'subscribed to /primary_controller/{topic} ', timeout=60)
+        time.sleep(1.0)
+        first = idle.plan(LOW, HIGH, 0.6)
+        _, t_end = span(first)
+        set_payload(idle, 1.0)
+        second = idle.plan(HIGH, LOW, 0.6, start_ns=t_end + 300 * PERIOD_NS)
+        assert second.plan.poses, idle.rejection_reasons()[-1:]
+        recorder.wait_for_line('closed run file', count=2, timeout=60)
+    finally:
+        set_payload(idle, 0.0)
+        code = recorder.stop()
+    assert code == 0, recorder.output
+    files = sorted((tmp_path / 'runs').glob('run_*/run_*_0.mcap'))
+    assert len(files) == 2, recorder.output
+    capsys.readouterr()
+    for path in files:
+        assert compare_run.main([str(path)]) == 0
+        printed = capsys.readouterr().out
+        assert printed.splitlines()[-1].startswith('PASS'), printed

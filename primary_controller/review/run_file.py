@@ -311,11 +311,11 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
     for topic in (DESCRIPTION, MODEL_PARAMETERS, PLAN, JOINT_STATES):
         if not msgs[topics[topic]]:
             raise RunFileError(f'{path}: no message on {topics[topic]}')
-    params, model = _recorded_model(path, msgs, topics)
     joint_msgs = msgs[topics[JOINT_STATES]]
     joint_stamps = header_stamps([m for _, m in joint_msgs])
-    t_ns, x, R = path_arrays(_plan_of_run(path, msgs[topics[PLAN]], joint_stamps,
-                                          run_index).poses)
+    plan_log_ns, plan = _plan_of_run(path, msgs[topics[PLAN]], joint_stamps, run_index)
+    params, model = _recorded_model(path, msgs, topics, plan_log_ns)
+    t_ns, x, R = path_arrays(plan.poses)
     in_plan = (joint_stamps >= t_ns[0]) & (joint_stamps <= t_ns[-1])
     js = [pair for pair, inside in zip(joint_msgs, in_plan) if inside]
     q, dq, Q = _joint_samples(path, [m for _, m in js], model)
@@ -356,22 +356,34 @@ def _bounding_samples(path, joint_msgs, joint_stamps, t_ns, model):
     return before, after
 
 
-def _recorded_model(path, msgs, topics):
-    """Return (ModelParameters, ChainModel) of the last recorded parameters and description."""
+def _in_effect(messages, log_ns):
+    """Return the last of (log time, message) pairs received at or before log_ns (or the first)."""
+    before = [m for t, m in messages if t <= log_ns]
+    return before[-1] if before else messages[0][1]
+
+
+def _recorded_model(path, msgs, topics, plan_log_ns):
+    """
+    Return (ModelParameters, ChainModel) in effect for the plan received at plan_log_ns.
+
+    The parameters and description received last before the plan: the controller republishes
+    ~/model_parameters when the payload changes, at the request of the next motion, which may
+    come while the run before it is still being recorded (queued motions).
+    """
     model_topic = topics[MODEL_PARAMETERS]
     try:
-        params = read_model_parameters(msgs[model_topic][-1][1].data)
+        params = read_model_parameters(_in_effect(msgs[model_topic], plan_log_ns).data)
     except ValueError as exc:
         raise RunFileError(f'{path}: {model_topic}: {exc}') from None
     try:
-        model = params.chain(msgs[topics[DESCRIPTION]][-1][1].data)
+        model = params.chain(_in_effect(msgs[topics[DESCRIPTION]], plan_log_ns).data)
     except ModelError as exc:
         raise RunFileError(f'{path}: the recorded robot description is invalid: {exc}') from None
     return params, model
 
 
 def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
-    """Return the nav_msgs/Path of run run_index among (log_time ns, Path) plan_msgs."""
+    """Return (log time ns, nav_msgs/Path) of run run_index among (log_time ns, Path) plan_msgs."""
     # A plan received after its last sample without any of its samples in the file (the latched
     # plan of a motion over before the recording began) is not a run of it; one delivered late
     # whose samples are in is (the recorder's rule, RunSplitter.new_run). joint_stamps (M,) ns.
@@ -385,7 +397,7 @@ def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
         if t1 <= log_time and not np.any((joint_stamps >= t0) & (joint_stamps <= t1)):
             over += 1
             continue
-        plans.append(plan)
+        plans.append((log_time, plan))
         starts.add(t0)
     if not 0 <= run_index < len(plans):
         older = (f' (and {over} received after its end, none of its samples in the file: not '
