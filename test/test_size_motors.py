@@ -339,6 +339,14 @@ def test_bad_motors_files_are_one_line_naming_the_field(tmp_path, cycle_files, c
     assert captured.err.count('\n') == 1 and 'Traceback' not in captured.err
 
 
+def test_a_binary_motors_file_is_one_line(tmp_path, cycle_files, capsys):
+    motors = tmp_path / 'motors.yaml'
+    motors.write_bytes(b'\x89PNG\r\n\x1a\n\xff\xfe')
+    assert size_motors.main([str(f) for f in cycle_files] + ['--motors', str(motors)]) == 2
+    err = capsys.readouterr().err
+    assert err == f'size_motors: {motors}: not a text file (a motors.yaml is UTF-8 YAML)\n'
+
+
 def test_bad_run_files_are_one_line(tmp_path, cycle_files, capsys):
     motors = motors_file(tmp_path)
     text = tmp_path / 'notes.mcap'

@@ -87,6 +87,8 @@ def read_motors(path):
         text = Path(path).read_text(encoding='utf-8')
     except OSError as exc:
         raise BadMotors(f'{path}: cannot read the motors file: {exc.strerror or exc}') from None
+    except UnicodeDecodeError:
+        raise BadMotors(f'{path}: not a text file (a motors.yaml is UTF-8 YAML)') from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
