@@ -270,10 +270,11 @@ def _plane(ax, cycle, s):
                         label='torque_speed curve' if sw == st == 1 else None)
     ax.plot(s.speed[~cycle.held], s.torque[~cycle.held], '.', ms=2, color='C0',
             label='operating points (recorded samples)')
-    for what, p in s.duty.worst.items():
+    for row, (what, p) in enumerate(s.duty.worst.items()):
         ax.plot(p.speed, p.torque, 'kx', ms=7)
-        ax.annotate(what, (p.speed, p.torque), fontsize=7, xytext=(4, 4),
-                    textcoords='offset points')
+        # labels on rows of their own: two worst points are often neighbours
+        ax.annotate(what, (p.speed, p.torque), fontsize=7, xytext=(8, 4 - 10 * row),
+                    textcoords='offset points', arrowprops={'arrowstyle': '-', 'lw': 0.5})
     ax.set(title=f'{s.name}: motor operating points over the envelope',
            xlabel='motor speed w [rad/s]', ylabel='motor torque tau [N·m]')
 
