@@ -375,8 +375,9 @@ def test_ctrl_c_at_any_moment_of_start_up_exits_0_without_a_traceback(after_s):
     """
     SIGINT at any moment from the package's first import on (numpy mapped): exit 0.
 
-    Through rclpy, the model, the stream process and the warm-up, no traceback. Before that the interpreter itself initialises (~20-40 ms, more under load): a SIGINT there
-    is Python's own fatal error, before any code of the package runs (README).
+    Through rclpy, the model, the stream process and the warm-up, no traceback. Before that the
+    interpreter itself initialises (~20-40 ms, more under load): a SIGINT there is Python's own
+    fatal error, before any code of the package runs (README).
     """
     proc = subprocess.Popen([str(BIN / 'controller_node'), '--ros-args', '-r',
                              f'__ns:=/ctrlc{int(after_s * 100)}'], stdout=subprocess.PIPE,

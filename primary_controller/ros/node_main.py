@@ -32,6 +32,13 @@ def unknown_arguments(program, args=None):
             '--params-file FILE -r FROM:=TO ...)')
 
 
+def warn_unmatched_params_files(node, args=None):
+    """Log one WARN per --params-file of the command line that applies to no section of node."""
+    for line in unmatched_params_files(list(sys.argv if args is None else args),
+                                       node.get_fully_qualified_name()):
+        node.get_logger().warning(line)
+
+
 def spin_node(node_name, make_node, make_executor, args=None, errors=()):
     """
     Start rclpy, make the node and spin it until Ctrl-C or shutdown; return (code, node).
@@ -55,9 +62,7 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=()):
     node = None
     try:
         node = make_node()
-        for line in unmatched_params_files(list(sys.argv if args is None else args),
-                                           node.get_fully_qualified_name()):
-            node.get_logger().warning(line)
+        warn_unmatched_params_files(node, args)
         executor = make_executor()
         executor.add_node(node)
         executor.spin()

@@ -48,8 +48,8 @@ from ..recording import rosbag2
 from ..recording.lanes import flush_tick_s, OutputError, prepare_output_dir
 from ..recording.recorder import DRAIN_TIMEOUT_S, Failure, Recorder
 from .messages import message_class
-from .node_main import unknown_arguments
-from .parameters import ConfigError, unknown_parameters, unmatched_params_files
+from .node_main import unknown_arguments, warn_unmatched_params_files
+from .parameters import ConfigError, unknown_parameters
 from .recorder_config import declare_parameters, lane_specs, NODE_NAME, PARAMETERS
 from .taken import poll_events, take_queued, TakeLoop, TakenGroup
 
@@ -314,9 +314,7 @@ def main(args=None, core_class=Recorder):
         rclpy.try_shutdown()
         return 2 if isinstance(err, ConfigError) else 1
     nodes.append(node)
-    for line in unmatched_params_files(list(sys.argv if args is None else args),
-                                       node.get_fully_qualified_name()):
-        node.get_logger().warning(line)
+    warn_unmatched_params_files(node, args)
     if len(signals) > 1:
         node.give_up()
     executor = SingleThreadedExecutor()
