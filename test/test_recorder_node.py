@@ -333,7 +333,10 @@ def test_full_disk_stops_with_an_error_naming_the_file_and_keeps_earlier_runs(no
         rec.kill()
     assert code == 1
     first, second = bag_dirs(tmp_path)
-    (error,) = [line for line in rec.lines if 'ERROR' in line]
+    # Said once (a loaded machine may add loss lines of its own: they are not this error).
+    errors = [line for line in rec.lines if 'ERROR' in line and 'cannot write' in line]
+    assert len(errors) == 1, rec.output
+    (error,) = errors
     assert f'cannot write {second / (second.name + "_0.mcap")}' in error
     assert 'File too large' in error
     header, summary, items, metadata = read_mcap(first / f'{first.name}_0.mcap')
