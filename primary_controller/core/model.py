@@ -5,6 +5,7 @@ Pure numpy. Build one from URDF with `urdf.load_chain` (or with the dataclass it
 immutable afterwards, and all algorithms are pure functions of (model, state). What is derived
 from it (compiled kernels) is kept apart, in `fast.chain.cached`.
 """
+import dataclasses
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -141,8 +142,7 @@ class ChainModel:
 
     def with_extras(self, motor_inertias=None, gravity=None):
         """Return a copy with other motor inertias (n,) and/or gravity (3,)."""
-        kwargs = {k: getattr(self, k) for k in self.__dataclass_fields__
-                  if self.__dataclass_fields__[k].init}
+        kwargs = {}
         if motor_inertias is not None:
             motor_inertias = np.asarray(motor_inertias, dtype=float)
             if motor_inertias.shape != (self.n,):
@@ -156,7 +156,7 @@ class ChainModel:
                 raise ModelError(f'expected 3 values (m/s^2), got {gravity.size}: '
                                  f'{gravity.tolist()}', 'gravity')
             kwargs['gravity'] = gravity
-        return ChainModel(**kwargs)
+        return dataclasses.replace(self, **kwargs)
 
 
 # Principal moments may be negative by this much (rounding of printed data, e.g. a rod whose

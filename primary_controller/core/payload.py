@@ -14,6 +14,7 @@ inertials, and the fast kernels are built per model object (`fast.chain.cached`)
 model's kernels carry the payload. `payload_urdf` writes the same body as a URDF link fixed to
 the tip link (the MuJoCo plant's route, and an independent check of `with_payload`).
 """
+import dataclasses
 import numbers
 from typing import NamedTuple
 import xml.etree.ElementTree as ET
@@ -22,7 +23,7 @@ import numpy as np
 
 from .errors import ModelError
 from .inertial import Inertial
-from .model import ChainModel, INERTIA_ABSOLUTE_TOLERANCE, INERTIA_RELATIVE_TOLERANCE
+from .model import INERTIA_ABSOLUTE_TOLERANCE, INERTIA_RELATIVE_TOLERANCE
 from .urdf_reader import parse_urdf
 
 INERTIA_KEYS = ('ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz')   # the order of payload.inertia
@@ -125,11 +126,10 @@ def with_payload(model, mass, center_of_mass=NO_PAYLOAD[1], inertia=NO_PAYLOAD[2
         return model
     link = Inertial(model.masses[-1], model.coms[-1], model.inertias[-1])
     link = link.plus(payload_in_link(model, payload))
-    fields = {k: getattr(model, k) for k, f in model.__dataclass_fields__.items() if f.init}
-    masses, coms, inertias = (np.array(fields[k]) for k in ('masses', 'coms', 'inertias'))
+    masses, coms, inertias = (np.array(v) for v in (model.masses, model.coms, model.inertias))
     masses[-1], coms[-1], inertias[-1] = link.mass, link.com, link.inertia
-    fields.update(masses=masses, coms=coms, inertias=inertias, payload=payload)
-    return ChainModel(**fields)
+    return dataclasses.replace(model, masses=masses, coms=coms, inertias=inertias,
+                               payload=payload)
 
 
 def payload_urdf(urdf_text, payload):
