@@ -243,20 +243,8 @@ class Recorder(LaneRuns):
                     self._write_lane(lane, mine)
 
     def _write_lane(self, lane, items):
-        """
-        per_run: into the lane's open run files; a queued run's file opens at its first item due.
-
-        Every item is kept for the pre-roll too (a run that opens later, a plan delivered late).
-        """
-        while lane.queued and items and not self.failure:
-            cut = _first_at(items, lane.queued[0].open_ns)
-            if cut == len(items):
-                break
-            self._write_runs(lane, items[:cut])
-            items = items[cut:]
-            self._open_queued(lane)
-        self._write_runs(lane, items)
-        lane.pre_roll.add_many(items)
+        """per_run: into the lane's open run files (`_deliver`)."""
+        self._deliver(lane, items, self._write_runs)
 
     def _write_runs(self, lane, items):
         """per_run: write items into every open run file of the lane."""
@@ -266,20 +254,30 @@ class Recorder(LaneRuns):
             self._write_file(follow.file, items)
 
     def _follow(self, lane, items):
-        """continuous: the lane's runs note their samples; queued runs begin when due; kept."""
-        while lane.queued and items:
-            cut = _first_at(items, lane.queued[0].open_ns)
-            if cut == len(items):
-                break
-            self._note_runs(lane, items[:cut])
-            items = items[cut:]
-            self._open_queued(lane)
-        self._note_runs(lane, items)
-        lane.pre_roll.add_many(items)   # for a plan that may arrive late
+        """continuous: the lane's runs note their samples (`_deliver`)."""
+        self._deliver(lane, items, self._note_runs)
 
     def _note_runs(self, lane, items):
         for follow in lane.runs:
             self._note_samples(follow, self._session_file, items)
+
+    def _deliver(self, lane, items, into):
+        """
+        Give a lane's items to into(lane, items); a queued run begins at its first item due.
+
+        The items before a queued run's open time go to the runs open until then, the others
+        to it too. Every item is kept for the pre-roll as well (a run that opens later, a plan
+        delivered late).
+        """
+        while lane.queued and items and not self.failure:
+            cut = _first_at(items, lane.queued[0].open_ns)
+            if cut == len(items):
+                break
+            into(lane, items[:cut])
+            items = items[cut:]
+            self._open_queued(lane)
+        into(lane, items)
+        lane.pre_roll.add_many(items)
 
     def _write_file(self, file, items):
         """Write items into one file; the runs it holds note their samples (holes)."""
