@@ -165,6 +165,18 @@ INERTIA_RELATIVE_TOLERANCE = 1e-6
 INERTIA_ABSOLUTE_TOLERANCE = 1e-12
 
 
+def principal_moments(inertia):
+    """
+    Return (principal moments (3,) ascending, tolerance) of a symmetric inertia (3, 3) kg m^2.
+
+    tolerance (kg m^2): how far the moments may miss a bound (>= 0, triangle inequality) by
+    rounding, INERTIA_RELATIVE_TOLERANCE of the largest plus INERTIA_ABSOLUTE_TOLERANCE.
+    """
+    moments = np.linalg.eigvalsh(inertia)
+    return moments, (INERTIA_RELATIVE_TOLERANCE * float(np.max(np.abs(moments)))
+                     + INERTIA_ABSOLUTE_TOLERANCE)
+
+
 def check_inertia(where, inertia):
     """
     Raise ModelError unless inertia (3, 3) is symmetric positive semi-definite (tolerance).
@@ -176,9 +188,7 @@ def check_inertia(where, inertia):
         raise ModelError(f'inertia has non-finite values {inertia.tolist()}', element=where)
     if not np.allclose(inertia, inertia.T, atol=1e-12):
         raise ModelError(f'inertia is not symmetric: {inertia.tolist()}', element=where)
-    eig = np.linalg.eigvalsh(inertia)
-    scale = float(np.max(np.abs(eig)))
-    tolerance = INERTIA_RELATIVE_TOLERANCE * scale + INERTIA_ABSOLUTE_TOLERANCE
+    eig, tolerance = principal_moments(inertia)
     if eig[0] < -tolerance:
         raise ModelError(f'inertia {inertia.tolist()} is not positive semi-definite, principal '
                          f'moments {eig.tolist()}', element=where)

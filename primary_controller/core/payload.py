@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import ModelError
 from .inertial import Inertial
-from .model import INERTIA_ABSOLUTE_TOLERANCE, INERTIA_RELATIVE_TOLERANCE
+from .model import principal_moments
 from .urdf_reader import parse_urdf
 
 INERTIA_KEYS = ('ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz')   # the order of payload.inertia
@@ -66,9 +66,7 @@ def _numbers(value, count, parameter, what):
 
 def _check_inertia(inertia):
     """Raise ModelError unless inertia (6,) is a physical body's: PSD, triangle inequality."""
-    moments = np.linalg.eigvalsh(inertia_tensor(inertia))
-    tolerance = (INERTIA_RELATIVE_TOLERANCE * float(np.max(np.abs(moments)))
-                 + INERTIA_ABSOLUTE_TOLERANCE)
+    moments, tolerance = principal_moments(inertia_tensor(inertia))
     if moments[0] < -tolerance:
         raise ModelError(f'{list(inertia)} ([ixx, iyy, izz, ixy, ixz, iyz] kg m^2) is not '
                          f'positive semi-definite: principal moments {moments.tolist()}',
