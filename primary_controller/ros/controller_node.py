@@ -43,8 +43,8 @@ from .measured_state import check_start, MeasuredState
 from . import name_claim
 from .node_main import spin_node
 from .parameters import ConfigError, declare, declare_prefixed, unknown_parameters
-from .plan_request import clip, orientations, parse_request, PathResponse
-from .run_time_parameters import payload_values, refusal
+from .plan_request import clip, numbers_text, orientations, parse_request, PathResponse
+from .run_time_parameters import payload_values, refusal, SIM_TIME_REFUSED
 from .stream import busy_message, queue_refusal
 from .stream_health import StreamHealth
 from .stream_link import StreamLink, StreamLost
@@ -91,8 +91,7 @@ class PrimaryController(StreamWatch, Node):
         if unknown:
             self.get_logger().warning(unknown)
         if self.get_parameter('use_sim_time').value:
-            raise ConfigError('parameter use_sim_time=true: not supported (the stream is timed '
-                              'by the system clock)')
+            raise ConfigError(f'parameter {SIM_TIME_REFUSED}')
         self.config = load_config(values.__getitem__, prefixed.get)
         self.payload = payload_values(values.__getitem__)
         try:
@@ -153,8 +152,7 @@ class PrimaryController(StreamWatch, Node):
         self.measured = None
         if values['measured_joint_states_topic']:
             self.measured = MeasuredState(self.resolve_topic_name(
-                values['measured_joint_states_topic']), self.model.joint_names,
-                self.get_parameter('measured_state_max_age_s').value)
+                values['measured_joint_states_topic']), self.model.joint_names)
             # Best effort matches a reliable publisher (joint_state_broadcaster) and a sensor
             # data one alike.
             self.create_subscription(
@@ -180,7 +178,7 @@ class PrimaryController(StreamWatch, Node):
         self.get_logger().info(
             f'{self.model.name}: {self.model.n} joints {list(self.model.joint_names)}, '
             f'{self.model.base_link} -> {self.model.tip_link}, {self.rate_hz:g} Hz; gravity '
-            f'{_numbers(self.model.gravity)} m/s^2 in {self.model.base_link} '
+            f'{numbers_text(self.model.gravity)} m/s^2 in {self.model.base_link} '
             f'({self.config.gravity_note}); end effector at ({x[0]:.6g}, {x[1]:.6g}, '
             f'{x[2]:.6g}) m; stream process pid {self.stream.pid} '
             f'({self.stream.ready["realtime"]})')
@@ -383,8 +381,8 @@ class PrimaryController(StreamWatch, Node):
             believed, self.held_q = self.held_q, q.copy()
         if not np.allclose(believed, q, rtol=0.0, atol=1e-12):
             self.get_logger().warning(
-                f'the stream holds q = {_numbers(q)}, the controller believed '
-                f'{_numbers(believed)}: planning from what the stream holds')
+                f'the stream holds q = {numbers_text(q)}, the controller believed '
+                f'{numbers_text(believed)}: planning from what the stream holds')
         return q
 
     def _stalled_after_grace(self):
@@ -414,8 +412,7 @@ class PrimaryController(StreamWatch, Node):
         held = self._stream_holds()
         if self.measured is None:
             return held
-        self.measured.max_age_s = self.get_parameter('measured_state_max_age_s').value
-        q = self.measured.positions()
+        q = self.measured.positions(self.get_parameter('measured_state_max_age_s').value)
         check_start(q, held, tip_pose(self.model, q)[0], tip_pose(self.model, held)[0],
                     self.get_parameter('start_tolerance').value)
         return q
@@ -486,7 +483,8 @@ class PrimaryController(StreamWatch, Node):
             try:
                 self._take_payload()
                 if self.measured is not None:
-                    q = self.measured.positions()
+                    q = self.measured.positions(
+                        self.get_parameter('measured_state_max_age_s').value)
                     what = f'the state measured on {self.measured.topic}'
             except (PlanRejected, ModelError) as exc:
                 busy = str(exc)
@@ -544,11 +542,6 @@ class PrimaryController(StreamWatch, Node):
         if getattr(self, '_name_lock', None) is not None:
             self._name_lock.close()       # the name is free again (flock ends with the file)
             self._name_lock = None
-
-
-def _numbers(values):
-    """Return values as '(a, b, ...)' with 6 significant digits."""
-    return '(' + ', '.join(f'{float(v):.6g}' for v in values) + ')'
 
 
 def _release_memory():

@@ -14,15 +14,15 @@ import time
 import numpy as np
 
 from ..core.errors import PlanRejected
+from .plan_request import numbers_text
 
 
 class MeasuredState:
     """The last measured positions of the chain's joints, their age, and the checks on them."""
 
-    def __init__(self, topic, joint_names, max_age_s, monotonic=time.monotonic):
+    def __init__(self, topic, joint_names, monotonic=time.monotonic):
         self.topic = topic
         self.joint_names = tuple(joint_names)
-        self.max_age_s = max_age_s
         self.monotonic = monotonic
         self.lock = threading.Lock()
         self.q = None              # (n,) rad or m, in the chain's order
@@ -40,8 +40,8 @@ class MeasuredState:
                 self.q = np.array([positions[index[name]] for name in self.joint_names])
                 self.received = self.monotonic()
 
-    def positions(self):
-        """Return the measured q (n,) of the chain, or raise PlanRejected (none, old, partial)."""
+    def positions(self, max_age_s):
+        """Return the measured q (n,), at most max_age_s s old, or raise PlanRejected."""
         with self.lock:
             q, received, missing = self.q, self.received, self.missing
         if missing and q is None:
@@ -51,9 +51,9 @@ class MeasuredState:
             raise PlanRejected(f'no measured state on {self.topic} yet '
                                '(measured_joint_states_topic)')
         age = self.monotonic() - received
-        if age > self.max_age_s:
+        if age > max_age_s:
             raise PlanRejected(f'the measured state on {self.topic} is {age:.3g} s old '
-                               f'(measured_state_max_age_s {self.max_age_s:g} s)')
+                               f'(measured_state_max_age_s {max_age_s:g} s)')
         if not np.all(np.isfinite(q)):
             raise PlanRejected(f'the measured state on {self.topic} is not finite: {q.tolist()}')
         return q.copy()
@@ -71,10 +71,6 @@ def check_start(measured_q, held_q, measured_x, held_x, tolerance):
     if distance > tolerance or joint > tolerance:
         raise PlanRejected(
             f'the robot is not where the stream holds it: tip {distance:.6g} m away, joints up '
-            f'to {joint:.6g} rad (m) (measured q {_numbers(measured_q)}, held '
-            f'{_numbers(held_q)}; start_tolerance {tolerance:g}): call ~/reset to hold the '
+            f'to {joint:.6g} rad (m) (measured q {numbers_text(measured_q)}, held '
+            f'{numbers_text(held_q)}; start_tolerance {tolerance:g}): call ~/reset to hold the '
             'measured state, then plan')
-
-
-def _numbers(values):
-    return '(' + ', '.join(f'{float(v):.6g}' for v in values) + ')'

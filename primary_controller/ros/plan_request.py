@@ -42,6 +42,11 @@ def _quaternion(q):
 MAX_ECHO = 80   # characters of user text quoted back in a reason
 
 
+def numbers_text(values):
+    """Return values as '(a, b, ...)' with 6 significant digits (q, gravity in a log line)."""
+    return '(' + ', '.join(f'{float(v):.6g}' for v in values) + ')'
+
+
 def clip(text, limit=MAX_ECHO):
     """Return repr(text), cut to about limit characters (a reason never echoes a megabyte)."""
     if len(text) <= limit:
