@@ -5,12 +5,21 @@ Pure numpy. `Inertial` is the mass m (kg), the centre of mass c (3,) m and the i
 kg m^2 about c, in some frame. Where T = (R, p) places that frame the body is (m, R c + p,
 R I R^T) (`moved`); two bodies in one frame compose by the parallel-axis theorem (`plus`):
 m = m_1 + m_2, c = (m_1 c_1 + m_2 c_2) / m, I = sum_i I_i + m_i (|d_i|^2 1 - d_i d_i^T) with
-d_i = c_i - c. A URDF <inertial> is read as one (`urdf_reader.link_inertial`), and the bodies
+d_i = c_i - c. `inertia_tensor` makes I of its six values (`INERTIA_KEYS` order, the payload
+parameter's). A URDF <inertial> is read as one (`urdf_reader.link_inertial`), and the bodies
 that move with a chain link fold into it this way (`urdf_reduction`).
 """
 from dataclasses import dataclass, field
 
 import numpy as np
+
+INERTIA_KEYS = ('ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz')   # the order inertia_tensor reads
+
+
+def inertia_tensor(inertia):
+    """Return the symmetric tensor (3, 3) kg m^2 of [ixx, iyy, izz, ixy, ixz, iyz] (6,)."""
+    ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
 @dataclass(frozen=True, eq=False)

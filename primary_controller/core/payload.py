@@ -22,11 +22,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from .errors import ModelError
-from .inertial import Inertial
+from .inertial import Inertial, INERTIA_KEYS, inertia_tensor
 from .model import principal_moments
 from .urdf_reader import parse_urdf
 
-INERTIA_KEYS = ('ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz')   # the order of payload.inertia
 NO_PAYLOAD = (0.0, (0.0, 0.0, 0.0), (0.0,) * 6)              # mass, center_of_mass, inertia
 
 
@@ -37,12 +36,6 @@ class Payload(NamedTuple):
     mass: float
     center_of_mass: tuple
     inertia: tuple
-
-
-def inertia_tensor(inertia):
-    """Return the symmetric tensor (3, 3) kg m^2 of [ixx, iyy, izz, ixy, ixz, iyz] (6,)."""
-    ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
 def _real(value):

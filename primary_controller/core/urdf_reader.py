@@ -20,7 +20,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from .errors import ModelError
-from .inertial import Inertial
+from .inertial import Inertial, INERTIA_KEYS, inertia_tensor
 from .kinematics import homogeneous, rotation_about_axis, rpy_matrix
 from .model import check_inertia
 
@@ -95,9 +95,7 @@ def link_inertial(link, notes=None):
         raise ModelError('<inertia> is missing', element=where)
     v = {k: read_number(inertia_el, k, f'{where} <inertia>')
          for k in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')}
-    inertia = np.array([[v['ixx'], v['ixy'], v['ixz']],
-                        [v['ixy'], v['iyy'], v['iyz']],
-                        [v['ixz'], v['iyz'], v['izz']]])
+    inertia = inertia_tensor([v[k] for k in INERTIA_KEYS])
     # Positive semi-definite is enough: a point mass (zero tensor) or a thin rod (one zero
     # principal moment) is physical; whether A(q) is definite is checked on the whole chain.
     remarks = check_inertia(f'{where} <inertia>', inertia)
