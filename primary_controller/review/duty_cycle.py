@@ -16,7 +16,7 @@ import numpy as np
 from ..core.drives import AT_REST, hold_gaps
 from .arrays import header_stamps, joint_columns
 from .run_file import (bag_file, choose_namespace, DYNAMICS, JOINT_STATES, load_run,
-                       RobotChoiceError, robot_topics, RunFile, RunFileError)
+                       RobotChoiceError, robot_topics, run_spans, RunFile, RunFileError)
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 MAX_STEP_PERIODS = 1.5      # a step between samples longer than this many periods is a gap
@@ -59,17 +59,6 @@ def _open_mcap(path):
     return path
 
 
-def _runs_of(path, namespace, msgs):
-    """Return (the first `RecordedRun`, ((t_start, t_end) ns of each run, ...))."""
-    runs = [load_run(path, 0, namespace, msgs)]
-    while True:
-        try:
-            runs.append(load_run(path, len(runs), namespace, msgs))
-        except RunFileError:      # no more plans (the first call checked the rest)
-            break
-    return runs[0], tuple((int(r.plan_t_ns[0]), int(r.plan_t_ns[-1])) for r in runs)
-
-
 def _by_stamp(msgs):
     """Return the messages (log time, msg) by header stamp, each stamp once (the first)."""
     stamps = header_stamps([m for _, m in msgs])
@@ -99,7 +88,8 @@ def read_run_file(path, namespace=None):
             ns = choose_namespace(path, namespace, run_file)
             topics = robot_topics(ns)
             msgs = run_file.messages(list(topics.values()))
-            first, runs = _runs_of(path, ns, msgs)
+            first = load_run(path, 0, ns, msgs)
+            runs = run_spans(msgs, ns)
     except (RobotChoiceError, RunFileError) as exc:
         raise BadRuns(str(exc)) from None
     except Exception as exc:  # noqa: B902 -- a damaged file: mcap's errors, CRC mismatches

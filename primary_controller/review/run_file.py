@@ -382,11 +382,15 @@ def _recorded_model(path, msgs, topics, plan_log_ns):
     return params, model
 
 
-def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
-    """Return (log time ns, nav_msgs/Path) of run run_index among (log_time ns, Path) plan_msgs."""
-    # A plan received after its last sample without any of its samples in the file (the latched
-    # plan of a motion over before the recording began) is not a run of it; one delivered late
-    # whose samples are in is (the recorder's rule, RunSplitter.new_run). joint_stamps (M,) ns.
+def _run_plans(plan_msgs, joint_stamps):
+    """
+    Return ([(log time ns, nav_msgs/Path)] of the runs, in order; plans over before received).
+
+    A plan received after its last sample without any of its samples in the file (the latched
+    plan of a motion over before the recording began) is not a run of it; one delivered late
+    whose samples are in is (the recorder's rule, RunSplitter.new_run). plan_msgs: (log_time
+    ns, Path); joint_stamps (M,) ns.
+    """
     plans, starts, over = [], set(), 0
     for log_time, plan in plan_msgs:
         if not plan.poses:
@@ -399,12 +403,31 @@ def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
             continue
         plans.append((log_time, plan))
         starts.add(t0)
+    return plans, over
+
+
+def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
+    """Return (log time ns, nav_msgs/Path) of run run_index among (log_time ns, Path) plan_msgs."""
+    plans, over = _run_plans(plan_msgs, joint_stamps)
     if not 0 <= run_index < len(plans):
         older = (f' (and {over} received after its end, none of its samples in the file: not '
                  'a run)') if over else ''
         raise RunFileError(f'{path}: run {run_index} requested, the file has {len(plans)} '
                            f'plan(s){older}')
     return plans[run_index]
+
+
+def run_spans(msgs, namespace='/'):
+    """
+    Return ((t_start, t_end) ns, ...) of the runs of the robot in namespace, as load_run counts.
+
+    msgs: `read_messages` of the file for at least robot_topics(namespace).
+    """
+    topics = robot_topics(namespace)
+    joint_stamps = header_stamps([m for _, m in msgs[topics[JOINT_STATES]]])
+    plans, _ = _run_plans(msgs[topics[PLAN]], joint_stamps)
+    return tuple((stamp_ns(plan.poses[0].header.stamp), stamp_ns(plan.poses[-1].header.stamp))
+                 for _, plan in plans)
 
 
 def _joint_samples(path, js, model):
