@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .sizing import time_rms
+
 AT_REST = 1e-9      # |q'| at most this (rad/s, m/s) is at rest: the stream holds exactly 0
 
 
@@ -98,16 +100,6 @@ def motor_torque(Q, dq, ddq, drive, motor_inertia=0.0):
             + rotor_torque(ddq, drive.gear_ratio, drive.rotor_inertia))
 
 
-def cycle_rms(t, values):
-    """Return sqrt(1/T int values^2 dt) over t (M,) s by the trapezoid rule; values (M,)."""
-    t, values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
-    duration = t[-1] - t[0]
-    if duration <= 0.0:
-        return float(abs(values[0]))
-    square = values ** 2
-    return float(np.sqrt(np.sum(0.5 * (square[1:] + square[:-1]) * np.diff(t)) / duration))
-
-
 def curve_torque(speed, curve):
     """
     Return the torque (M,) N m the torque-speed curve allows at |speed| (M,) rad/s.
@@ -170,8 +162,8 @@ def joint_duty(t, speed, tau, drive):
     """Return the `JointDuty` of a joint's motor speed w and torque tau (M,) at t (M,) s."""
     t, speed, tau = (np.asarray(v, dtype=float) for v in (t, speed, tau))
     power = speed * tau
-    figures = dict(rms_torque=cycle_rms(t, tau), peak_torque=float(np.max(np.abs(tau))),
-                   peak_speed=float(np.max(np.abs(speed))), rms_speed=cycle_rms(t, speed),
+    figures = dict(rms_torque=float(time_rms(t, tau)), peak_torque=float(np.max(np.abs(tau))),
+                   peak_speed=float(np.max(np.abs(speed))), rms_speed=float(time_rms(t, speed)),
                    peak_power=float(np.max(np.abs(power))))
     worst = {'peak torque': _point(t, speed, tau, int(np.argmax(np.abs(tau)))),
              'peak speed': _point(t, speed, tau, int(np.argmax(np.abs(speed)))),

@@ -36,11 +36,22 @@ class MotorSizing:
 
 
 def _trapezoid(t, values):
-    """Return the trapezoid-rule integral over t (N,) of values (N, n), (n,)."""
+    """Return the trapezoid-rule integral over t (N,) of values (N,) or (N, n): () or (n,)."""
     if len(t) < 2:
-        return np.zeros(values.shape[1])
-    dt = np.diff(t)[:, None]
+        return np.zeros(values.shape[1:])
+    dt = np.diff(t).reshape((-1,) + (1,) * (values.ndim - 1))
     return np.sum(0.5 * (values[1:] + values[:-1]) * dt, axis=0)
+
+
+def time_rms(t, values):
+    """
+    Return sqrt(1/T int values^2 dt) over t (N,) s by the trapezoid rule: () or (n,).
+
+    values (N,) or (N, n); |values[0]| when the samples span no time (T = t[-1] - t[0] = 0).
+    """
+    t, values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    duration = t[-1] - t[0]
+    return np.sqrt(_trapezoid(t, values ** 2) / duration if duration > 0 else values[0] ** 2)
 
 
 def motor_sizing(t, dq, Q):
@@ -49,9 +60,7 @@ def motor_sizing(t, dq, Q):
     dq = np.atleast_2d(np.asarray(dq, dtype=float))
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     power = Q * dq
-    duration = t[-1] - t[0]
-    mean_square = (_trapezoid(t, Q ** 2) / duration if duration > 0 else Q[0] ** 2)
-    return MotorSizing(np.max(np.abs(Q), axis=0), np.sqrt(mean_square),
+    return MotorSizing(np.max(np.abs(Q), axis=0), time_rms(t, Q),
                        np.max(np.abs(dq), axis=0), np.max(np.abs(power), axis=0),
                        _trapezoid(t, np.maximum(power, 0.0)),
                        _trapezoid(t, np.minimum(power, 0.0)))
