@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 from nav_msgs.srv import GetPlan
 
+from ..core.trajectory import sample_count
+from ..stamps import format_ns
 from .messages import stamp_ns, time_msg
 
 SERVICE = '/primary_controller/plan_trajectory'
@@ -73,8 +75,8 @@ def build_request(start, goal, duration, frame_id='', start_ns=0):
 
 
 def periods(seconds, rate_hz):
-    """Return the whole number of periods of rate_hz closest to seconds (as the controller)."""
-    return int(round(seconds * rate_hz))
+    """Return the whole number of periods of rate_hz closest to seconds, as the controller."""
+    return sample_count(seconds, rate_hz) - 1
 
 
 def next_start_ns(end_ns, dwell_s, rate_hz):
@@ -380,10 +382,6 @@ class _Caller:
         return (len(plan.poses) - 1) * 1e9 / (last - first)
 
 
-def _stamp_text(stamp):
-    return f'{stamp.sec}.{stamp.nanosec:09d}'
-
-
 def send(caller, args, motions, out=print):
     """Send the motions one after another; print a line each; return the exit code."""
     start, start_ns, plan, end_ns = args.start, 0, None, None
@@ -409,11 +407,11 @@ def send(caller, args, motions, out=print):
                 out(f'not sent: motion {later + 1} of {len(motions)} (motion {k + 1} was '
                     'rejected)')
             return 1
-        first, last = plan.poses[0].header.stamp, plan.poses[-1].header.stamp
-        out(f'accepted: {len(plan.poses)} samples, t_start = {_stamp_text(first)} s, t_end = '
-            f'{_stamp_text(last)} s (ROS time), frame {plan.header.frame_id!r}'
+        first, last = (stamp_ns(pose.header.stamp) for pose in (plan.poses[0], plan.poses[-1]))
+        out(f'accepted: {len(plan.poses)} samples, t_start = {format_ns(first)} s, t_end = '
+            f'{format_ns(last)} s (ROS time), frame {plan.header.frame_id!r}'
             + _label(k, motions, note))
-        start, end_ns = motion.goal, stamp_ns(last)
+        start, end_ns = motion.goal, last
     return 0
 
 
