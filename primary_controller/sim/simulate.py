@@ -168,9 +168,13 @@ class Simulator:
         held = [_held(self.hold, a, b, steps)
                 for a, b in zip(self.previous, current) if a is not None]
         frc = self.data.qfrc_applied
-        for k in range(steps):
-            frc[self.vi] = self._applied(*(values[k] for values in held))
-            mujoco.mj_step(self.model, self.data)
+        if self.hold == 'zero' and not self.feedback:     # one force over the interval
+            frc[self.vi] = held[0][0]
+            mujoco.mj_step(self.model, self.data, nstep=steps)
+        else:
+            for values in zip(*held):
+                frc[self.vi] = self._applied(*values)
+                mujoco.mj_step(self.model, self.data)
         if not math.isfinite(float(self.data.qpos.sum() + self.data.qvel.sum())):
             raise PlantError(f'the simulation diverged before {t_ns} ns (non-finite state)')
         self.t_ns = t_ns
