@@ -114,11 +114,19 @@ class Listener:
         return self.stream.count('joint')
 
     def wait_for_stream(self, n=20, timeout=10.0):
+        """
+        Wait until n more samples of both stream topics came (both readers matched).
+
+        A reader that matches the stream's writer later holds that writer for ~330 ms (Fast DDS,
+        README "Benchmarks"): the stream stalls and skips; a test that planned meanwhile lost
+        samples it counts.
+        """
         deadline = time.monotonic() + timeout
-        start = self.count()
-        while self.count() < start + n:
+        start = {key: self.stream.count(key) for key in ('joint', 'dyn')}
+        while any(self.stream.count(key) < start[key] + n for key in start):
             if time.monotonic() > deadline:
-                raise AssertionError('no joint_states stream')
+                raise AssertionError('no joint_states stream' if self.stream.count('joint') <
+                                     start['joint'] + n else 'no dynamics stream')
             time.sleep(0.01)
 
     def rejection_reasons(self):
