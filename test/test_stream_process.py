@@ -58,14 +58,19 @@ def test_graph_names_and_remapped_topics(harness):
     try:
         listener = Listener(harness, ns='/names')
         node = listener.node
-        wait_for(lambda: ('arm_stream', '/names') in node.get_node_names_and_namespaces(), 20.0,
-                 'no /names/arm_stream node')
-        assert ('arm', '/names') in node.get_node_names_and_namespaces()
-        wait_for(lambda: node.get_publishers_info_by_topic('/names/js'), 10.0, 'no /names/js')
+        # The two processes are two DDS participants, discovered each in its own time (a CI
+        # run saw arm_stream before arm): wait for every fact, never assert one after another.
+        for name in ('arm_stream', 'arm'):
+            wait_for(lambda: (name, '/names') in node.get_node_names_and_namespaces(), 20.0,
+                     f'no /names/{name} node')
+        for topic in ('/names/js', '/names/arm/dynamics', '/names/arm/robot_description'):
+            wait_for(lambda: node.get_publishers_info_by_topic(topic), 10.0, f'no {topic}')
         (info,) = node.get_publishers_info_by_topic('/names/js')
         assert (info.node_name, info.node_namespace) == ('arm_stream', '/names')
         (dyn,) = node.get_publishers_info_by_topic('/names/arm/dynamics')
         assert dyn.node_name == 'arm_stream'
+        # The controller's own endpoints are known by now (its ~/robot_description is): had it
+        # a ~/joint_states publisher, it would be in the graph too.
         assert not node.get_publishers_info_by_topic('/names/arm/joint_states')
     finally:
         proc.send_signal(signal.SIGINT)
