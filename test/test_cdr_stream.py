@@ -57,6 +57,7 @@ def test_path_layout_decodes_to_the_same_path(frame, n):
 
 def wire_bytes(messages):
     """Return what a plain rclpy publisher sends for each (topic type, message): raw, over DDS."""
+    import os
     import time
     import rclpy
     import rclpy.executors
@@ -64,10 +65,13 @@ def wire_bytes(messages):
     rclpy.init(context=context)
     node = rclpy.create_node('wire_probe', context=context)
     got = {}
+    # Topics of this process's own: another suite in the same DDS domain (a ROS_DOMAIN_ID
+    # collision) publishing its own messages on /wire_probe_<i> would otherwise be the reference.
+    prefix = f'/wire_probe_{os.getpid()}_{time.monotonic_ns() % 10 ** 9}'
     try:
         pubs = []
         for i, message in enumerate(messages):
-            topic = f'/wire_probe_{i}'
+            topic = f'{prefix}_{i}'
             kind = type(message)
             node.create_subscription(kind, topic, lambda raw, i=i: got.setdefault(i, raw), 10,
                                      raw=True)
