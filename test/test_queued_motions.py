@@ -194,12 +194,14 @@ def test_the_cli_takes_waypoints_and_stops_at_the_first_rejection(idle, tmp_path
     assert lines[1].startswith('rejected: goal (0.9, 0.3, 0) m is unreachable'), lines
     assert lines[1].endswith('(motion 2 of 3, at the end of motion 1)'), lines
     assert lines[2] == 'not sent: motion 3 of 3 (motion 2 was rejected)'
-    # Beyond max_queued_motions: the fourth is refused with the bound.
+    # Beyond max_queued_motions: the fourth is refused with the bound. The first motion lasts
+    # 3 s so that it still runs when the fourth is sent (with 0.3 s, a loaded run saw it end
+    # before, and the fourth was queued behind the other two).
     wait_for(lambda: idle.reset().success, 30.0, 'the motion did not end')
     legs = [HIGH, LOW, HIGH, LOW]
     then = [arg for goal in legs[1:] for arg in ('--then', *map(str, goal), '--duration', '0.3')]
     code, lines, err = run_cli('--start', *map(str, LOW), '--goal', *map(str, HIGH),
-                               '--duration', '0.3', *then)
+                               '--duration', '3', *then)
     assert code == 1 and len(lines) == 4, (lines, err)
     assert lines[3].startswith(f'rejected: too many motions: {MAX_QUEUED} queued or running, '
                                f'the most max_queued_motions ({MAX_QUEUED}) allows'), lines

@@ -14,6 +14,7 @@ as a stalled VM or an overloaded machine would do to it:
 """
 import math
 import os
+import re
 import signal
 import time
 
@@ -200,7 +201,10 @@ def test_a_run_with_a_stall_longer_than_the_skip_limit_is_incomplete_never_pass(
         controller.thaw()
         (line,) = recorder.wait_for_line(' incomplete: ', timeout=30.0)
         assert ' of 1501 samples recorded; ' in line, line
-        assert 'samples skipped after a stall of' in line, line
+        # 'after a stall of 403 ms', or 'after 2 stalls (the longest 403 ms)' when the loaded
+        # machine (or a reader matching late, README "Benchmarks") stalled the stream too.
+        assert re.search(r'samples skipped after (a stall of|\d+ stalls \(the longest) '
+                         r'(39\d|4\d\d|[5-9]\d\d|\d{4,}) ms', line), line
     finally:
         if controller is not None:
             code, log = controller.stop()
@@ -211,7 +215,8 @@ def test_a_run_with_a_stall_longer_than_the_skip_limit_is_incomplete_never_pass(
     assert compare_run.main([str(bag)]) == 3
     out = capsys.readouterr().out
     first = out.splitlines()[0]
-    assert first.startswith('incomplete run: ') and 'skipped after a stall of' in first, out
+    assert first.startswith('incomplete run: ') and re.search(
+        r'skipped after (a stall of|\d+ stalls \(the longest) ', first), out
     assert 'PASS' not in out
 
 
