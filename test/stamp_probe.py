@@ -4,9 +4,9 @@ Source stamps of a topic, taken in a process of their own (`python stamp_probe.p
 A test process that also receives a large service response cannot measure a stream's pauses:
 its own middleware threads are busy with the response. This probe subscribes to TOPIC
 (sensor_msgs/JointState, reliable, depth 100000), prints 'ready' once its stamps span SETTLE_S
-(the match is complete and the writer's hold after it, ~330 ms, eProsima/Fast-DDS#6535, is
-over; 'no stream' and exit 1 if none within READY_TIMEOUT_S) and, on a line on stdin or at end
-of file, prints the source stamps (ns) it received as one JSON list.
+(the match is complete and the writer's hold after it, ~330 ms as measured here, is over;
+'no stream' and exit 1 if none within READY_TIMEOUT_S) and, on a line on stdin or at end of
+file, prints the source stamps (ns) it received as one JSON list.
 """
 import json
 import os
