@@ -203,9 +203,20 @@ def format_report(facts, joints, ok, reason, tolerance, sizing=None):
     lines.append(f'largest period error (receive times): '
                  f'{facts["largest_period_error_s"] * 1e3:.3f} ms; plan vs eq. (14): '
                  f'{facts["plan_path_deviation_m"]:.3g} m')
+    lines.append(_tip_line(facts))
     lines.append(f'PASS: max error within {tolerance:g} N m, no sample missing' if ok
                  else f'FAIL: {reason}')
     return '\n'.join(lines)
+
+
+def _tip_line(facts):
+    """Return the report's line of the recorded q's tip against the line of eq. (14)."""
+    m, rad = facts.get('tip_deviation_m'), facts.get('tip_rotation_deviation_rad')
+    if m is None:
+        return 'tip of the recorded q vs eq. (14): no sample'
+    turned = '' if rad is None else f', {rad:.3g} rad'
+    return (f'tip of the recorded q vs eq. (14) (forward kinematics eq. (1)-(3)): {m:.3g} m'
+            f'{turned}')
 
 
 def main(argv=None):

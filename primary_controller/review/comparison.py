@@ -15,7 +15,11 @@ geometric model"), by one of `ROUTES`:
 
 The motion of the line (q, q', q'' from the plan) is `core.planner.line_motion` in every
 route but the paper's closed forms: the controller's own inverse geometry and joint rates
-(their fast kinematics kernels included), so the routes check the dynamics, not those.
+(their fast kinematics kernels included), so the routes check the dynamics, not those. What
+checks the recorded positions instead is `tip_deviations`: the forward kinematics of eq. (1)-(3)
+by `core.kinematics` (numpy, not the fast kernels) of every recorded q against the line of
+eq. (14) (position, and orientation for a pose task), within `TIP_TOLERANCE_M` and
+`TIP_TOLERANCE_RAD`: a wrong kinematics kernel streams joint positions that are off the line.
 """
 from dataclasses import dataclass
 
@@ -24,8 +28,10 @@ import numpy as np
 from ..core import paper_2dof
 from ..core.dynamics import generalized_forces
 from ..core.inverse_geometry import inverse_geometry
+from ..core.kinematics import tip_frame
 from ..core.planner import line_motion
 from ..core.sizing import motor_sizing
+from ..core.trajectory import rotation_log
 from ..recording.run_checks import find_jumps, Hole, hole_stall
 from .pinocchio_reference import recorded_chain
 
@@ -35,6 +41,10 @@ MATRIX_ROUTE = 'core.dynamics matrix route eq. (7)-(13)'
 # Samples per call of the matrix route: its dA/dq arrays hold 3 n^3 doubles a sample (8 MB a
 # chunk for 7 joints), so that a long run needs no more memory than a short one.
 MATRIX_CHUNK = 1000
+# How far the recorded q may put the tip from the line of eq. (14): the inverse geometry
+# converges to 1e-12 and accepts 1e-9, so a micrometre (a microradian) is a defect, not rounding.
+TIP_TOLERANCE_M = 1e-6
+TIP_TOLERANCE_RAD = 1e-6
 
 
 @dataclass(frozen=True)
@@ -87,6 +97,7 @@ class Reference:
     Q: np.ndarray
     path_deviation: float    # max |recorded plan position - eq. (14)| over the samples, m
     route: str = ''          # which dynamics: PAPER_ROUTE, MATRIX_ROUTE or 'pinocchio rnea V'
+    R: np.ndarray = None     # (K, 3, 3) orientations of eq. (14) for a pose task, else None
 
 
 def is_paper_robot(model, atol=1e-12):
@@ -125,6 +136,25 @@ def matrix_forces(model, q, dq, ddq, chunk=MATRIX_CHUNK):
     return out
 
 
+def tip_deviations(model, q, x, R=None, chunk=10 * MATRIX_CHUNK):
+    """
+    Return (|tip - x| (N,) m, rotation angle of R^T R_tip (N,) rad or None) at q (N, n).
+
+    The tip by the forward kinematics of eq. (1)-(3), `core.kinematics.tip_frame` (numpy);
+    x (N, 3) and R (N, 3, 3) (None: position task) the line of eq. (14) at the same samples.
+    """
+    distance = np.empty(len(q))
+    angle = None if R is None else np.empty(len(q))
+    for k in range(0, len(q), chunk):
+        part = slice(k, k + chunk)
+        frames = tip_frame(model, q[part])
+        distance[part] = np.linalg.norm(frames[:, :3, 3] - x[part], axis=1)
+        if R is not None:
+            error = np.swapaxes(R[part], 1, 2) @ frames[:, :3, :3]
+            angle[part] = np.linalg.norm(rotation_log(error), axis=1)
+    return distance, angle
+
+
 def _paper_motion(run, start, goal, t_f):
     """Return (t, x, q, dq, ddq, Q) of the paper's closed forms, eq. (14)-(24)."""
     elbow = 1 if run.q.size == 0 or run.q[0, 1] >= 0 else -1
@@ -136,7 +166,7 @@ def _paper_motion(run, start, goal, t_f):
 
 
 def _line_motion(run, start, goal, t_f):
-    """Return (t, x, q, dq, ddq) of the line of eq. (14)-(15) from the recorded plan."""
+    """Return (t, x, R or None, q, dq, ddq) of the line of eq. (14)-(15) from the plan."""
     model = run.model
     six = model.task_dim == 6
     R_start, R_goal = (run.plan_R[0], run.plan_R[-1]) if six else (None, None)
@@ -144,7 +174,7 @@ def _line_motion(run, start, goal, t_f):
     q0 = inverse_geometry(model, start[None], seed, None if R_start is None
                           else R_start[None])[0]
     path, q, dq, ddq = line_motion(model, q0, start, goal, t_f, run.rate_hz, R_start, R_goal)
-    return path.t, path.x, q, dq, ddq
+    return path.t, path.x, path.R if six else None, q, dq, ddq
 
 
 def _pinocchio_forces(model, q, dq, ddq):
@@ -167,10 +197,11 @@ def reference(run, route='independent'):
         raise ValueError('the recorded plan has fewer than 2 samples')
     if is_paper_robot(run.model) and route != 'matrix':
         t, x, q, dq, ddq, Q = _paper_motion(run, start, goal, t_f)
+        R = None
         name, words = PAPER_ROUTE, 'closed form eq. (20)-(24), closed-form 2R inverse geometry'
         motion = 'the closed-form 2R inverse geometry'
     else:
-        t, x, q, dq, ddq = _line_motion(run, start, goal, t_f)
+        t, x, R, q, dq, ddq = _line_motion(run, start, goal, t_f)
         motion = 'eq. (14)-(15) from the recorded plan'
         name, words = MATRIX_ROUTE, f'{MATRIX_ROUTE} on {motion}'
         Q = None if route == 'pinocchio' else matrix_forces(run.model, q, dq, ddq)
@@ -181,7 +212,7 @@ def reference(run, route='independent'):
         raise ValueError(f'the recorded plan has {K} samples, the reference {len(t)}: rate '
                          f'{run.rate_hz:g} Hz and duration {t_f:.9g} s disagree')
     deviation = float(np.max(np.linalg.norm(run.plan_x - x, axis=1)))
-    return Reference(words, t, x, q, dq, ddq, Q, deviation, name)
+    return Reference(words, t, x, q, dq, ddq, Q, deviation, name, R)
 
 
 def first_of_each(sorted_keys):
@@ -299,6 +330,8 @@ def compare(run, ref):
     idx = kv[first]
     Q_rec = run.Q[valid][order][first]
     err = Q_rec - ref.Q[idx]
+    distance, angle = tip_deviations(run.model, run.q[valid][order][first], ref.x[idx],
+                                     None if ref.R is None else ref.R[idx])
     t_rel = (run.stamps_ns - run.plan_t_ns[0]) * 1e-9
     period = 1.0 / run.rate_hz
     recv = np.sort(run.receive_ns) * 1e-9
@@ -329,8 +362,21 @@ def compare(run, ref):
         'largest_period_error_s': period_err,
         'plan_path_deviation_m': ref.path_deviation,
     }
+    facts.update(_tip_facts(distance, angle, idx))
     facts.update(check_facts(run))
     return facts, joints
+
+
+def _tip_facts(distance, angle, idx):
+    """Return the facts of `tip_deviations` at the grid indices idx: largest, where."""
+    def largest(values):
+        if values is None or not len(values):
+            return None, None
+        w = int(np.argmax(values))
+        return float(values[w]), int(idx[w])
+    (m, m_at), (rad, rad_at) = largest(distance), largest(angle)
+    return {'tip_deviation_m': m, 'tip_deviation_sample': m_at,
+            'tip_rotation_deviation_rad': rad, 'tip_rotation_deviation_sample': rad_at}
 
 
 def check_facts(run):
@@ -370,12 +416,29 @@ def verdict(facts, joints, tolerance):
         more = (f' ({facts["position_jumps"]} samples with a position jump)'
                 if facts['position_jumps'] > 1 else '')
         reasons.append(jump['text'] + more)
+    reasons += _tip_reasons(facts)
     for jr in joints:
         if not jr.max_error <= tolerance:
             reasons.append(f'joint {jr.name!r}: |recorded - reference| = {jr.max_error:.3g} N m '
                            f'> tolerance {tolerance:g} at t = {jr.max_error_t:.6f} s '
                            f'(sample {jr.max_error_sample})')
     return (not reasons), '; '.join(reasons)
+
+
+def _tip_reasons(facts):
+    """Return the reasons of a recorded q whose tip is off the line (`tip_deviations`)."""
+    reasons = []
+    where = ' (forward kinematics eq. (1)-(3) of the recorded q against eq. (14))'
+    m, rad = facts.get('tip_deviation_m'), facts.get('tip_rotation_deviation_rad')
+    if m is not None and not m <= TIP_TOLERANCE_M:
+        reasons.append(f'the recorded joint positions put the tip {m:.3g} m from the line at '
+                       f'sample {facts["tip_deviation_sample"]} (tolerance {TIP_TOLERANCE_M:g} '
+                       f'm){where}')
+    if rad is not None and not rad <= TIP_TOLERANCE_RAD:
+        reasons.append(f'the recorded joint positions turn the tip {rad:.3g} rad from the '
+                       f'line at sample {facts["tip_rotation_deviation_sample"]} (tolerance '
+                       f'{TIP_TOLERANCE_RAD:g} rad){where}')
+    return reasons
 
 
 def run_sizing(run):
