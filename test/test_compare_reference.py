@@ -65,6 +65,39 @@ def _wrong(model):
 chain._aligned_chain = _wrong
 print('sitecustomize: fast kernels without products of inertia', file=sys.stderr, flush=True)
 """
+# A second defect, in the kinematics kernels only: panda_joint1's axis tilted by 1 mrad about x
+# of its frame (a wrong axis in a traced kernel). At q0 (q1 = 0) the kernels agree with
+# `core.kinematics`, so the controller's start checks hold; along the line its inverse geometry
+# streams joint positions whose real tip leaves the line. The dynamics kernels keep the right
+# chain, so the streamed torques are those of the streamed q.
+WRONG_KINEMATICS = """
+import sys
+import numpy as np
+from primary_controller.core.fast import chain, kinematics
+_right_chain, _right_poses = chain.aligned_chain, kinematics.chain_poses
+c, s = np.cos(1e-3), np.sin(1e-3)
+Rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _tilted(model):
+    k = dict(_right_chain(model))
+    R, p = [np.array(r) for r in k['R']], [np.array(v) for v in k['p']]
+    R[0], R[1], p[1] = R[0] @ Rx, Rx.T @ R[1], Rx.T @ p[1]
+    k['R'], k['p'] = [r.tolist() for r in R], [v.tolist() for v in p]
+    return k
+
+
+def _poses(model, q, trig, first=0):
+    chain.aligned_chain = _tilted
+    try:
+        return _right_poses(model, q, trig, first)
+    finally:
+        chain.aligned_chain = _right_chain
+
+
+kinematics.chain_poses = _poses
+print('sitecustomize: fast kinematics with joint 1 tilted 1 mrad', file=sys.stderr, flush=True)
+"""
 # Under the wrong kernel: compare_run's two references, and the fast engine's own Q as the
 # reference (comparison.reference of before: fast.dynamics.generalized_forces_Q).
 UNDER_WRONG_KERNEL = """
@@ -78,7 +111,9 @@ codes = [compare_run.main([path]), compare_run.main([path, '--reference', 'pinoc
 run = load_run(path)
 ref = reference(run)
 engine = dataclasses.replace(ref, Q=generalized_forces_Q(run.model, ref.q, ref.dq, ref.ddq))
-print(json.dumps({'codes': codes, 'engine_passes': verdict(*compare(run, engine), 1e-6)}))
+print(json.dumps({'codes': codes, 'engine_passes': verdict(*compare(run, engine), 1e-6),
+                  'max_error': max(j.max_error for j in compare(run, ref)[1]),
+                  'tip': compare(run, ref)[0]['tip_deviation_m']}))
 """
 
 
@@ -172,8 +207,23 @@ def test_reference_pinocchio_without_pinocchio_is_one_line_and_exit_2(demo, monk
     assert err.startswith('compare_run: --reference pinocchio: Pinocchio is not installed'), err
 
 
-def _record_panda(tmp_path, name, env):
-    """Return the run file of a 1 s Panda line by controller_node (env) and recorder_node."""
+def _record_panda(tmp_path, name, env, attempts=3):
+    """
+    Return (run file, controller log) of a 1 s Panda line by controller_node and recorder_node.
+
+    A run the stream skipped samples of after a stall (the loaded machine; the log says so and
+    compare_run would call it incomplete) is recorded again: these tests judge the reference.
+    """
+    for attempt in range(attempts):
+        path, log = _record_panda_once(tmp_path / f'{name}{attempt}', name, env)
+        if 'samples after a stall of' not in log:
+            return path, log
+    raise AssertionError(f'{attempts} Panda runs, each with a stall:\n{log}')
+
+
+def _record_panda_once(tmp_path, name, env):
+    """Return (run file, controller log) of one recording (`_record_panda`)."""
+    tmp_path.mkdir()
     params = tmp_path / f'{name}.yaml'
     params.write_text(yaml.safe_dump({'primary_controller': {
         'ros__parameters': PANDA_PARAMETERS}}))
@@ -203,16 +253,27 @@ def _record_panda(tmp_path, name, env):
 
 @pytest.fixture(scope='module')
 def panda_runs(tmp_path_factory):
-    """Return {'right', 'wrong'}: (run file, controller log) of the engine as is, and wrong."""
+    """
+    Return ({'right', 'wrong', 'wrong_kinematics'}: (run file, controller log), {shim: env}).
+
+    The engine as it is, with its dynamics kernels wrong (WRONG_KERNEL), with its kinematics
+    kernels wrong (WRONG_KINEMATICS).
+    """
     tmp = tmp_path_factory.mktemp('panda_runs')
     shim = tmp / 'wrong_kernel'
     shim.mkdir()
     (shim / 'sitecustomize.py').write_text(WRONG_KERNEL)
-    path = os.pathsep.join([str(shim)] + [p for p in os.environ.get('PYTHONPATH', '').split(
-        os.pathsep) if p])
+    tip_shim = tmp / 'wrong_kinematics'
+    tip_shim.mkdir()
+    (tip_shim / 'sitecustomize.py').write_text(WRONG_KINEMATICS)
+    rest = [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]
+    path = os.pathsep.join([str(shim)] + rest)
+    tip_path = os.pathsep.join([str(tip_shim)] + rest)
     runs = {'right': _record_panda(tmp, 'right', {}),
-            'wrong': _record_panda(tmp, 'wrong', {'PYTHONPATH': path})}
-    return runs, {'PYTHONPATH': path}
+            'wrong': _record_panda(tmp, 'wrong', {'PYTHONPATH': path}),
+            'wrong_kinematics': _record_panda(tmp, 'wrong_kinematics',
+                                              {'PYTHONPATH': tip_path})}
+    return runs, {'wrong': {'PYTHONPATH': path}, 'wrong_kinematics': {'PYTHONPATH': tip_path}}
 
 
 def test_a_recorded_panda_run_passes_the_matrix_route_and_pinocchio(panda_runs, tmp_path,
@@ -241,14 +302,49 @@ def test_a_run_of_a_wrong_fast_kernel_fails_though_the_engine_agrees_with_it(pan
     In a process with the same shim: both references fail it (exit 1, naming a joint), while
     the fast engine's own Q, the reference compare_run had before, passes it.
     """
-    runs, env = panda_runs
+    runs, envs = panda_runs
     path, log = runs['wrong']
     assert 'sitecustomize: fast kernels without products of inertia' in log
     result = subprocess.run([sys.executable, '-c', UNDER_WRONG_KERNEL, str(path)],
-                            env=dict(os.environ, **env), capture_output=True, text=True,
+                            env=dict(os.environ, **envs['wrong']), capture_output=True, text=True,
                             timeout=120)
     assert 'sitecustomize: fast kernels without products of inertia' in result.stderr
     outcome = json.loads(result.stdout.splitlines()[-1])
     assert outcome['codes'] == [1, 1], result.stdout
     assert result.stdout.count("FAIL: joint 'panda_joint") == 2, result.stdout
     assert outcome['engine_passes'][0] is True, outcome
+
+
+def test_a_run_of_a_wrong_kinematics_kernel_fails_on_the_tip_though_its_torques_agree(
+        panda_runs):
+    """
+    The shim's controller streamed joint positions off the line (WRONG_KINEMATICS).
+
+    compare_run in a process with the same shim rebuilds the same motion, so the torques agree
+    to rounding with both references (what compare_run checked before passed the run); the
+    forward kinematics of eq. (1)-(3) of the recorded q (`core.kinematics`) fails it.
+    """
+    runs, envs = panda_runs
+    path, log = runs['wrong_kinematics']
+    assert 'sitecustomize: fast kinematics with joint 1 tilted 1 mrad' in log
+    result = subprocess.run([sys.executable, '-c', UNDER_WRONG_KERNEL, str(path)],
+                            env=dict(os.environ, **envs['wrong_kinematics']),
+                            capture_output=True, text=True, timeout=120)
+    outcome = json.loads(result.stdout.splitlines()[-1])
+    assert outcome['codes'] == [1, 1], result.stdout
+    assert outcome['max_error'] < 1e-9, outcome               # the torques agree
+    assert outcome['tip'] > 1e-5, outcome
+    fails = [line for line in result.stdout.splitlines() if line.startswith('FAIL: ')]
+    assert len(fails) == 2 and all(
+        line.startswith('FAIL: the recorded joint positions put the tip ')
+        and "joint 'panda" not in line for line in fails), result.stdout
+
+
+def test_the_right_run_keeps_the_tip_on_the_line(panda_runs, tmp_path, capsys):
+    """The engine as it is: the recorded q's tip within rounding of eq. (14), and turned 0."""
+    runs, _ = panda_runs
+    code, report, out = _report([str(runs['right'][0])], tmp_path, capsys)
+    assert code == 0, out
+    facts = report['facts']
+    assert facts['tip_deviation_m'] < 1e-9 and facts['tip_rotation_deviation_rad'] < 1e-9, facts
+    assert 'tip of the recorded q vs eq. (14) (forward kinematics eq. (1)-(3)): ' in out
