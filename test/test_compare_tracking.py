@@ -16,10 +16,13 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_harness import start_logged, stop_logged
+import rclpy
+from ros_harness import Harness, start_logged, stop_logged
+from sensor_msgs.msg import JointState
 from test_recorder_support import Recorder
 
 from chains import paper_urdf
+from primary_controller.recording.cdr import header_stamp_ns
 from primary_controller.review import compare_run
 from primary_controller.review.run_file import JOINT_STATES
 
@@ -40,6 +43,32 @@ def _wait_for_log(path, text, timeout):
     while text not in path.read_text(encoding='utf-8'):
         assert time.monotonic() < deadline, f'no {text!r} in {path}'
         time.sleep(0.1)
+
+
+def _wait_for_the_plant(timeout=60.0, behind_s=0.05):
+    """
+    Wait until the plant's newest sample is within behind_s of the stream's newest stamp.
+
+    A plant that started on a loaded machine can run seconds behind the stream (its MuJoCo
+    steps queued): a fresh-clone run's plant was 5 s behind when the recorder closed the run,
+    and had not yet reached the plan's first sample.
+    """
+    harness = Harness()
+    newest = {}
+    try:
+        node = harness.add(rclpy.create_node('plant_lag_probe', context=harness.context),
+                           events=True)
+        for topic in (JOINT_STATES, '/plant/joint_states'):
+            node.create_subscription(
+                JointState, topic, lambda data, topic=topic: newest.__setitem__(
+                    topic, header_stamp_ns(data)), 100, raw=True)
+        deadline = time.monotonic() + timeout
+        while not (len(newest) == 2 and newest['/plant/joint_states'] >=
+                   newest[JOINT_STATES] - behind_s * 1e9):
+            assert time.monotonic() < deadline, f'the plant stays behind the stream: {newest}'
+            time.sleep(0.05)
+    finally:
+        harness.close()
 
 
 def _run_files(runs_dir):
@@ -93,6 +122,7 @@ def _record_one(tmp_path, name, args, start, goal, codes, runs):
             recorder.wait_for_line(f'subscribed to {topic} ', timeout=60)
         recorder.wait_for_line('already over; not a new run', timeout=60)
         time.sleep(1.0)   # the stream writers' side of their matching (loaded machine)
+        _wait_for_the_plant()
         _plan(start, goal)
         recorder.wait_for_line('closed run file', timeout=30)
     finally:
