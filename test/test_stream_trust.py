@@ -191,7 +191,9 @@ def test_a_run_with_a_stall_longer_than_the_skip_limit_is_incomplete_never_pass(
         recorder.wait_for_line('subscribed to /skiprec/primary_controller/joint_states',
                                timeout=60.0)
         listener = controller.listener
-        response = listener.plan(START, GOAL, 1.5)
+        # 4 s, so that the freeze lands inside the motion though this process's listener lags
+        # the stream (a loaded run's listener saw t_start + 0.4 s after the 1.5 s motion ended).
+        response = listener.plan(START, GOAL, 4.0)
         t_start = stamp_ns(response.plan.poses[0].header.stamp)
         while not listener.count() or stamp_ns(
                 listener.joint_states(listener.count() - 1)[0].header.stamp) < t_start + 4e8:
@@ -200,7 +202,7 @@ def test_a_run_with_a_stall_longer_than_the_skip_limit_is_incomplete_never_pass(
         time.sleep(0.4)                     # 400 periods: beyond max_late_periods (100)
         controller.thaw()
         (line,) = recorder.wait_for_line(' incomplete: ', timeout=30.0)
-        assert ' of 1501 samples recorded; ' in line, line
+        assert ' of 4001 samples recorded; ' in line, line
         # 'after a stall of 403 ms', or 'after 2 stalls (the longest 403 ms)' when the loaded
         # machine (or a reader matching late, README "Benchmarks") stalled the stream too.
         assert re.search(r'samples skipped after (a stall of|\d+ stalls \(the longest) '
