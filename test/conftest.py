@@ -78,3 +78,22 @@ def demo_run_dir(tmp_path_factory):
     assert demo_run.run_demo(out, timeout=60.0) == 0
     (mcap_file,) = sorted((out / 'runs').glob('*/*.mcap'))
     return out, mcap_file
+
+
+@pytest.fixture
+def cores_to_itself(tmp_path_factory):
+    """
+    Hold the session's lock of the CPU-heavy tests: no two of them share the 2 cores.
+
+    The 300 s check (its 300 001-pose answer) beside the plant tracking test left the plant
+    (~30 % of a core at 1 kHz) 11 s behind the stream in a fresh-clone run; each worker of
+    pytest-xdist waits here for the other's heavy test to end (a file lock in the session's
+    temporary root, which the workers share).
+    """
+    import fcntl
+    root = tmp_path_factory.getbasetemp()
+    if _WORKER:
+        root = root.parent
+    with open(root / 'cores_to_itself.lock', 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield

@@ -133,7 +133,9 @@ def _record_one(tmp_path, name, args, start, goal, codes, runs):
 
 
 @pytest.mark.slow
-def test_compare_run_reports_the_tracking_and_fails_on_a_heavier_plant(tmp_path, capsys):
+@pytest.mark.timeout(300)      # its two plants, and the wait for the other worker's heavy test
+def test_compare_run_reports_the_tracking_and_fails_on_a_heavier_plant(
+        tmp_path, capsys, cores_to_itself):
     heavy = tmp_path / 'heavy_payload.urdf'
     text = paper_urdf()
     assert text.count('<mass value="0.5"/>') == 1

@@ -33,8 +33,8 @@ def rss_mb(pid):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(240)
-def test_a_300_s_check_neither_pauses_the_stream_nor_keeps_memory():
+@pytest.mark.timeout(360)      # 240 s, and the wait for the other worker's heavy test
+def test_a_300_s_check_neither_pauses_the_stream_nor_keeps_memory(cores_to_itself):
     """
     A 300 s check (300 001 samples) in a controller process.
 
