@@ -317,3 +317,35 @@ def test_a_publisher_offering_incompatible_qos_gives_one_warning_naming_the_topi
     (warning,) = [line for line in lines if 'incompatible QoS' in line]
     assert warning.startswith('[WARN]') and f"topic '{topic}'" in warning, warning
     assert '[plant]' in warning and 'RELIABILITY' in warning, warning
+
+
+@pytest.mark.slow
+def test_a_plant_that_falls_behind_the_stream_says_so_once_and_when_it_caught_up(tmp_path):
+    """
+    The real plant_node, frozen 0.5 s (SIGSTOP) while the controller streams its hold at 1 kHz.
+
+    The samples then waited >= 0.5 s since they were sent: one WARN, and one INFO once it caught
+    up (the longest wait >= 0.45 s); before, nothing of the kind.
+    """
+    import signal
+    from ros_harness import start_logged, stop_logged
+    controller = start_logged(tmp_path, 'controller', 'controller_node')
+    plant = start_logged(tmp_path, 'plant', 'plant_node')
+    log = tmp_path / 'plant.log'
+    try:
+        _wait(lambda: 'torque stream: ' in log.read_text(), 'no torque stream', 60.0)
+        time.sleep(1.0)
+        assert 'fell behind' not in log.read_text()
+        plant[0].send_signal(signal.SIGSTOP)
+        time.sleep(0.5)
+        plant[0].send_signal(signal.SIGCONT)
+        _wait(lambda: 'the plant caught up' in log.read_text(), 'no "caught up"', 20.0)
+    finally:
+        codes = stop_logged(*plant), stop_logged(*controller)
+    text = log.read_text()
+    assert codes == (0, 0), text
+    (behind,) = [line for line in text.splitlines() if 'fell behind' in line]
+    assert '[WARN]' in behind and 'the plant fell behind: samples waited 0.' in behind, behind
+    (caught,) = [line for line in text.splitlines() if 'caught up' in line]
+    longest = float(caught.split('the longest wait was ')[1].split(' s')[0])
+    assert '[INFO]' in caught and longest >= 0.45, caught

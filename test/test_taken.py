@@ -94,3 +94,19 @@ def test_finish_from_a_step_ends_the_thread_after_it():
     loop = TakeLoop('test_take', 0.01, step, failed=None)
     loop.start()
     assert loop.join(5.0) and calls == [1]
+
+
+def test_queue_lag_warns_once_when_behind_and_says_when_caught_up():
+    """One WARN above warn_s, nothing while it lasts, one INFO under half with the longest."""
+    from primary_controller.ros.taken import QueueLag
+    lag = QueueLag('the plant', warn_s=0.1)
+    ms = 1_000_000
+    nows = (50 * ms, 100 * ms, 101 * ms, 400 * ms, 60 * ms, 49 * ms, 49 * ms, 150 * ms)
+    said = [lag.update(0, now) for now in nows]
+    assert said[0] is None and said[1] is None        # at the bound: not yet
+    assert said[2][0] == 'warn' and said[2][1].startswith(
+        'the plant fell behind: samples waited 0.101 s since they were sent'), said[2]
+    assert said[3] is None and said[4] is None        # behind, still above half the bound
+    assert said[5] == ('info', 'the plant caught up (the longest wait was 0.400 s)')
+    assert said[6] is None                            # caught up: said once
+    assert said[7][0] == 'warn'                       # a new episode

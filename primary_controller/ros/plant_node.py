@@ -18,10 +18,14 @@ and the take thread (`taken.TakeLoop`, the recorder's) wakes every TAKE_PERIOD_S
 queued samples, simulates each and publishes the batch (outputs serialized with numpy,
 `cdr_stream.FixedLayout`, the tip orientations converted at once); it polls the subscription's
 QoS events once a second (a publisher offering incompatible QoS: one WARN). rclpy's executor
-costs more per message than the simulation itself (10 RK4 steps of a 2-joint arm).
+costs more per message than the simulation itself (10 RK4 steps of a 2-joint arm). The node
+costs ~30 % of a core at 1 kHz here; when a sample is taken more than 0.1 s after it was sent
+(a machine that does not give the node that), one WARN says it is behind and one INFO when it
+caught up (`taken.QueueLag`).
 """
 import sys
 import threading
+import time
 import traceback
 
 import numpy as np
@@ -46,7 +50,7 @@ from .node_main import spin_node
 from .parameters import (config_defaults, ConfigError, declare, declare_prefixed,
                          finite_number, number_list, ParamSpec, string_list, unknown_parameters)
 from .robot_description import read_description
-from .taken import take_queued, TakeLoop, TakenGroup
+from .taken import QueueLag, take_queued, TakeLoop, TakenGroup
 
 NODE_NAME = 'plant'
 DEFAULTS_FILE = 'plant.yaml'
@@ -153,6 +157,7 @@ class PlantNode(Node):
         self.float_t0 = None
         self.effort_sub = None
         self.lock = threading.Lock()      # the plant and its simulator, for the take thread
+        self.queue_lag = QueueLag('the plant')
         self.take_loop = TakeLoop('plant_take', TAKE_PERIOD_S, self._step, self._take_failed,
                                   self._taken_subscriptions)
         self.take_loop.start()
@@ -322,6 +327,14 @@ class PlantNode(Node):
         sample = self.on_joint_state if self.effort_type == JOINT_STATE else self.on_float_array
         with self.lock:
             self._publish([out for out in (sample(msg) for msg, _ in taken) if out is not None])
+        if taken:
+            # The oldest sample of the batch waited longest: sent then, its output out now.
+            said = self.queue_lag.update(taken[0][1]['source_timestamp'], time.time_ns())
+            # Two call sites: rclpy's logger refuses two severities from one.
+            if said is not None and said[0] == 'warn':
+                self.get_logger().warning(said[1])
+            elif said is not None:
+                self.get_logger().info(said[1])
         return len(taken) == TAKE_BATCH
 
     def stop(self):

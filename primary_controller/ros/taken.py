@@ -82,6 +82,40 @@ def poll_events(subscriptions):
                 handler.callback(status)
 
 
+class QueueLag:
+    """
+    How long taken samples waited since they were sent: a WARN above warn_s, an INFO under half.
+
+    The INFO says the longest wait of the episode. A node whose take thread does not get the
+    CPU it needs falls behind its input: what it publishes is right but late, and once the
+    queue (the subscription's depth) overflows, samples are lost. update() gets the oldest
+    sample of a batch's send time (rmw's source_timestamp, ns, the publisher's system clock: the
+    wait includes the time the whole process was held, which received_timestamp does not) and
+    now (ns, this machine's system clock).
+    """
+
+    def __init__(self, what, warn_s=0.1):
+        self.what, self.warn_ns = what, int(warn_s * 1e9)
+        self.behind, self.longest_ns = False, 0
+
+    def update(self, sent_ns, now_ns):
+        """Return ('warn' | 'info', text) when the wait crosses a bound, else None."""
+        lag_ns = now_ns - sent_ns
+        if self.behind:
+            self.longest_ns = max(self.longest_ns, lag_ns)
+            if lag_ns < self.warn_ns // 2:
+                self.behind = False
+                return 'info', (f'{self.what} caught up (the longest wait was '
+                                f'{self.longest_ns * 1e-9:.3f} s)')
+        elif lag_ns > self.warn_ns:
+            self.behind, self.longest_ns = True, lag_ns
+            return 'warn', (f'{self.what} fell behind: samples waited {lag_ns * 1e-9:.3f} s '
+                            'since they were sent (the node does not get the CPU it needs); '
+                            'what it publishes is late, and samples are lost once its queue is '
+                            'full')
+        return None
+
+
 class TakeLoop:
     """
     The take thread: step() every period_s, at once again while it returns True (a backlog).
