@@ -33,7 +33,7 @@ def rss_mb(pid):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(360)      # 240 s, and the wait for the other worker's heavy test
+@pytest.mark.timeout(320)      # 240 s, and the wait for the other worker's heavy test; < 330
 def test_a_300_s_check_neither_pauses_the_stream_nor_keeps_memory(cores_to_itself):
     """
     A 300 s check (300 001 samples) in a controller process.
