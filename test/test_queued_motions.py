@@ -307,7 +307,30 @@ def test_recorder_per_run_a_complete_file_per_queued_motion_compare_run_passes(i
                                '--duration', '0.2')
     assert code == 0, (lines, err)
     wait_for(lambda: idle.reset().success, 30.0, 'the first motion did not end')
-    recorder = Recorder(tmp_path / 'runs')
+    # A stream the machine stalled (the recorder says 'samples skipped after a stall': the trust
+    # rules at work, README "Trust the stream") is not what this test is about: once again.
+    for attempt in range(3):
+        runs = tmp_path / f'runs{attempt}'
+        recorder, lines = _record_sequence(idle, runs)
+        if 'samples skipped after a stall of' not in recorder.output:
+            break
+    assert 'a new plan arrived' not in recorder.output, recorder.output
+    files = sorted(runs.glob('run_*/run_*_0.mcap'))
+    assert len(files) == 3, recorder.output
+    capsys.readouterr()
+    for path, (t_start, t_end) in zip(files, spans_of(lines)):
+        n = (t_end - t_start) // PERIOD_NS + 1
+        assert any(str(path) in line and f'complete: {n} of {n} samples recorded' in line
+                   for line in recorder.lines), recorder.output
+        assert compare_run.main([str(path)]) == 0
+        printed = capsys.readouterr().out
+        assert printed.splitlines()[-1].startswith('PASS'), printed
+        assert f'{n} of {n} samples recorded, 0 missing, 0 duplicated' in printed, printed
+
+
+def _record_sequence(idle, runs):
+    """Record the three-motion CLI sequence with a recorder_node into runs; (recorder, lines)."""
+    recorder = Recorder(runs)
     try:
         for topic in ('joint_states', 'dynamics', 'planned_path', 'model_parameters',
                       'robot_description'):
@@ -323,18 +346,8 @@ def test_recorder_per_run_a_complete_file_per_queued_motion_compare_run_passes(i
     finally:
         code = recorder.stop()
     assert code == 0, recorder.output
-    assert 'a new plan arrived' not in recorder.output, recorder.output
-    files = sorted((tmp_path / 'runs').glob('run_*/run_*_0.mcap'))
-    assert len(files) == 3, recorder.output
-    capsys.readouterr()
-    for path, (t_start, t_end) in zip(files, spans_of(lines)):
-        n = (t_end - t_start) // PERIOD_NS + 1
-        assert any(str(path) in line and f'complete: {n} of {n} samples recorded' in line
-                   for line in recorder.lines), recorder.output
-        assert compare_run.main([str(path)]) == 0
-        printed = capsys.readouterr().out
-        assert printed.splitlines()[-1].startswith('PASS'), printed
-        assert f'{n} of {n} samples recorded, 0 missing, 0 duplicated' in printed, printed
+    wait_for(lambda: idle.reset().success, 30.0, 'the motions did not end')
+    return recorder, lines
 
 
 def set_payload(listener, mass):
