@@ -168,9 +168,15 @@ def test_a_stall_in_a_motion_skips_its_late_samples_and_says_how_many(harness):
         np.testing.assert_allclose(run[-1].velocity, [0.0, 0.0], atol=1e-12)
         wait_for(lambda: controller.stream_statuses(DiagnosticStatus.WARN), 5.0,
                  'no WARN about the skip')
-        (skip,) = [s for s in controller.stream_statuses(DiagnosticStatus.WARN)
-                   if s.message.startswith('skipped ')]
-        values = {kv.key: kv.value for kv in skip.values}
+        # The skip of this motion's hole (a loaded machine may stall the idle hold around it
+        # too: another WARN, outside the motion).
+        skips = [s for s in controller.stream_statuses(DiagnosticStatus.WARN)
+                 if s.message.startswith('skipped ')]
+        found = [s for s in skips if t_start <= int(
+            {kv.key: kv.value for kv in s.values}['first_skipped_ns']) <= t_end]
+        assert len(found) == 1, [s.message for s in skips]
+        values = {kv.key: kv.value for kv in found[0].values}
+        skip = found[0]
         assert int(values['skipped_samples']) == skipped, (values, skipped)
         assert skip.message.startswith(f'skipped {skipped} samples after a stall of ')
     finally:
