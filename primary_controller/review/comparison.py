@@ -31,9 +31,9 @@ from ..core.inverse_geometry import inverse_geometry
 from ..core.kinematics import tip_frame
 from ..core.planner import line_motion
 from ..core.sizing import motor_sizing
-from ..core.trajectory import rotation_log
 from ..recording.run_checks import find_jumps, Hole, hole_stall
 from .pinocchio_reference import recorded_chain
+from .tracking import rotation_angle
 
 ROUTES = ('independent', 'matrix', 'pinocchio')
 PAPER_ROUTE = 'paper closed forms'
@@ -150,8 +150,7 @@ def tip_deviations(model, q, x, R=None, chunk=10 * MATRIX_CHUNK):
         frames = tip_frame(model, q[part])
         distance[part] = np.linalg.norm(frames[:, :3, 3] - x[part], axis=1)
         if R is not None:
-            error = np.swapaxes(R[part], 1, 2) @ frames[:, :3, :3]
-            angle[part] = np.linalg.norm(rotation_log(error), axis=1)
+            angle[part] = rotation_angle(R[part], frames[:, :3, :3])
     return distance, angle
 
 
@@ -328,9 +327,9 @@ def compare(run, ref):
     kv = k[valid][order]
     first = first_of_each(kv)
     idx = kv[first]
-    Q_rec = run.Q[valid][order][first]
-    err = Q_rec - ref.Q[idx]
-    distance, angle = tip_deviations(run.model, run.q[valid][order][first], ref.x[idx],
+    chosen = np.flatnonzero(valid)[order][first]     # those samples, in the recorded arrays
+    err = run.Q[chosen] - ref.Q[idx]
+    distance, angle = tip_deviations(run.model, run.q[chosen], ref.x[idx],
                                      None if ref.R is None else ref.R[idx])
     t_rel = (run.stamps_ns - run.plan_t_ns[0]) * 1e-9
     period = 1.0 / run.rate_hz
