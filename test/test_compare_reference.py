@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import yaml
 from ros_harness import stop_logged
-from test_recorder_support import Recorder
+from test_recorder_support import Recorder, without_a_skip
 
 from chains import random_states
 from robot_catalogue import CATALOGUE, robots_directory
@@ -214,11 +214,9 @@ def _record_panda(tmp_path, name, env, attempts=3):
     A run the stream skipped samples of after a stall (the loaded machine; the log says so and
     compare_run would call it incomplete) is recorded again: these tests judge the reference.
     """
-    for attempt in range(attempts):
-        path, log = _record_panda_once(tmp_path / f'{name}{attempt}', name, env)
-        if 'samples after a stall of' not in log:
-            return path, log
-    raise AssertionError(f'{attempts} Panda runs, each with a stall:\n{log}')
+    return without_a_skip(
+        lambda attempt: _record_panda_once(tmp_path / f'{name}{attempt}', name, env),
+        lambda recorded: recorded[1], 'samples after a stall of', attempts)
 
 
 def _record_panda_once(tmp_path, name, env):

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ros_harness import Harness, Listener, start_logged, stop_logged, wait_for
-from test_recorder_support import Recorder
+from test_recorder_support import Recorder, without_a_skip
 
 from primary_controller.review import compare_run
 from primary_controller.ros.messages import stamp_ns
@@ -309,11 +309,9 @@ def test_recorder_per_run_a_complete_file_per_queued_motion_compare_run_passes(i
     wait_for(lambda: idle.reset().success, 30.0, 'the first motion did not end')
     # A stream the machine stalled (the recorder says 'samples skipped after a stall': the trust
     # rules at work, README "Trust the stream") is not what this test is about: once again.
-    for attempt in range(3):
-        runs = tmp_path / f'runs{attempt}'
-        recorder, lines = _record_sequence(idle, runs)
-        if 'samples skipped after a stall of' not in recorder.output:
-            break
+    runs, recorder, lines = without_a_skip(
+        lambda attempt: _record_sequence(idle, tmp_path / f'runs{attempt}'),
+        lambda recorded: recorded[1].output, 'samples skipped after a stall of')
     assert 'a new plan arrived' not in recorder.output, recorder.output
     files = sorted(runs.glob('run_*/run_*_0.mcap'))
     assert len(files) == 3, recorder.output
@@ -329,7 +327,7 @@ def test_recorder_per_run_a_complete_file_per_queued_motion_compare_run_passes(i
 
 
 def _record_sequence(idle, runs):
-    """Record the three-motion CLI sequence with a recorder_node into runs; (recorder, lines)."""
+    """Record the three-motion CLI sequence with a recorder_node; (runs, recorder, lines)."""
     recorder = Recorder(runs)
     try:
         for topic in ('joint_states', 'dynamics', 'planned_path', 'model_parameters',
@@ -347,7 +345,7 @@ def _record_sequence(idle, runs):
         code = recorder.stop()
     assert code == 0, recorder.output
     wait_for(lambda: idle.reset().success, 30.0, 'the motions did not end')
-    return recorder, lines
+    return runs, recorder, lines
 
 
 def set_payload(listener, mass):

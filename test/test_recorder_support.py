@@ -298,3 +298,19 @@ def read_mcap(path, topic=None):
                                                   log_time_order=False))
         metadata = list(reader.iter_metadata())
     return header, summary, items, metadata
+
+
+def without_a_skip(record, log_of, skipped_text, attempts=3):
+    """
+    Return record(attempt) once log_of(its result) holds no skipped_text, after 'attempts'.
+
+    A run the stream skipped samples of after a stall (the loaded machine: the trust rules at
+    work, README "Trust the stream") is recorded again by the tests that judge something else;
+    all attempts with a skip fail with the last log.
+    """
+    for attempt in range(attempts):
+        result = record(attempt)
+        if skipped_text not in log_of(result):
+            return result
+    raise AssertionError(f'{attempts} recordings, each with a skip after a stall:\n'
+                         f'{log_of(result)}')
