@@ -1,6 +1,6 @@
 # Parameters of the primary_controller node for the paper's 2-DOF arm (Badoiu, fig. 2).
 # This file is the node's default when no --params-file is given; every key is declared, with
-# its description and range, in primary_controller/ros/controller_config.py (PARAMETERS), one to one.
+# its description and range, in primary_controller/control/controller_config.py (PARAMETERS), one to one.
 /**/primary_controller:
   ros__parameters:
     # URDF text of the robot; when non-empty it wins over robot_description_file. (read-only)

@@ -1,5 +1,5 @@
 # Parameters of the MCAP recorder (executable recorder_node, node mcap_recorder).
-# One key per parameter declared in primary_controller/ros/recorder_config.py (PARAMETERS); all
+# One key per parameter declared in primary_controller/control/recorder_config.py (PARAMETERS); all
 # are read-only: set them here or with --ros-args -p NAME:=VALUE at start-up. See docs/recorder.md.
 /**/mcap_recorder:
   ros__parameters:

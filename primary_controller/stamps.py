@@ -22,3 +22,8 @@ def format_ns(ns):
     """Return ns as 'seconds.nanoseconds' (e.g. '12.000000345') without rounding."""
     sec, nanosec = split_ns(int(ns))
     return f'{sec}.{nanosec:09d}'
+
+
+def stamp_ns(stamp):
+    """Return the nanoseconds of a builtin_interfaces/Time (or Duration): its sec and nanosec."""
+    return join_ns(int(stamp.sec), int(stamp.nanosec))

@@ -45,7 +45,7 @@ PAPER_REQUEST = dict(q_now=[0.0, np.pi / 2], start=[0.5, 0.3, 0.0], goal=[0.5, 0
 
 def paper_model():
     """Return the paper's ChainModel (URDF + paper_2dof.yaml, as the node builds it) and URDF."""
-    from primary_controller.ros.controller_config import config_from_file
+    from primary_controller.control.controller_config import config_from_file
     config = config_from_file()
     return config.model, config.urdf
 
@@ -191,7 +191,7 @@ def puma560(duration=10.0):
     urdf_path, yaml_path = REPO / 'config' / 'puma560.urdf', REPO / 'config' / 'puma560.yaml'
     if not urdf_path.exists() or not yaml_path.exists():
         return None
-    from primary_controller.ros.controller_config import config_from_file
+    from primary_controller.control.controller_config import config_from_file
     config = config_from_file(yaml_path)
     model, urdf, q0 = config.model, config.urdf, config.initial_positions
     T0 = tip_frame(model, q0[None])[0]

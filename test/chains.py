@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from primary_controller.core.urdf import load_chain
-from primary_controller.ros.controller_config import config_from_file
+from primary_controller.control.controller_config import config_from_file
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_URDF_PATH = REPO / 'config' / 'paper_2dof.urdf'

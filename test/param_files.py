@@ -2,7 +2,7 @@
 import yaml
 
 from conftest import REPO
-from primary_controller.ros.parameters import node_parameters
+from primary_controller.control.parameters import node_parameters
 
 
 def assert_config_mirrors(module, file_name, node_name):

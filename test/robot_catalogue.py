@@ -47,7 +47,7 @@ class CatalogueChain:
 
     def urdf(self):
         """Return the URDF text (a .xacro file expanded with its arguments)."""
-        from primary_controller.ros.robot_description import read_description
+        from primary_controller.control.robot_description import read_description
         arguments = [a.replace('ROBOTS/', f'{robots_directory()}/') for a in self.xacro_arguments]
         return read_description(str(self.path()), arguments)
 

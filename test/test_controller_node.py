@@ -393,7 +393,7 @@ def test_a_bad_description_names_the_element_and_the_value(tmp_path):
 
 
 def test_parameters_mirror_the_config_file():
-    from primary_controller.ros.controller_config import default_parameters, PARAMETERS
+    from primary_controller.control.controller_config import default_parameters, PARAMETERS
     assert set(default_parameters()) == {spec.name for spec in PARAMETERS}
     for spec in PARAMETERS:
         assert spec.description

@@ -12,7 +12,7 @@ from chains import paper_urdf
 from robot_catalogue import DATA
 from primary_controller.core.joint_limits import joint_limit_overrides, merge_limits
 from primary_controller.core.errors import ModelError
-from primary_controller.ros.robot_description import read_joint_limits_file
+from primary_controller.control.robot_description import read_joint_limits_file
 from primary_controller.core.urdf import load_chain
 
 

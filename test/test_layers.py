@@ -2,9 +2,10 @@
 The folders are the layers: what each may import, checked on the source and by importing.
 
 core/ is numpy (and the standard library) only; recording/ has no rclpy either, nor has sim/
-(numpy and MuJoCo); nothing imports a layer above it (core < recording < sim < ros < review).
-Read from the source with `ast`, and confirmed by importing every core, recording and sim
-module in a process where rclpy cannot load.
+(numpy and MuJoCo), nor control/ (the controller's decisions: numpy, PyYAML, xacro); nothing
+imports a layer above it (core < recording < sim < control < ros < review). Read from the source
+with `ast`, and confirmed by importing every core, recording, sim and control module in a
+process where rclpy and every ROS message package cannot load.
 """
 import ast
 import subprocess
@@ -14,11 +15,12 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'primary_controller'
-LAYERS = ('core', 'recording', 'sim', 'ros', 'review')       # low to high
+LAYERS = ('core', 'recording', 'sim', 'control', 'ros', 'review')       # low to high
 THIRD_PARTY = {
     'core': {'numpy'},
     'recording': {'numpy', 'yaml', 'mcap', 'ament_index_python'},
     'sim': {'numpy', 'mujoco'},
+    'control': {'numpy', 'yaml', 'mcap', 'ament_index_python', 'xacro'},
 }
 STDLIB = set(sys.stdlib_module_names)
 
@@ -88,14 +90,14 @@ def test_each_module_imports_only_what_its_layer_may(module, path):
     assert violations(module, imports(path.read_text(), module)) == []
 
 
-def test_core_and_recording_import_without_rclpy():
+def test_core_recording_sim_and_control_import_without_rclpy():
     """
-    Every module of core/, recording/ and sim/ imports in a process where rclpy cannot.
+    Every module of core/, recording/, sim/ and control/ imports in a process where rclpy cannot.
 
     Nor can any ROS message package.
     """
-    names = [m for m, _ in modules() if layer_of(m) in ('core', 'recording', 'sim')]
-    assert len(names) > 12
+    names = [m for m, _ in modules() if layer_of(m) in ('core', 'recording', 'sim', 'control')]
+    assert len(names) > 12 and any(layer_of(m) == 'control' for m in names)
     program = (
         'import sys, importlib\n'
         'class Block:\n'

@@ -23,7 +23,7 @@ from test_recorder_support import (
 
 from primary_controller.review import compare_run
 from primary_controller.recording.lanes import bag_name
-from primary_controller.ros import recorder_config
+from primary_controller.control import recorder_config
 from primary_controller.ros.messages import stamp_ns
 from primary_controller.review.run_file import DESCRIPTION, JOINT_STATES
 

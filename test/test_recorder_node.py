@@ -25,7 +25,7 @@ from test_recorder_support import (
 )
 
 from primary_controller.recording.lanes import bag_name
-from primary_controller.ros import recorder_config
+from primary_controller.control import recorder_config
 
 URDF = '<robot name="fake"><link name="base_link"/></robot>'
 

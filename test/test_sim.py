@@ -24,7 +24,7 @@ from primary_controller.core.urdf import load_chain
 from primary_controller.review.tracking import tracking
 from primary_controller.recording.model_parameters import (model_parameters_yaml,
                                                            read_model_parameters)
-from primary_controller.ros.controller_config import config_from_file
+from primary_controller.control.controller_config import config_from_file
 from primary_controller.sim.plant import (bias_forces, build_plant, INTEGRATORS, mass_matrix,
                                           plant_from_parameters, PlantError, tip_pose)
 from primary_controller.sim.simulate import simulate, Simulator

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from primary_controller.core.errors import PlanRejected
-from primary_controller.ros.stream import (busy_message, queue_refusal, Stream,
-                                           StreamScheduler, StreamStatus)
+from primary_controller.control.stream import (busy_message, queue_refusal, Stream,
+                                               StreamScheduler, StreamStatus)
 from primary_controller.stamps import format_ns
 
 PERIOD = 1_000_000          # ns: 1 kHz

@@ -1,11 +1,11 @@
-"""The watchdog's rules on a fake clock (`ros/stream_health.py`) and the name claim."""
+"""The watchdog's rules on a fake clock (`control/stream_health.py`) and the name claim."""
 import threading
 
 import numpy as np
 import pytest
 
 from primary_controller.ros import name_claim
-from primary_controller.ros.stream_health import StreamHealth
+from primary_controller.control.stream_health import StreamHealth
 
 MS = 1_000_000
 

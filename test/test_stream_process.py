@@ -194,7 +194,7 @@ def line(model, q_from, goal, duration):
 
 def start_link(ns, stop_command='hold', on_event=None):
     """Start a stream process as the controller does; return (link, its StreamRows)."""
-    from primary_controller.ros.stream_link import StreamLink
+    from primary_controller.control.stream_link import StreamLink
     from primary_controller.ros.stream_rows import StreamRows
     rows = StreamRows(gravity_model(), PERIOD_NS, [0, 1])
     config = {

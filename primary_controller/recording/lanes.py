@@ -50,7 +50,7 @@ def flush_tick_s(max_unflushed_s):
 
 @dataclass(frozen=True)
 class RecordingOptions:
-    """The recorder's parameters the core uses (see ros/recorder_config.py)."""
+    """The recorder's parameters the core uses (see control/recorder_config.py)."""
 
     output_dir: Path
     per_run: bool = True       # split per_run (else continuous)

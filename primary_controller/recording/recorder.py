@@ -7,7 +7,7 @@ message starts one: `runs.RunSplitter`, `runs.Run`), the pre-roll and late plans
 (`runs.PreRoll`), opening and closing the files (per_run: one per run and lane; continuous: one
 session file), the losses (`losses`: sequence gaps, holes in the stamp grid, rmw message-lost
 counts, messages not written at a stop) and the custom_data and run reports of a closing file.
-Injected, as `ros.stream.StreamScheduler` takes its clock and publishers: the ROS clock (ns), a
+Injected, as `control.stream.StreamScheduler` takes its clock and publishers: the ROS clock (ns), a
 logger (info, warning, error), the take from a topic's queue, the "file closed" callback and
 one that brings the rmw message-lost counts up to date; so it runs without DDS in the tests
 (test/test_recorder_core.py). One thread uses it: the node's take thread (then, once that one

@@ -31,7 +31,7 @@ def model_digest():
     import hashlib
     import json
     from ..paths import config_file
-    from ..ros.controller_config import default_parameters
+    from ..control.controller_config import default_parameters
     params = default_parameters()
     keys = ('base_link', 'tip_link', 'motor_inertias', 'gravity', 'initial_positions',
             'rate_hz')

@@ -10,10 +10,10 @@ import sys
 
 import numpy as np
 
+from ..control.controller_config import config_from_file
 from ..core import paper_2dof
 from ..core.planner import plan_line, PlannerSettings
 from ..paths import config_file
-from ..ros.controller_config import config_from_file
 
 
 def peak_table(t, Q, names):

@@ -37,7 +37,7 @@ ROBOTS = {
 def robot_config(robot):
     """Return the controller's `Config` of a demo robot (its params file; paper: the defaults)."""
     from ..paths import config_file
-    from ..ros.controller_config import config_from_file
+    from ..control.controller_config import config_from_file
     params_file = ROBOTS[robot][0]
     return config_from_file(params_file and config_file(params_file))
 

@@ -27,6 +27,15 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from ..control.controller_config import (default_parameters, load_config, NODE_NAME, PARAMETERS,
+                                         PREFIXED_PARAMETERS)
+from ..control.measured_state import check_start, MeasuredState
+from ..control.parameters import ConfigError
+from ..control.plan_request import clip, numbers_text, orientations, parse_request
+from ..control.run_time_parameters import payload_values, refusal, SIM_TIME_REFUSED
+from ..control.stream import busy_message, queue_refusal
+from ..control.stream_health import StreamHealth
+from ..control.stream_link import StreamLink, StreamLost
 from ..core.errors import ModelError, PlanRejected
 from ..core.inverse_geometry import structural_rank
 from ..core.payload import with_payload
@@ -36,18 +45,11 @@ from ..core.trajectory import matrix_quaternion, sample_count
 from ..core.urdf_reduction import describe_reduction
 from ..recording.model_parameters import model_parameters_yaml
 from ..stamps import format_ns
-from .cdr_stream import PathLayout, TrajectoryLayout
-from .controller_config import (default_parameters, load_config, NODE_NAME, PARAMETERS,
-                                PREFIXED_PARAMETERS)
-from .measured_state import check_start, MeasuredState
 from . import name_claim
+from .cdr_stream import PathLayout, TrajectoryLayout
 from .node_main import spin_node
-from .parameters import ConfigError, declare, declare_prefixed, unknown_parameters
-from .plan_request import clip, numbers_text, orientations, parse_request, PathResponse
-from .run_time_parameters import payload_values, refusal, SIM_TIME_REFUSED
-from .stream import busy_message, queue_refusal
-from .stream_health import StreamHealth
-from .stream_link import StreamLink, StreamLost
+from .parameters import declare, declare_prefixed, unknown_parameters
+from .plan_response import PathResponse
 from .stream_rows import StreamRows
 from .stream_watch import StreamWatch
 

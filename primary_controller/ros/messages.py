@@ -5,7 +5,7 @@ import threading
 from builtin_interfaces.msg import Time
 
 from ..recording.rosbag2 import split_type_name
-from ..stamps import join_ns, split_ns
+from ..stamps import split_ns, stamp_ns  # noqa: F401 (stamp_ns: for the nodes)
 from .taken import take_queued, TakeLoop, TakenGroup
 
 TAKE_BATCH = 1000   # messages taken per topic and wake-up at most (a backlog takes several)
@@ -15,11 +15,6 @@ def message_class(type_name):
     """Return the Python class of a ROS message type name such as sensor_msgs/msg/JointState."""
     package, namespace, name = split_type_name(type_name)
     return getattr(importlib.import_module(f'{package}.{namespace}'), name)
-
-
-def stamp_ns(stamp):
-    """Return the nanoseconds of a builtin_interfaces/Time (or Duration)."""
-    return join_ns(int(stamp.sec), int(stamp.nanosec))
 
 
 def time_msg(ns):

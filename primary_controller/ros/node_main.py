@@ -11,7 +11,7 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 
 from rclpy.executors import ExternalShutdownException
-from .parameters import unmatched_params_files
+from ..control.parameters import unmatched_params_files
 
 PARAMETER_ERRORS = (ParameterException, InvalidParameterTypeException,
                     InvalidParameterValueException)

@@ -37,19 +37,20 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
+from ..control.parameters import (config_defaults, ConfigError, finite_number, number_list,
+                                  ParamSpec, string_list)
+from ..control.robot_description import read_description
 from ..core.errors import ModelError
-from ..recording.model_parameters import ModelParameters, read_model_parameters
-from ..recording.cdr import plan_first_stamp
 from ..core.trajectory import matrix_quaternion
+from ..recording.cdr import plan_first_stamp
+from ..recording.model_parameters import ModelParameters, read_model_parameters
 from ..sim.plant import INTEGRATORS, plant_from_parameters, PlantError, route_warnings
 from ..sim.simulate import HOLDS, Simulator
-from .cdr_stream import FixedLayout
 from ..stamps import join_ns
+from .cdr_stream import FixedLayout
 from .messages import stamp_ns, time_msg
 from .node_main import spin_node
-from .parameters import (config_defaults, ConfigError, declare, declare_prefixed,
-                         finite_number, number_list, ParamSpec, string_list, unknown_parameters)
-from .robot_description import read_description
+from .parameters import declare, declare_prefixed, unknown_parameters
 from .taken import QueueLag, take_queued, TakeLoop, TakenGroup
 
 NODE_NAME = 'plant'

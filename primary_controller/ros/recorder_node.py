@@ -44,13 +44,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
+from ..control.parameters import ConfigError
+from ..control.recorder_config import (default_parameters, lane_specs, NODE_NAME, PARAMETERS,
+                                       recorder_config)
 from ..recording import rosbag2
 from ..recording.lanes import flush_tick_s, OutputError, prepare_output_dir
 from ..recording.recorder import DRAIN_TIMEOUT_S, Failure, Recorder
 from .messages import message_class
 from .node_main import unknown_arguments, warn_unmatched_params_files
-from .parameters import ConfigError, unknown_parameters
-from .recorder_config import declare_parameters, lane_specs, NODE_NAME, PARAMETERS
+from .parameters import declare, unknown_parameters
 from .taken import poll_events, take_queued, TakeLoop, TakenGroup
 
 
@@ -114,7 +116,7 @@ class RecorderNode(Node):
 
     def __init__(self, core_class=Recorder, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.config = config = declare_parameters(self)
+        self.config = config = recorder_config(declare(self, PARAMETERS, default_parameters()))
         unknown = unknown_parameters(self, PARAMETERS)
         if unknown:
             self.get_logger().warning(unknown)

@@ -28,11 +28,11 @@ import socket
 import sys
 import time
 
+from ..control.stream import DEFAULT_MAX_QUEUED_MOTIONS, Stream, StreamScheduler, StreamStatus
+from ..control.stream_link import receive, send
 from ..core.errors import PlanRejected
-from .realtime import configure_realtime
 from ..stamps import format_ns
-from .stream import DEFAULT_MAX_QUEUED_MOTIONS, Stream, StreamScheduler, StreamStatus
-from .stream_link import receive, send
+from .realtime import configure_realtime
 
 EFFORT_TYPE = 'std_msgs/msg/Float64MultiArray'   # the effort command topic's type
 LAST_COMMAND_ACK_S = 0.5    # how long the last command waits for its readers' acknowledgement

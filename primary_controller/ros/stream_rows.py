@@ -19,10 +19,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ..control.stream import STOP_COMMANDS
+from ..control.stream_link import SharedRows
 from ..core.planner import holding_torque
 from .cdr_stream import FixedLayout
-from .stream import STOP_COMMANDS
-from .stream_link import SharedRows
 
 
 def sample_layouts(model):

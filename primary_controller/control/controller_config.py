@@ -1,7 +1,7 @@
 """
 The controller's parameters and what they make: the model, the rate, the start configuration.
 
-One `ParamSpec` per parameter (ros/parameters.py), defaults in config/paper_2dof.yaml; the
+One `ParamSpec` per parameter (control/parameters.py), defaults in config/paper_2dof.yaml; the
 description comes from robot_description, a URDF file or a .xacro (`robot_description`), with
 joint limits overridden by joint_limits_file and joint_limits.NAME.KEY, and joints off the chain
 locked at locked_joint_positions.NAME (`core.urdf_reduction`). Every bad value is one line

@@ -2,20 +2,18 @@
 `nav_msgs/srv/GetPlan` to a line request and back: what ~/plan_trajectory reads and answers.
 
 The request's poses give the line (metres in the base frame), their stamps the start time and
-the duration, their orientations the pose task of 6+ joint chains; the response is the plan as
-a `nav_msgs/Path`. Every rejection is a `PlanRejected` with its reason (the README's contract).
+the duration, their orientations the pose task of 6+ joint chains (the response, a
+`nav_msgs/Path`: `ros.plan_response`). Every rejection is a `PlanRejected` with its reason
+(the README's contract).
 """
 import math
 from dataclasses import dataclass
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
 
-from ..core.errors import PlanRejected, stop_if
+from ..core.errors import PlanRejected
 from ..core.trajectory import quaternion_matrix
-from ..stamps import format_ns, NS_PER_S, split_ns
-from .messages import stamp_ns, time_msg
+from ..stamps import format_ns, NS_PER_S, stamp_ns
 
 
 @dataclass(frozen=True)
@@ -102,48 +100,3 @@ def orientations(line, R_now):
     R0 = R_now if line.start_quat is None else rotation_of(line.start_quat)
     R1 = R0 if line.goal_quat is None else rotation_of(line.goal_quat)
     return R0, R1
-
-
-class PathResponse:
-    """
-    The plan as a nav_msgs/Path, its PoseStamped objects reused from one response to the next.
-
-    rclpy serializes a response when it is sent, and the plan services share one mutually
-    exclusive callback group: 3x cheaper than building new ones.
-    """
-
-    MAX_CACHED = 20_000   # poses kept for the next response (~20 MB); longer plans build theirs
-
-    def __init__(self, frame_id):
-        self.frame_id = frame_id
-        self._poses = []
-
-    def message(self, x, quat, stamps, cancelled=None):
-        """
-        Return the Path of positions x (N, 3), quaternions (N, 4) x y z w, stamps (N,) ns.
-
-        cancelled() -> True stops it (`errors.Interrupted`): 600 001 poses take ~10 s here.
-        """
-        poses = self._poses if len(stamps) <= self.MAX_CACHED else []
-        while len(poses) < len(stamps):
-            if len(poses) % 10_000 == 0:
-                stop_if(cancelled)
-            pose = PoseStamped()
-            pose.header.frame_id = self.frame_id
-            poses.append(pose)
-        msg = Path()
-        msg.header.frame_id = self.frame_id
-        msg.header.stamp = time_msg(int(stamps[0]))
-        sec, nanosec = split_ns(np.asarray(stamps))
-        rows = zip(poses, sec.tolist(), nanosec.tolist(),
-                   np.concatenate([x, quat], axis=1).tolist())
-        for k, (pose, s, ns, (px, py, pz, ox, oy, oz, ow)) in enumerate(rows):
-            if k % 10_000 == 0:
-                stop_if(cancelled)
-            stamp = pose.header.stamp
-            stamp.sec, stamp.nanosec = s, ns
-            position, orientation = pose.pose.position, pose.pose.orientation
-            position.x, position.y, position.z = px, py, pz
-            orientation.x, orientation.y, orientation.z, orientation.w = ox, oy, oz, ow
-        msg.poses = poses[:len(stamps)]
-        return msg

@@ -1,7 +1,7 @@
 """
 The recorder's parameters and what they make: the options of the core, the lanes (robots).
 
-One `ParamSpec` per parameter (ros/parameters.py), defaults in config/recorder.yaml (a test
+One `ParamSpec` per parameter (control/parameters.py), defaults in config/recorder.yaml (a test
 holds the two one to one); topic and namespace names are resolved here against the node's
 namespace (relative names in each of `namespaces`). Every bad value is one line naming the
 parameter and the value (`ConfigError`); an unusable output directory is an `OutputError`.
@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..recording import rosbag2
 from ..recording.lanes import LaneSpec, prepare_output_dir, RecordingOptions
-from .parameters import config_defaults, ConfigError, declare, ParamSpec, string_list
+from .parameters import config_defaults, ConfigError, ParamSpec, string_list
 
 NODE_NAME = 'mcap_recorder'
 DEFAULTS_FILE = 'recorder.yaml'
@@ -109,9 +109,9 @@ def default_parameters():
     return config_defaults(DEFAULTS_FILE, NODE_NAME)
 
 
-def declare_parameters(node):
-    """Declare every parameter of PARAMETERS on the node; return the validated RecorderConfig."""
-    values = declare(node, PARAMETERS, default_parameters())
+def recorder_config(values):
+    """Return the validated RecorderConfig of the declared values {name: value}: ConfigError."""
+    values = dict(values)
     if not values['topics'] or not all(values['topics']):
         raise ConfigError(f'parameter topics={values["topics"] or []!r}: expected a non-empty '
                           'list of topic names or patterns')
