@@ -1,0 +1,144 @@
+"""
+The stream process's DDS stays on loopback: its environment, and the proof read from /proc.
+
+`control.loopback` gives the stream process a Fast DDS profile of UDPv4 on 127.0.0.1 (no shared
+memory) and lists what a process bound. Shown on real processes: a publisher started with the
+stream's environment binds loopback only and a LOCALHOST-mode reader of another process hears it;
+a participant without the profile (in a network namespace of its own, whose only interface is
+loopback, so that nothing it sends can leave the machine) binds the wildcard address, and the
+proof names it.
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from primary_controller.control import loopback
+
+PUBLISHER = textwrap.dedent("""
+    import json, os, sys, time
+    import rclpy
+    from std_msgs.msg import String
+    from primary_controller.control.loopback import bound_sockets
+    rclpy.init()
+    node = rclpy.create_node('loopback_probe')
+    pub = node.create_publisher(String, sys.argv[1], 10)
+    end = time.monotonic() + float(sys.argv[2])
+    while time.monotonic() < end:
+        pub.publish(String(data='probe'))
+        time.sleep(0.005)
+    print(json.dumps([[t, str(a), p] for t, a, p in bound_sockets()]), flush=True)
+    os._exit(0)
+""")
+READER = textwrap.dedent("""
+    import sys, time
+    import rclpy
+    from std_msgs.msg import String
+    rclpy.init()
+    node = rclpy.create_node('loopback_reader')
+    got = []
+    node.create_subscription(String, sys.argv[1], got.append, 10)
+    end = time.monotonic() + float(sys.argv[2])
+    while time.monotonic() < end and not got:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print(len(got), flush=True)
+""")
+
+
+def _fake_proc(tmp_path, sockets):
+    """Build /proc/<pid>/{fd,net} for sockets [(table, hex_local, inode, ours)]; return proc."""
+    pid = tmp_path / '4242'
+    (pid / 'fd').mkdir(parents=True)
+    (pid / 'net').mkdir()
+    tables = {}
+    for k, (table, local, inode, ours) in enumerate(sockets):
+        if ours:
+            os.symlink(f'socket:[{inode}]', pid / 'fd' / str(10 + k))
+        tables.setdefault(table, []).append(
+            f'{k}: {local} 00000000:0000 07 00000000:00000000 00:00000000 00000000 0 0 {inode} 2')
+    os.symlink('/dev/null', pid / 'fd' / '0')
+    for table, rows in tables.items():
+        (pid / 'net' / table).write_text('  sl  local_address rem_address ...\n'
+                                         + '\n'.join(rows) + '\n')
+    return tmp_path
+
+
+def test_addresses_are_read_as_proc_net_writes_them(tmp_path):
+    """127.0.0.1, ::1 and 0.0.0.0 in /proc/net's little-endian hex; other processes' ignored."""
+    proc = _fake_proc(tmp_path, [
+        ('udp', '0100007F:1CEB', 11, True),                                # 127.0.0.1:7403
+        ('udp6', '00000000000000000000000001000000:1CEC', 12, True),       # [::1]:7404
+        ('udp', '00000000:1CE8', 13, False),                               # another process's
+    ])
+    sockets = loopback.bound_sockets(4242, proc)
+    listed = [(t, str(a), p) for t, a, p in sockets]
+    assert listed == [('udp', '127.0.0.1', 7403), ('udp6', '::1', 7404)]
+    assert loopback.non_loopback(sockets) == []
+    assert loopback.loopback_refusal(4242, proc) == ''
+    wide = _fake_proc(tmp_path / 'wide', [
+        ('udp', '0100007F:1CEB', 11, True), ('udp', '00000000:1CE8', 13, True),
+        ('tcp', '0F02000A:2328', 14, True)])                               # 10.0.2.15:9000
+    line = loopback.loopback_refusal(4242, wide)
+    assert line.startswith('refusing to stream: the stream process bound udp 0.0.0.0:7400, '
+                           'tcp 10.0.2.15:9000, not only loopback'), line
+    assert '\n' not in line
+
+
+def test_the_stream_environment_takes_the_profile_only_in_localhost_mode_with_fast_dds():
+    """LOCALHOST + Fast DDS: the profile, SYSTEM_DEFAULT, no widening variable; else unchanged."""
+    caller = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '7',
+              'ROS_STATIC_PEERS': '192.168.1.5', 'FASTDDS_DEFAULT_PROFILES_FILE': '/x.xml',
+              'ROS_LOCALHOST_ONLY': '0', 'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}
+    env = loopback.stream_environment(caller)
+    assert env == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT', 'ROS_DOMAIN_ID': '7',
+                   'FASTRTPS_DEFAULT_PROFILES_FILE': str(loopback.config_file(loopback.PROFILE))}
+    assert os.path.exists(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    for other in ({**caller, 'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'},
+                  {**caller, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}):
+        assert loopback.stream_environment(other) == other
+
+
+def _run(code, args, env, timeout=60, prefix=()):
+    result = subprocess.run([*prefix, sys.executable, '-c', code, *map(str, args)], env=env,
+                            capture_output=True, text=True, timeout=timeout)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return result.stdout.strip().splitlines()[-1]
+
+
+def test_a_publisher_with_the_stream_environment_binds_loopback_only_and_is_heard():
+    """Real processes: every socket on 127.0.0.1; a LOCALHOST reader elsewhere hears it."""
+    topic = f'/loopback_probe_{os.getpid()}'
+    env = loopback.stream_environment(dict(os.environ))
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
+    publisher = subprocess.Popen([sys.executable, '-c', PUBLISHER, topic, '8'], env=env,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        heard = _run(READER, [topic, '6'], dict(os.environ))
+        out, err = publisher.communicate(timeout=30)
+    finally:
+        publisher.kill()
+    sockets = json.loads(out.strip().splitlines()[-1])
+    assert sockets and all(address.startswith('127.') for _, address, _ in sockets), sockets
+    assert int(heard) > 0
+
+
+@pytest.mark.skipif(shutil.which('unshare') is None or os.geteuid() != 0,
+                    reason='needs unshare and root for a network namespace of its own')
+def test_the_proof_names_a_participant_without_the_profile():
+    """
+    Without the profile Fast DDS binds the wildcard address: the proof refuses it.
+
+    Run in a network namespace whose only interface is loopback (nothing can leave it).
+    """
+    env = {k: v for k, v in os.environ.items() if k not in loopback.WIDENING}
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+    env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    code = 'import subprocess; subprocess.run(["ip", "link", "set", "lo", "up"], check=True)\n'
+    out = _run(code + PUBLISHER, ['/loopback_wide', '1'], env, prefix=('unshare', '-n'))
+    sockets = [(t, loopback.ipaddress.ip_address(a), p) for t, a, p in json.loads(out)]
+    wide = loopback.non_loopback(sockets)
+    assert wide and any(str(address) == '0.0.0.0' for _, address, _ in wide), sockets
