@@ -274,6 +274,7 @@ class Recorder(LaneRuns):
             if cut == len(items):
                 break
             into(lane, items[:cut])
+            lane.pre_roll.add_many(items[:cut])   # kept too: the queued run's previous sample
             items = items[cut:]
             self._open_queued(lane)
         into(lane, items)

@@ -6,14 +6,20 @@ a new plan still ahead starts a run of its lane now (from pre_roll_s before the 
 or is queued behind the runs open or queued when it starts at or after their end (queued
 motions: its run begins pre_roll_s before its t_start); a plan that overlaps them replaces
 them. A run notes its samples on the stamp grid (`runs.Run`: holes skipped after a stall or
-lost, position jumps) and its report is logged at its end (continuous) or its file's close
-(per_run). See docs/recorder.md, "Runs" and "Back-to-back runs".
+lost, position jumps; the stream's newest sample before the run, kept by the lane's pre-roll,
+bounds a stall that skipped its first samples) and its report is logged at its end
+(continuous) or its file's close (per_run). See docs/recorder.md, "Runs" and "Back-to-back runs".
 """
 import bisect
 
-from .cdr import plan_span
+from .cdr import header_stamp_ns, plan_span
 from .lanes import bag_name, LaneRun, QueuedRun
 from .runs import plan_period_ns
+
+
+def _stamped_by(lane):
+    """Return wanted(item): True for the items (topic, log_time, ...) of the lane's stamp topic."""
+    return lambda item: item[0].stamped is lane
 
 
 class LaneRuns:
@@ -89,14 +95,16 @@ class LaneRuns:
         latched = self._latched(lane)
         if not known:
             return self._start_run(lane, run, span, log_time, latched,
-                                   lane.pre_roll.take(log_time, span.t_start))
+                                   *lane.pre_roll.take_with_previous(
+                                       log_time, span.t_start, _stamped_by(lane)))
         open_ns = span.t_start - lane.pre_roll.before_ns
         if open_ns > log_time:
             bisect.insort(lane.queued, QueuedRun(run, span, log_time, latched, open_ns),
                           key=lambda queued: queued.span.t_start)
             return True
         return self._start_run(lane, run, span, log_time, latched,
-                               lane.pre_roll.take(span.t_start, span.t_start))
+                               *lane.pre_roll.take_with_previous(
+                                   span.t_start, span.t_start, _stamped_by(lane)))
 
     def _latched(self, lane):
         """Return {Topic: (data, log_time, publish_time)}: the lane's latched topics' latest."""
@@ -121,17 +129,24 @@ class LaneRuns:
     def _open_queued(self, lane):
         """Begin the lane's first queued run (its pre-roll begins)."""
         queued = lane.queued.pop(0)
-        self._start_run(lane, queued.run, queued.span, queued.log_time, queued.latched, [])
+        self._start_run(lane, queued.run, queued.span, queued.log_time, queued.latched, [],
+                        lane.pre_roll.newest(_stamped_by(lane)))
 
-    def _start_run(self, lane, run, span, log_time, latched, kept):
+    def _start_run(self, lane, run, span, log_time, latched, kept, previous=None):
         """
         Follow a run of the lane from now on; True if it began.
 
         per_run: its file opens with the latched copies (latched, else the topics' latest,
         logged at log_time: the plan's acceptance), then the messages kept (kept: items of the
         pre-roll). continuous: the session file holds them already; the run notes the samples.
+        previous: the lane's newest stamp-topic item before the run (not in it), if any: the
+        run's `runs.Run.note_previous` (a stall that skipped its first samples is seen).
         """
         follow = LaneRun(lane, run, span)
+        if previous is not None:
+            run.note_previous(header_stamp_ns(previous[3]),
+                              previous[1] if self._receive_times else None,
+                              previous[4] if previous[0].publishers == 1 else None)
         if not self._per_run:
             lane.runs.append(follow)
             self._note_samples(follow, self._session_file,

@@ -8,7 +8,7 @@ of a sample; the span of a `nav_msgs/Path` plan without decoding its poses). Her
 import bisect
 import collections
 import operator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,11 +61,12 @@ class RunReport:
 
     expected: samples of the plan (None when the period is unknown); recorded: distinct samples
     on the plan's grid (all stamps within [t_start, t_end] when the period is unknown); head:
-    samples missing before the first recorded one; lost: missing between the first and the
-    last recorded one, in holes (`run_checks.Hole`: skipped by the stream after a stall, or
-    lost); tail: missing after the last recorded one; jumps: samples whose positions jump
-    (`run_checks.find_jumps`), first_jump the first; why: the reason a run that is not
-    complete ended ('' when complete).
+    samples missing before the first recorded one (unless the sample before the run and the
+    first one show the stream skipped them after a stall: `Run.note_previous`, then a hole);
+    lost: missing between the first and the last recorded one, in holes (`run_checks.Hole`:
+    skipped by the stream after a stall, or lost); tail: missing after the last recorded one;
+    jumps: samples whose positions jump (`run_checks.find_jumps`), first_jump the first; why:
+    the reason a run that is not complete ended ('' when complete).
     """
 
     t_start: int
@@ -176,7 +177,9 @@ class Run:
 
     With a period, every sample of the stamp topic is placed on the plan's grid (t_start +
     round(k * period), k < expected): one byte per sample says it was recorded; a hole is
-    classified when the sample after it comes (`run_checks.stall_ns`, from the receive times).
+    classified when the sample after it comes (`run_checks.hole_stall`, from the publication
+    sequence numbers or the receive times); the samples before the run's first one are when
+    the recorder gave the stream's sample before the run (`note_previous`).
     The positions and velocities of the samples (the one just before t_start included) are
     checked for jumps in blocks of MOTION_BLOCK samples (`run_checks.find_jumps`).
     """
@@ -191,6 +194,8 @@ class Run:
     duplicated: int = 0
     off_grid: int = 0
     last_k: int = -1
+    # (stamp, received, sequence) of the stamp topic's sample before the run (note_previous)
+    _previous: tuple = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
         self.expected = None
@@ -211,6 +216,19 @@ class Run:
         self.period_ns, motion, newest = period_ns, self.motion, self._newest
         self.__post_init__()
         self.motion, self._newest = motion, newest   # the samples before t_start still count
+
+    def note_previous(self, stamp, received=None, sequence=None):
+        """
+        Give the stamp topic's newest sample taken before the run began (not written into it).
+
+        stamp, received (ns; None: unknown), its publication sequence number (None: unknown).
+        It bounds the samples missing before the run's first one: when it and the first one say
+        the stream skipped them after a stall (`run_checks.hole_stall`), they are a hole the
+        stream skipped, not samples the run merely lacks (its head). Only before any sample,
+        and only for a sample before t_start.
+        """
+        if self.last_stamp < 0 and stamp is not None and stamp < self.t_start:
+            self._previous = (stamp, received, sequence)
 
     def note_samples(self, samples, received=None, sequence=None):
         """
@@ -278,20 +296,29 @@ class Run:
         return k + 1 if after and at < rel else k - 1 if not after and at > rel else k
 
     def _hole_before(self, stamp, received, seq):
-        """Return the `Hole` of the run's samples between the newest one and stamp, or None."""
-        if self.last_stamp < 0:
+        """
+        Return the `Hole` of the run's samples between the newest one and stamp, or None.
+
+        Before the run's first sample: the samples before it, from the sample note_previous
+        gave, if the stream skipped them after a stall (else None: the head of the report).
+        """
+        before = self.last_stamp >= 0
+        if not before and self._previous is None:
             return None
-        first = max(self._grid_index(self.last_stamp, False) + 1, 0)
+        last_stamp, newest_received, newest_seq = (
+            (self.last_stamp,) + self._newest if before else self._previous)
+        first = max(self._grid_index(last_stamp, False) + 1, 0)
         last = min(self._grid_index(stamp, True) - 1, self.expected - 1)
         if last < first:
             return None
-        newest_received, newest_seq = self._newest
         published = (seq - newest_seq - 1 if seq is not None and newest_seq is not None
                      and seq > newest_seq else None)
         gap = received - newest_received if received and newest_received else None
         hole = Hole(first, last - first + 1,
-                    hole_stall(last - first + 1, stamp - self.last_stamp, gap, self.period_ns,
+                    hole_stall(last - first + 1, stamp - last_stamp, gap, self.period_ns,
                                published))
+        if not before and not hole.skipped:
+            return None
         self._noted.append(hole)
         return hole
 
@@ -429,11 +456,28 @@ class PreRoll:
         Those from before_s before the plan message, or before t_start if the plan came later;
         all items are forgotten.
         """
+        return self.take_with_previous(log_time, t_start)[0]
+
+    def take_with_previous(self, log_time, t_start, wanted=None):
+        """
+        Return (`take`'s items, the newest item kept from before them for which wanted(item)).
+
+        The previous item: None without wanted, or when none is kept (the window is before_s +
+        late_s long).
+        """
         since = min(log_time, t_start) - self.before_ns
         time_of = self.log_time
         items = [item for item in self._items if time_of(item) >= since]
+        previous = None
+        if wanted is not None:
+            previous = next((item for item in reversed(self._items)
+                             if time_of(item) < since and wanted(item)), None)
         self._items.clear()
-        return items
+        return items, previous
+
+    def newest(self, wanted):
+        """Return the newest item kept for which wanted(item), or None."""
+        return next((item for item in reversed(self._items) if wanted(item)), None)
 
 
 class RunSplitter:
