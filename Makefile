@@ -14,7 +14,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export AMENT_PREFIX_PATH := $(VENV)$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH),)
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup test demo sim bench lint figures clean
+.PHONY: setup test demo sim bench lint figures clean ros2-control
 
 setup: $(STAMP)
 
@@ -46,6 +46,13 @@ sim: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) scripts/bench.py --out out
+
+# A real ros2_control (controller_manager, mock hardware, joint_state_broadcaster, the effort and
+# trajectory controllers) built against .venv into ROS2_CONTROL_WS (default
+# ~/.cache/primary_controller/ros2_control_ws, outside the clone; reused when built):
+# scripts/ros2_control/build.sh. Then: . $ROS2_CONTROL_WS/setup.bash (README: ros2_control in the loop).
+ros2-control: $(STAMP)
+	bash scripts/ros2_control/build.sh
 
 clean:
 	rm -rf build install log out .pytest_cache

@@ -1,0 +1,1 @@
+../../../../../launch/ros2_control.launch.py
