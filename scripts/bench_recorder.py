@@ -89,18 +89,14 @@ def _stamp(t_ns):
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
-def publish(samples, plan):
-    """Publish `samples` of both stream topics at 1 kHz; print the counts as one JSON line."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+def _publishers(node, plan):
+    """Return the publishers: joint_states, dynamics, /diagnostics, robot_description (, plan)."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Path as PathMsg
-    from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
     from trajectory_msgs.msg import JointTrajectory
-    rclpy.init()
-    node = rclpy.create_node('bench_recorder_pub')
     stream_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.VOLATILE)
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -113,15 +109,14 @@ def publish(samples, plan):
     pubs = [joint_pub, dyn_pub, diag_pub, urdf_pub]
     if plan:
         pubs.append(node.create_publisher(PathMsg, PLAN_TOPIC, latched))
-    urdf_pub.publish(String(data='<robot name="bench"><link name="base_link"/></robot>'))
-    deadline = time.monotonic() + 30.0
-    while not all(p.get_subscription_count() for p in pubs) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(1.0)    # let the recorder's side of the matching settle
+    return pubs
+
+
+def _stream(pubs, samples, t0_stamp):
+    """Publish samples of both stream topics at 1 kHz from t0_stamp; return counts, late, s."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    joint_pub, dyn_pub, diag_pub = pubs[:3]
     joint_bytes, dyn_bytes = (bytearray(t) for t in _templates())
-    t0_stamp = (time.time_ns() // PERIOD_NS + 200) * PERIOD_NS   # 0.2 s ahead, on the grid
-    if plan:
-        pubs[-1].publish(_plan(t0_stamp, t0_stamp + (samples - 1) * PERIOD_NS))
     diag = DiagnosticArray(status=[DiagnosticStatus(name='bench_recorder_pub', message='ok')])
     counts = dict.fromkeys(STREAM_TOPICS + ('/diagnostics',), 0)
     pack_into, sleep, clock = struct.pack_into, time.sleep, time.monotonic_ns
@@ -146,8 +141,27 @@ def publish(samples, plan):
             diag_pub.publish(diag)
             counts['/diagnostics'] += 1
     counts[STREAM_TOPICS[0]] = counts[STREAM_TOPICS[1]] = samples
-    wall = (clock() - start) / 1e9
-    for pub in (joint_pub, dyn_pub, diag_pub):   # keep them until the recorder has it all
+    return counts, late, (clock() - start) / 1e9
+
+
+def publish(samples, plan):
+    """Publish `samples` of both stream topics at 1 kHz; print the counts as one JSON line."""
+    import rclpy
+    from rclpy.duration import Duration
+    from std_msgs.msg import String
+    rclpy.init()
+    node = rclpy.create_node('bench_recorder_pub')
+    pubs = _publishers(node, plan)
+    pubs[3].publish(String(data='<robot name="bench"><link name="base_link"/></robot>'))
+    deadline = time.monotonic() + 30.0
+    while not all(p.get_subscription_count() for p in pubs) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(1.0)    # let the recorder's side of the matching settle
+    t0_stamp = (time.time_ns() // PERIOD_NS + 200) * PERIOD_NS   # 0.2 s ahead, on the grid
+    if plan:
+        pubs[-1].publish(_plan(t0_stamp, t0_stamp + (samples - 1) * PERIOD_NS))
+    counts, late, wall = _stream(pubs, samples, t0_stamp)
+    for pub in pubs[:3]:   # keep them until the recorder has it all
         pub.wait_for_all_acked(Duration(seconds=5.0))
     print(json.dumps({'counts': counts, 'first_stamp': t0_stamp, 'samples': samples,
                       'late_over_1ms': late, 'wall_s': wall}), flush=True)
