@@ -44,17 +44,21 @@ JTC_TARGETS=(joint_trajectory_controller)
 [ "$ROS2_CONTROL_JTC" = 1 ] && ALL_TARGETS=("${TARGETS[@]}" "${JTC_TARGETS[@]}") \
   || ALL_TARGETS=("${TARGETS[@]}")
 
-# -- reuse: the stamp holds the hash of every input ------------------------------------------------
-# (this script, the pinned set, the patches, the targets, the venv's interpreter and ROS wheels)
-inputs_hash() {
-  {
-    cat "$HERE/build.sh" "$HERE/ros2_control.repos" "$HERE"/patches/*.patch
-    echo "${ALL_TARGETS[*]}"
-    "$PY" -c 'import sys; print(sys.version)'
-    "$PY" -m pip list --disable-pip-version-check --format freeze 2>/dev/null | grep -i '^ros-jazzy-rcl' || true
-  } | sha256sum | cut -d' ' -f1
-}
-HASH=$(inputs_hash)
+CMAKE_ARGS=(-DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$PY" -DCMAKE_BUILD_TYPE=Release
+  # C++17: the urdf snapshot compiles as C++14 by default and pluginlib 5.4.2's headers need 17
+  -DCMAKE_CXX_STANDARD=17
+  # diagnostic_updater's example links the wheels' *__rosidl_generator_py libraries, which leave
+  # Python's symbols to the interpreter
+  -DCMAKE_EXE_LINKER_FLAGS=-Wl,--allow-shlib-undefined)
+
+# -- reuse: the stamp holds the hash of what the build is made from ------------------------------
+# (the pinned set, the patches, the targets, the CMake arguments, the venv's interpreter and ROS
+# wheels; not this script's text: setup.bash is written again by every run)
+VENV_HASH=$( { "$PY" -c 'import sys; print(sys.version)'
+  "$PY" -m pip list --disable-pip-version-check --format freeze 2>/dev/null | grep -i '^ros-' || true
+} | sha256sum | cut -d' ' -f1)
+HASH=$( { cat "$HERE/ros2_control.repos" "$HERE"/patches/*.patch
+  echo "${ALL_TARGETS[*]}" "${CMAKE_ARGS[*]}" "$VENV_HASH"; } | sha256sum | cut -d' ' -f1)
 STAMP=$ROS2_CONTROL_WS/.built
 
 write_setup() {
@@ -262,18 +266,18 @@ if [ ! -f "$ROS2_CONTROL_WS/expected/include/tl/expected.hpp" ]; then
   fi
 fi
 
-CMAKE_ARGS=(-DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$PY" -DCMAKE_BUILD_TYPE=Release
-  # C++17: the urdf snapshot compiles as C++14 by default and pluginlib 5.4.2's headers need 17
-  -DCMAKE_CXX_STANDARD=17
-  # diagnostic_updater's example links the wheels' *__rosidl_generator_py libraries, which leave
-  # Python's symbols to the interpreter
-  -DCMAKE_EXE_LINKER_FLAGS=-Wl,--allow-shlib-undefined)
+# A package built before (an interrupted or earlier build) is not built again, unless the venv's
+# interpreter or ROS wheels changed since: then every package is built again (make rebuilds what
+# depends on a changed header or library).
+SKIP=()
+[ "$(cat "$ROS2_CONTROL_WS/.venv_hash" 2>/dev/null)" = "$VENV_HASH" ] && SKIP=(--packages-skip-build-finished)
+echo "$VENV_HASH" > "$ROS2_CONTROL_WS/.venv_hash"
 colcon_build() {  # colcon_build TARGET...: build up to them; on failure name the package and its log
   say "colcon build --packages-up-to $*"
   local out=$ROS2_CONTROL_WS/log/colcon-$1.log
   if (cd "$ROS2_CONTROL_WS" && nice -n 19 "$VENV/bin/colcon" build --base-paths src \
         --parallel-workers 1 --event-handlers console_direct- console_cohesion- \
-        --packages-up-to "$@" --cmake-args "${CMAKE_ARGS[@]}") > "$out" 2>&1; then
+        ${SKIP[@]+"${SKIP[@]}"} --packages-up-to "$@" --cmake-args "${CMAKE_ARGS[@]}") > "$out" 2>&1; then
     return 0
   fi
   local failed
