@@ -5,7 +5,8 @@ End to end: `controller_node` and `plant_node` (installed executables, subproces
 paper request; the simulated tip follows the planned line within issue 14's 0.05 mm and every
 planned stamp has its plant sample. In-process: a fake controller (latched robot_description
 and ~/model_parameters, then a JointState or Float64MultiArray stream) whose outputs must be
-exactly what `sim.simulate` computes offline. Start-up failures: one line, exit code 2.
+exactly what `sim.simulate` computes offline. Start-up failures: one line, exit code 2. The
+parameters' checks and the restart rule without DDS: test_plant_config.py.
 """
 import threading
 import time
@@ -23,7 +24,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from chains import paper_urdf
-from param_files import assert_config_mirrors
 from primary_controller.core.planner import plan_line
 from primary_controller.core.urdf import load_chain
 from primary_controller.review.demo_run import interrupt
@@ -39,10 +39,6 @@ MOTORS = [1.8e-2, 4.7605e-2]
 Q0 = [0.0, 1.5707963267948966]
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def test_config_file_mirrors_the_declared_parameters():
-    assert_config_mirrors(plant_node, 'plant.yaml', 'plant')
 
 
 class Outputs(RawTopics):
@@ -271,7 +267,6 @@ def test_a_urdf_from_the_topic_that_mujoco_refuses_ends_the_node_with_one_line()
 @pytest.mark.parametrize('args, expected', [
     (['-p', 'hold:=cubic'], "parameter hold='cubic': expected one of linear, zero"),
     (['-p', 'substeps:=0'], 'parameter substeps=0: expected a value in [1, 1000]'),
-    (['-p', 'kp:=[a, b]'], "parameter kp=['a', 'b']: expected a list of numbers"),
     (['-p', 'robot_description_file:=/no/such.urdf'],
      "parameter robot_description_file: '/no/such.urdf': cannot read"),
 ])

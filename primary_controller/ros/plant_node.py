@@ -10,7 +10,8 @@ command_joints order, no stamp: sample k at t_0 + k / rate_hz). Each sample adva
 simulation to its stamp (`sim.simulate.Simulator`: simulation time follows the stamps, never
 the wall clock), then `~/joint_states` (simulated q, q', applied effort) and `~/tip_pose`
 (geometry_msgs/PoseStamped of the tip link in the base link frame) are published with the
-sample's stamp. Parameters: config/plant.yaml; see docs/sim.md.
+sample's stamp. Parameters and the restart rule (first sample, a stamp not after the last, a
+gap, a plan start): `control.plant_config`, defaults config/plant.yaml; see docs/sim.md.
 
 Two threads, as the recorder: the executor runs the model inputs (latched topics, the plan,
 the stream type detection); the effort subscription sits in a callback group it never runs,
@@ -37,15 +38,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from ..control.parameters import (config_defaults, ConfigError, finite_number, number_list,
-                                  ParamSpec, string_list)
-from ..control.robot_description import read_description
+from ..control.parameters import ConfigError
+from ..control.plant_config import (ADVANCE, check_joint_counts, command_columns,
+                                    default_parameters, description_parameter, DROP,
+                                    FLOAT_ARRAY, float_array_stamp, JOINT_STATE, NODE_NAME,
+                                    PARAMETERS, plant_config, PREFIXED_PARAMETERS, RESTART)
 from ..core.errors import ModelError
 from ..core.trajectory import matrix_quaternion
 from ..recording.cdr import plan_first_stamp
 from ..recording.model_parameters import ModelParameters, read_model_parameters
-from ..sim.plant import INTEGRATORS, plant_from_parameters, PlantError, route_warnings
-from ..sim.simulate import HOLDS, Simulator
+from ..sim.plant import plant_from_parameters, PlantError, route_warnings
+from ..sim.simulate import Simulator
 from ..stamps import join_ns
 from .cdr_stream import FixedLayout
 from .messages import stamp_ns, time_msg
@@ -53,63 +56,10 @@ from .node_main import spin_node
 from .parameters import declare, declare_prefixed, unknown_parameters
 from .taken import QueueLag, take_queued, TakeLoop, TakenGroup
 
-NODE_NAME = 'plant'
-DEFAULTS_FILE = 'plant.yaml'
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-FLOAT_ARRAY = 'std_msgs/msg/Float64MultiArray'
-EFFORT_TYPES = ('auto', JOINT_STATE, FLOAT_ARRAY)
 TAKE_PERIOD_S = 0.005   # the take thread's wake-up period (latency only: stamps drive physics)
 TAKE_BATCH = 1000       # samples taken per wake-up at most (a backlog takes several)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-
-# Every parameter, in one place; config/plant.yaml holds the defaults, one to one.
-PARAMETERS = (
-    ParamSpec('robot_description',
-              "URDF text of the plant; wins over robot_description_file; '' (both) = the "
-              "controller's ~/robot_description topic"),
-    ParamSpec('robot_description_file',
-              "URDF file path or package://pkg/path (.xacro expanded); '' = robot_description "
-              "or the controller's ~/robot_description topic"),
-    ParamSpec('xacro_arguments',
-              'NAME:=VALUE arguments of a .xacro robot_description_file; [] for none',
-              array='string'),
-    ParamSpec('base_link', "first link of the chain; '' = the controller's"),
-    ParamSpec('tip_link', "link of the simulated tip pose; '' = the controller's"),
-    ParamSpec('controller',
-              'the controller node whose ~/model_parameters and ~/planned_path are read'),
-    ParamSpec('effort_topic', 'the torque stream (JointState effort or Float64MultiArray)'),
-    ParamSpec('effort_topic_type', 'message type of effort_topic; auto = as published',
-              choices=EFFORT_TYPES),
-    ParamSpec('command_joints',
-              "joint order of a Float64MultiArray stream; [] = the controller's",
-              array='string'),
-    ParamSpec('kp', 'joint PD proportional gains around the feedforward; [] = zeros',
-              array='double'),
-    ParamSpec('kd', 'joint PD derivative gains around the feedforward; [] = zeros',
-              array='double'),
-    ParamSpec('hold', 'effort between two samples: linear or zero (held)', choices=HOLDS),
-    ParamSpec('substeps', 'integration steps per sample period at most', low=1, high=1000),
-    ParamSpec('integrator', 'MuJoCo integrator', choices=tuple(INTEGRATORS)),
-    ParamSpec('initial_positions',
-              'state at the first sample, one per joint; [] = the first JointState',
-              array='double'),
-    ParamSpec('sync_on_plan',
-              "set the plant to each plan's first sample state (JointState streams)"),
-    ParamSpec('max_gap_s', 'a longer gap between samples restarts the plant at the new one (s)',
-              low=0.0, high=86400.0),
-    ParamSpec('queue_depth', 'history depth of the effort subscription and the outputs',
-              low=1, high=1000000),
-)
-PREFIXED_PARAMETERS = {
-    'locked_joint_positions':
-        "position (rad or m) of a joint off the chain; default: the controller's",
-}
-
-
-def default_parameters():
-    """Return the default parameter values: the ros__parameters of config/plant.yaml."""
-    return config_defaults(DEFAULTS_FILE, NODE_NAME)
 
 
 def _topic(controller, name):
@@ -125,27 +75,21 @@ class PlantNode(Node):
         # MuJoCo's warnings (an unstable simulation) go to this node's log, not to a file.
         route_warnings(lambda text: self.get_logger().warning(f'MuJoCo: {text}',
                                                               throttle_duration_sec=1.0))
-        self.values = values = declare(self, PARAMETERS, default_parameters())
-        self.locked = declare_prefixed(self, 'locked_joint_positions',
-                                       PREFIXED_PARAMETERS['locked_joint_positions'])
+        values = declare(self, PARAMETERS, default_parameters())
+        locked = declare_prefixed(self, 'locked_joint_positions',
+                                  PREFIXED_PARAMETERS['locked_joint_positions'])
         unknown = unknown_parameters(self, PARAMETERS, PREFIXED_PARAMETERS)
         if unknown:
             self.get_logger().warning(unknown)
-        self.kp = number_list('kp', values['kp'] or [])
-        self.kd = number_list('kd', values['kd'] or [])
-        self.q_init = number_list('initial_positions', values['initial_positions'] or [])
-        self.command_joints = string_list('command_joints', values['command_joints'])
-        self.max_gap_ns = int(finite_number('max_gap_s', values['max_gap_s']) * 1e9)
-        if not values['controller'].strip('/'):
-            raise ConfigError("parameter controller='': expected the controller node's name")
-        if not values['effort_topic']:
-            raise ConfigError("parameter effort_topic='': expected a topic name")
-        self.urdf = self._urdf_parameter()
-        if self.urdf is not None and values['base_link'] and values['tip_link']:
+        self.config = config = plant_config(values, locked)
+        self.kp, self.kd, self.q_init = config.kp, config.kd, config.initial_positions
+        self.restart_rule = config.restart_rule()
+        self.urdf = description_parameter(config)
+        if self.urdf is not None and config.base_link and config.tip_link:
             # Given in full: a description MuJoCo refuses ends the node now (exit 2). Only
             # compiled: the motor inertias that may make it definite come with the controller's
             # ~/model_parameters.
-            self._build(ModelParameters(values['base_link'], values['tip_link']),
+            self._build(ModelParameters(config.base_link, config.tip_link),
                         require_definite=False)
         self.failure = None
         self.params = None
@@ -162,12 +106,12 @@ class PlantNode(Node):
         self.take_loop = TakeLoop('plant_take', TAKE_PERIOD_S, self._step, self._take_failed,
                                   self._taken_subscriptions)
         self.take_loop.start()
-        depth = int(values['queue_depth'])
+        depth = config.queue_depth
         stream = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_joints = self.create_publisher(JointState, '~/joint_states', stream)
         self.pub_tip = self.create_publisher(PoseStamped, '~/tip_pose', stream)
         self.stream_qos = stream
-        controller = {name: self.resolve_topic_name(_topic(values['controller'], name))
+        controller = {name: self.resolve_topic_name(_topic(config.controller, name))
                       for name in ('model_parameters', 'planned_path', 'robot_description')}
         self.create_subscription(String, controller['model_parameters'],
                                  self.on_model_parameters, LATCHED)
@@ -180,29 +124,16 @@ class PlantNode(Node):
         if self.urdf is None:
             self.create_subscription(String, controller['robot_description'],
                                      self.on_description, LATCHED)
-        if values['effort_topic_type'] == 'auto':
+        if config.effort_topic_type == 'auto':
             self.type_timer = self.create_timer(0.1, self._detect_type)
         else:
-            self._subscribe(values['effort_topic_type'])
+            self._subscribe(config.effort_topic_type)
         self.get_logger().info(
             f'waiting for {controller["model_parameters"]}'
             + ('' if self.urdf is not None else f' and {controller["robot_description"]}')
-            + f'; torque stream {self.resolve_topic_name(values["effort_topic"])}')
+            + f'; torque stream {self.resolve_topic_name(config.effort_topic)}')
 
     # ---------------------------------------------------------------- model inputs
-    def _urdf_parameter(self):
-        """Return the URDF text given by parameters, or None (then: the topic)."""
-        v = self.values
-        arguments = string_list('xacro_arguments', v['xacro_arguments'])
-        try:
-            if v['robot_description']:
-                return v['robot_description']
-            if v['robot_description_file']:
-                return read_description(v['robot_description_file'], arguments)
-        except ModelError as exc:
-            raise ConfigError(f'parameter {exc}') from None
-        return None
-
     def on_description(self, msg):
         """Take the URDF of the controller's ~/robot_description (rebuild when it changes)."""
         if msg.data != self.urdf:
@@ -214,7 +145,7 @@ class PlantNode(Node):
         try:
             params = read_model_parameters(msg.data)
         except ValueError as exc:
-            self._fail(f'{self.values["controller"]}/model_parameters: unreadable ({exc})')
+            self._fail(f'{self.config.controller}/model_parameters: unreadable ({exc})')
             return
         if params != self.params:
             self.params = params
@@ -222,17 +153,19 @@ class PlantNode(Node):
 
     def _model_inputs(self, params):
         """Return the ~/model_parameters with this node's overrides applied."""
+        config = self.config
         return params.replace(
-            base_link=self.values['base_link'] or params.base_link,
-            tip_link=self.values['tip_link'] or params.tip_link,
-            locked_joint_positions={**params.locked_joint_positions, **self.locked})
+            base_link=config.base_link or params.base_link,
+            tip_link=config.tip_link or params.tip_link,
+            locked_joint_positions={**params.locked_joint_positions,
+                                    **config.locked_joint_positions})
 
     def _build(self, params, require_definite=True):
         """Return the Plant of self.urdf and params; raise ConfigError naming the problem."""
         try:
             return plant_from_parameters(self.urdf, self._model_inputs(params),
-                                         int(self.values['substeps']),
-                                         self.values['integrator'], require_definite)
+                                         self.config.substeps, self.config.integrator,
+                                         require_definite)
         except (ModelError, PlantError) as exc:
             raise ConfigError(f'cannot build the plant: {exc}') from None
 
@@ -242,13 +175,10 @@ class PlantNode(Node):
         try:
             plant = self._build(self.params)
             n = plant.n
-            for name, value in (('kp', self.kp), ('kd', self.kd),
-                                ('initial_positions', self.q_init)):
-                if value.size not in (0, n):
-                    raise ConfigError(f'parameter {name}={value.tolist()}: expected {n} values '
-                                      f'(joints {list(plant.joint_names)}) or []')
-            columns = self._command_columns(plant)
-            sim = Simulator(plant, self.values['hold'], self.kp, self.kd)
+            check_joint_counts(self.config, plant.joint_names)
+            columns = command_columns(self.config, self.params.joint_names or plant.joint_names,
+                                      plant.joint_names)
+            sim = Simulator(plant, self.config.hold, self.kp, self.kd)
             layouts = _output_layouts(plant)
         except (ConfigError, PlantError) as exc:
             self._fail(str(exc))
@@ -260,19 +190,10 @@ class PlantNode(Node):
                     if plant.restored else '')
         self.get_logger().info(
             f'plant: {plant.chain.name}, {n} joints {list(plant.joint_names)}, '
-            f'{plant.chain.base_link} -> {plant.chain.tip_link}, {self.values["integrator"]} '
-            f'steps <= {plant.max_step_s * 1e3:.4g} ms, hold {self.values["hold"]}, '
+            f'{plant.chain.base_link} -> {plant.chain.tip_link}, {self.config.integrator} '
+            f'steps <= {plant.max_step_s * 1e3:.4g} ms, hold {self.config.hold}, '
             f'kp {self.kp.tolist() or 0}, kd {self.kd.tolist() or 0}, gravity '
             f'{plant.chain.gravity.tolist()}{restored}')
-
-    def _command_columns(self, plant):
-        """Return, per chain joint, its index in a Float64MultiArray sample."""
-        order = self.command_joints or list(self.params.joint_names or plant.joint_names)
-        missing = [j for j in plant.joint_names if j not in order]
-        if missing:
-            raise ConfigError(f'parameter command_joints={order!r}: joints {missing} of the '
-                              'chain are missing')
-        return np.array([order.index(j) for j in plant.joint_names]), len(order)
 
     def _fail(self, reason):
         """Stop the node with a reason (main prints it on one line and exits 2)."""
@@ -282,7 +203,7 @@ class PlantNode(Node):
 
     # ---------------------------------------------------------------- the stream
     def _detect_type(self):
-        topic = self.resolve_topic_name(self.values['effort_topic'])
+        topic = self.resolve_topic_name(self.config.effort_topic)
         types = dict(self.get_topic_names_and_types()).get(topic, [])
         known = [t for t in types if t in (JOINT_STATE, FLOAT_ARRAY)]
         if known:
@@ -301,10 +222,10 @@ class PlantNode(Node):
         cls = JointState if type_name == JOINT_STATE else Float64MultiArray
         # Taken by the take thread (no executor runs it); it polls the QoS events too, so the
         # default incompatible-QoS warning is logged.
-        self.effort_sub = self.create_subscription(cls, self.values['effort_topic'], _ignore,
+        self.effort_sub = self.create_subscription(cls, self.config.effort_topic, _ignore,
                                                    self.stream_qos,
                                                    callback_group=TakenGroup())
-        topic = self.resolve_topic_name(self.values['effort_topic'])
+        topic = self.resolve_topic_name(self.config.effort_topic)
         self.get_logger().info(f'torque stream: {topic} ({type_name})')
 
     def _taken_subscriptions(self):
@@ -350,7 +271,7 @@ class PlantNode(Node):
             return
         # Only a JointState stream with sync_on_plan uses them (a Float64MultiArray has no
         # stamps to meet them).
-        if first is not None and self.values['sync_on_plan'] and self.effort_type != FLOAT_ARRAY:
+        if first is not None and self.config.sync_on_plan and self.effort_type != FLOAT_ARRAY:
             with self.lock:
                 self.plan_starts.add(first)
 
@@ -369,23 +290,18 @@ class PlantNode(Node):
             msg.name) else None
         dq = np.asarray(msg.velocity, dtype=float)[index] if len(msg.velocity) == len(
             msg.name) else None
-        restart = ''
-        if not self.sim.started:
-            restart = 'first sample'
-        elif t <= self.sim.t_ns:
-            self._drop(f'a sample stamped {t} ns, not after the last one ({self.sim.t_ns} ns)')
+        step = self.restart_rule.step(self.sim.t_ns, t, t in self.plan_starts, q is not None)
+        if step.action == DROP:
+            self._drop(step.why)
             return
-        elif t - self.sim.t_ns > self.max_gap_ns:
-            restart = f'gap of {(t - self.sim.t_ns) * 1e-9:.3f} s'
-        elif self.values['sync_on_plan'] and t in self.plan_starts and q is not None:
-            restart = 'plan start'
         self.plan_starts.discard(t)
-        if restart:
-            q0 = self.q_init if (self.q_init.size and restart == 'first sample') else q
-            if q0 is None:
-                self._drop('a first JointState without position (set initial_positions)')
-                return
-            return self._restart(restart, t, q0, dq if q0 is q else None, effort, q, dq)
+        if step.action == RESTART:
+            if step.from_initial:
+                return self._restart(step, t, self.q_init, None, effort, q, dq)
+            return self._restart(step, t, q, dq, effort, q, dq)
+        if step.action != ADVANCE:       # NO_POSITION
+            self._drop(step.why)
+            return
         return self._advance(t, effort, q, dq)
 
     def on_float_array(self, msg):
@@ -402,9 +318,9 @@ class PlantNode(Node):
             self.float_k = 0
             q0 = self.q_init if self.q_init.size else np.clip(
                 np.zeros(self.plant.n), self.plant.chain.lower, self.plant.chain.upper)
-            return self._restart('first sample', self.float_t0, q0, None, effort, None, None)
+            return self._restart(None, self.float_t0, q0, None, effort, None, None)
         self.float_k += 1
-        t = self.float_t0 + int(round(self.float_k * 1e9 / self.params.rate_hz))
+        t = float_array_stamp(self.float_t0, self.float_k, self.params.rate_hz)
         return self._advance(t, effort, None, None)
 
     def _name_index(self, msg):
@@ -417,9 +333,11 @@ class PlantNode(Node):
             self._names = names
         return self._index
 
-    def _restart(self, why, t, q0, dq0, effort, q_ref, dq_ref):
-        if why != 'first sample':
-            self.get_logger().info(f"{why} at {t} ns: plant state set to the sample's q, dq")
+    def _restart(self, step, t, q0, dq0, effort, q_ref, dq_ref):
+        """Restart the simulation at t (step: the rule's `Step`; None: a first sample)."""
+        line = step.log_line(t) if step is not None else ''
+        if line:
+            self.get_logger().info(line)
         try:
             return self.sim.reset(t, q0, dq0, effort, q_ref, dq_ref)
         except PlantError as exc:
@@ -431,7 +349,7 @@ class PlantNode(Node):
             return self.sim.advance(t, effort, q_ref, dq_ref)
         except PlantError as exc:        # diverged: restart at the next sample
             self.get_logger().error(f'{exc}; the plant restarts at the next sample')
-            self.sim = Simulator(self.plant, self.values['hold'], self.kp, self.kd)
+            self.sim = Simulator(self.plant, self.config.hold, self.kp, self.kd)
             return None
 
     def _drop(self, what):
