@@ -47,6 +47,13 @@ sim: $(STAMP)
 bench: $(STAMP)
 	$(PY) scripts/bench.py --out out
 
+# The parameter documentation written from the PARAMETERS specs (control/*_config.py): the
+# comments of config/*.yaml and the tables of README.md, docs/recorder.md and docs/sim.md
+# (test/test_parameter_docs.py fails when they differ).
+.PHONY: docs
+docs: $(STAMP)
+	$(PY) -m primary_controller.control.parameter_docs
+
 # A real ros2_control (controller_manager, mock hardware, joint_state_broadcaster, the effort and
 # trajectory controllers) built against .venv into ROS2_CONTROL_WS (default
 # ~/.cache/primary_controller/ros2_control_ws, outside the clone; reused when built):

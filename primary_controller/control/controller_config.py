@@ -33,113 +33,158 @@ TRAJECTORY_FIELDS = ('positions', 'velocities', 'accelerations', 'effort')
 # Every parameter, in one place; config/paper_2dof.yaml holds the defaults, one to one.
 PARAMETERS = (
     ParamSpec('robot_description',
-              'URDF text of the robot; wins over robot_description_file when non-empty'),
+              'URDF text of the robot; when non-empty it wins over robot_description_file'),
     ParamSpec('robot_description_file',
-              'URDF file path or package://pkg/path (a .xacro file is expanded by xacro); '
-              "'' = the installed config/paper_2dof.urdf"),
+              "path of a URDF file, or package://PKG/PATH (in PKG's share directory); a .xacro "
+              "file is expanded by xacro; '' = the installed "
+              'share/primary_controller/config/paper_2dof.urdf'),
     ParamSpec('xacro_arguments',
-              'NAME:=VALUE arguments of a .xacro robot_description_file (a list of strings; '
-              '[] for none)', array='string'),
+              'arguments NAME:=VALUE of a .xacro robot_description_file, as on the xacro '
+              "command line, e.g. ['arm_id:=fr3', 'hand:=true']; [] for none", array='string'),
     ParamSpec('joint_limits_file',
-              "YAML file (path or package://) shaped like MoveIt's joint_limits.yaml whose "
-              "limits override the URDF's; joint_limits.NAME.KEY parameters override it; '' = "
-              'none'),
-    ParamSpec('base_link', 'first link of the chain'),
-    ParamSpec('tip_link', 'end-effector link of the chain'),
+              "a YAML file (path or package://PKG/PATH) shaped like MoveIt's "
+              'config/joint_limits.yaml (joint_limits: NAME: has_position_limits, min_position, '
+              'max_position, has_velocity_limits, max_velocity, has_effort_limits, max_effort) '
+              "whose limits override the URDF's without editing it; joint_limits.NAME.KEY "
+              "parameters override the file; '' = none"),
+    ParamSpec('base_link',
+              'first link of the serial chain in the URDF'),
+    ParamSpec('tip_link',
+              'last link of the serial chain in the URDF: the end effector whose motion a '
+              'request gives'),
     ParamSpec('motor_inertias',
-              'rotor inertia per joint, kg m^2, added to A_ii (eq. (20), (22))', array='double'),
+              "rotor inertia of each joint's motor, kg m^2, one per moving joint (eq. (20), "
+              '(22): motor i adds I_mi to A_ii); zeros or [] for none', array='double'),
     ParamSpec('gravity',
-              'gravity in the base frame, m/s^2 (3 values); [] = not given: [0, 0, 0] for the '
-              'built-in paper arm (horizontal), [0, 0, -9.81] for any other robot',
+              'gravity in the base frame, m/s^2, 3 values; [] = not given: [0, 0, 0] for the '
+              'built-in paper arm (it moves in the horizontal plane: G = 0), standard gravity '
+              '[0, 0, -9.81] along -z of the base frame for any other robot description; the '
+              'start-up log says which',
               array='double'),
     ParamSpec('allow_massless_chain',
-              'accept a chain on which no moving link carries mass (a study of the motor '
-              'inertias alone); false: such a description is refused'),
-    ParamSpec('rate_hz', 'stream and sample rate, Hz', low=1.0, high=10000.0),
+              'accept a chain on which no moving link carries mass (its torques would be the '
+              "motor inertias' I_m q'' alone: a description without <inertial>), for a study of "
+              'the motor inertias alone; false: such a description is refused, naming the file'),
+    ParamSpec('rate_hz',
+              'rate of the joint_states / dynamics stream and of the planned samples, Hz',
+              low=1.0, high=10000.0),
     ParamSpec('initial_positions',
-              'configuration at start-up and after ~/reset, rad or m (one per joint)',
+              'configuration at start-up and after ~/reset, rad or m, one per joint, within the '
+              'joint limits',
               array='double'),
     ParamSpec('start_tolerance',
-              'allowed distance of a request start from the current pose, m (rad)',
+              "largest distance of a request's start from where the stream holds the arm: the "
+              'tip, m, and for chains with 6+ joints its orientation, rad; with '
+              'measured_joint_states_topic also the largest distance between the measured state '
+              'and the state the stream holds (the tip, m; each joint, rad or m)',
               read_only=False, low=1e-9, high=1.0),
     ParamSpec('max_plan_memory_mb',
-              'largest memory a request may need, MB, estimated from its samples and joints '
-              'before it is planned; larger requests are rejected with the estimate',
+              'largest memory one request may need, MB, estimated from its samples (duration x '
+              'rate_hz) and the joints before anything is computed (about 2 kB per sample for 2 '
+              'joints, 4 kB for 7, responses included: a 600 s plan of the paper arm at 1 kHz '
+              'is ~1.3 GB); a larger request is rejected with the estimate',
               read_only=False, low=1.0, high=1e6),
-    ParamSpec('max_duration', 'longest accepted trajectory, s', read_only=False, low=0.001,
+    ParamSpec('max_duration',
+              'longest accepted trajectory, s', read_only=False, low=0.001,
               high=86400.0),
     ParamSpec('singularity_threshold',
-              'smallest singular value of the task Jacobian allowed on a path',
+              'smallest singular value of the task Jacobian allowed along a path (m/rad)',
               read_only=False, low=0.0, high=1.0),
     ParamSpec('spin_margin_us',
-              'the stream tick thread waits until this long before a deadline, then spins: '
-              'sharper ticks for up to this share of one core; at most a quarter of the period '
-              'is spun (0 = wait only)', low=0.0, high=1000.0),
+              'the stream tick thread waits until this long before each deadline, then spins '
+              '(us): a wake-up from a timer comes 50-200 us late on a busy machine, the spin '
+              'takes that out, for up to this share of one core (200 us = 20 % at 1 kHz). At '
+              'most a quarter of the period is spun; 0 = wait only', low=0.0, high=1000.0),
     ParamSpec('realtime_priority',
-              'SCHED_FIFO priority of the stream process tick thread, 1-99 (as ros2_control '
-              'thread_priority); 0 = normal scheduling; refused by the OS: one warning',
+              "SCHED_FIFO priority of the stream process's tick thread (node <this node's "
+              "name>_stream), 1-99, as ros2_control's controller_manager asks for its "
+              'thread_priority; 0 = normal scheduling. When the OS refuses, one warning says '
+              'what to configure and the stream runs on normal scheduling',
               low=0, high=99),
     ParamSpec('lock_memory',
               'lock the stream process memory in RAM (mlockall) when realtime_priority > 0'),
     ParamSpec('cpu_affinity',
-              'CPUs the stream tick thread may run on (a list of integers); [] = any',
+              'CPUs the stream tick thread may run on, e.g. [1]; [] = any',
               array='integer'),
     ParamSpec('effort_command_topic',
-              'also publish the efforts Q of every tick as std_msgs/Float64MultiArray on this '
-              'topic, in command_joints order: the ~/commands input of effort_controllers/'
-              "JointGroupEffortController (ros2_control); '' = off"),
+              "each tick's efforts Q as std_msgs/Float64MultiArray on this topic, in "
+              'command_joints order, published by the stream process with the other stream '
+              'topics on the same tick: point it at the ~/commands topic of an '
+              'effort_controllers/JointGroupEffortController (ros2_control), e.g. '
+              "/effort_controller/commands; '' = off"),
     ParamSpec('command_joints',
-              'joint order of effort_command_topic (a list of chain joint names); [] = the '
-              'joints of the chain in order', array='string'),
+              'joint order of effort_command_topic (chain joint names, as the '
+              "JointGroupEffortController's joints parameter lists them); [] = the chain's "
+              'joints in order', array='string'),
     ParamSpec('joint_trajectory_topic',
-              'also publish each accepted plan once as trajectory_msgs/JointTrajectory on this '
-              'topic, as joint_trajectory_controller takes it on ~/joint_trajectory (header.stamp '
-              "= t_start; positions, velocities, accelerations, effort = Q); '' = off"),
+              'each accepted plan once as trajectory_msgs/JointTrajectory on this topic '
+              '(header.stamp = t_start; points with time_from_start and the fields '
+              'joint_trajectory_fields lists), as joint_trajectory_controller takes it on '
+              "~/joint_trajectory, e.g. /joint_trajectory_controller/joint_trajectory; '' = off"),
     ParamSpec('joint_trajectory_fields',
-              'the point fields joint_trajectory_topic carries, of positions, velocities, '
-              'accelerations, effort (joint_trajectory_controller refuses a trajectory with '
-              'effort unless its command_interfaces include effort)', array='string'),
+              'the point fields joint_trajectory_topic carries, of positions (required), '
+              'velocities, accelerations and effort (= Q, not in the default). '
+              'joint_trajectory_controller refuses a trajectory with effort unless its '
+              'command_interfaces include effort (then, effort alone: Q is added to its PID '
+              'output as feedforward; position and effort: Q is passed to the effort interface)',
+              array='string'),
     ParamSpec('joint_trajectory_stride',
-              'joint_trajectory_topic carries every this-many-th sample (and the last)',
+              'joint_trajectory_topic carries every this-many-th planned sample and the last',
               low=1, high=1000000),
     ParamSpec('effort_stop_command',
-              'the last message on effort_command_topic when the stream ends (the node stops or '
-              'dies): hold = the holding torque G(q) of the last sample, zero, nan (no command, '
-              'for hardware that ignores NaN) or none', dynamic_typing=True),
+              'the last message on effort_command_topic when the stream ends (the node stops, '
+              'or dies and the stream process notices): hold = the holding torque G(q) of the '
+              'last published sample (mid-motion too), zero, nan (for hardware that treats NaN '
+              'as "no command") or none. A SIGKILL of the stream process sends nothing: the '
+              "hardware's own command timeout must act then (README, Feeding ros2_control)",
+              dynamic_typing=True),
     ParamSpec('measured_joint_states_topic',
-              "sensor_msgs/JointState of the robot's measured state (joint_state_broadcaster's "
-              '/joint_states, joints matched by name): each plan starts from it, a plan is '
-              'refused when the stream holds another state (start_tolerance), ~/reset holds '
-              "it; '' = off (plans start from what the stream holds)"),
+              "the robot's measured state, a sensor_msgs/JointState (joint_state_broadcaster's "
+              '/joint_states in a ros2_control bring-up; joints matched by name, others '
+              'ignored): each plan starts from it, and is refused when the stream holds a state '
+              "farther from it than start_tolerance; ~/reset then holds the measured state. '' "
+              '= off: plans start from what the stream holds'),
     ParamSpec('measured_state_max_age_s',
               'a measured state older than this refuses the plan, s',
               read_only=False, low=0.001, high=3600.0),
     ParamSpec('max_queued_motions',
-              'accepted motions not finished (the running one included) at most: a plan whose '
-              'start stamp is at or after the end of the last one, from its goal, is queued',
+              'accepted motions not finished, the running one included, at most: a '
+              'plan_trajectory whose start stamp is at or after the end of the last accepted '
+              'motion, starting at its goal, is queued and runs back to back; one more is '
+              'refused naming the bound',
               low=1, high=1000),
     ParamSpec('payload.mass',
-              'a rigid body held by tip_link, kg (0: the URDF as is); takes effect at the next '
-              'request', read_only=False, low=0.0, high=1e6),
+              'a payload: a rigid body held by tip_link, added to its inertial, kg; 0 = the '
+              'URDF as is. Set with ros2 param set, it takes effect at the next request (plan, '
+              'check or reset) and is recorded in ~/model_parameters',
+              read_only=False, low=0.0, high=1e6),
     ParamSpec('payload.center_of_mass',
               "the payload's centre of mass in tip_link's frame, m (3 values)",
               read_only=False, array='double'),
     ParamSpec('payload.inertia',
               "the payload's inertia [ixx, iyy, izz, ixy, ixz, iyz] about its centre of mass in "
-              "tip_link's axes, kg m^2 (zeros when payload.mass is 0)", read_only=False,
+              "tip_link's axes, kg m^2: positive semi-definite and within the triangle "
+              'inequality; zeros when payload.mass is 0', read_only=False,
               array='double'),
-    ParamSpec('max_start_delay', 'latest accepted scheduled start, s after the request',
+    ParamSpec('max_start_delay',
+              'latest accepted scheduled start (a non-zero start stamp), s after the request: a '
+              'later one is rejected',
               read_only=False, low=0.0, high=86400.0),
     ParamSpec('start_delay',
-              'lead time of a "start now" motion after its plan is computed, s',
+              'earliest start of a "start now" request after its plan is computed, s: time to '
+              'publish the plan (~/planned_path) and answer the caller before the first sample',
               read_only=False, low=0.0, high=10.0),
     ParamSpec('stream_stall_s',
-              'the watchdog reports the stream stalled (ERROR on /diagnostics, plans refused) '
-              'when it has not ticked for longer than this, s',
+              'the watchdog: no tick of the stream for longer than this (s) is a stall: an '
+              "ERROR status '<this node's name>: stream' on /diagnostics at once, plans refused "
+              'while it lasts, a WARN with the stall count and the longest stall when ticks '
+              'come back; takes effect at once',
               read_only=False, low=0.001, high=60.0),
     ParamSpec('max_late_periods',
-              'a sample whose deadline passed more than this many periods ago (after a stall) '
-              'is skipped, not published late: the stream goes on with the sample due now',
+              'after a stall, a sample whose deadline passed more than this many periods ago is '
+              'skipped, not published late (no burst of stale torques): the stream goes on with '
+              'the sample due now, on the same grid; the skip is reported on /diagnostics and '
+              'the run recorded meanwhile is incomplete. 100 = 0.1 s at 1 kHz',
               low=1, high=1000000),
 )
 PARAMETER_NAMES = frozenset(spec.name for spec in PARAMETERS)

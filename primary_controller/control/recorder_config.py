@@ -25,45 +25,63 @@ NAMESPACE = re.compile(r'/|/?[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*/
 # Every parameter of the node, in one place; config/recorder.yaml holds the defaults, one to one.
 PARAMETERS = (
     ParamSpec('output_dir',
-              'directory that receives one rosbag2 bag directory per file; created if missing'),
+              'directory receiving one rosbag2 bag directory (NAME/NAME_0.mcap + metadata.yaml) '
+              'per file; created if missing. Relative paths are relative to the working '
+              'directory'),
     ParamSpec('topics',
-              'topics to record; relative names resolve against the node namespace (against '
-              'each of namespaces when given); * matches within one name level, ** across '
-              'levels', array='string'),
+              "topics to record. Relative names resolve against the recorder's namespace (root: "
+              'joint_states -> /joint_states; in /left: /left/joint_states), or against each '
+              'entry of namespaces; absolute ones are shared by all robots. * matches within '
+              'one name level, ** across levels. Topics are discovered periodically and '
+              'subscribed to when a publisher appears', array='string'),
     ParamSpec('namespaces',
-              'the robots to record, by namespace (relative ones resolve against the node '
-              'namespace); [] = the node namespace. Relative topics, plan_topic and the stamp '
-              'topic resolve in each; per_run: runs and files per namespace, in output_dir/NS',
+              'robots to record into one recorder, by namespace (e.g. [/left, /right]; relative '
+              "ones resolve against the recorder's namespace, / is the root): relative topics, "
+              "plan_topic and joint_states resolve in each. per_run: each robot's runs go into "
+              "files of its own, under output_dir/NAMESPACE (the root's in output_dir); "
+              "continuous: one bag holds them all. [] = the recorder's own namespace only (one "
+              'robot, files in output_dir)',
               array='string'),
     ParamSpec('split',
-              'per_run: one bag per accepted trajectory (plan_topic message) from acceptance '
-              'to t_end + run_tail_s; continuous: one bag for the whole session',
+              'per_run: one bag per accepted trajectory, from the reception of a new plan_topic '
+              'message to its last pose stamp (t_end) + run_tail_s; continuous: one bag for the '
+              'whole session',
               choices=SPLITS),
-    ParamSpec('compression', 'MCAP chunk compression', choices=rosbag2.COMPRESSIONS),
-    ParamSpec('chunk_size', 'bytes of uncompressed data after which a chunk is closed',
+    ParamSpec('compression',
+              'MCAP chunk compression', choices=rosbag2.COMPRESSIONS),
+    ParamSpec('chunk_size',
+              'bytes of uncompressed data after which a chunk is closed (786432 as rosbag2)',
               low=1024, high=1 << 30),
     ParamSpec('max_unflushed_s',
-              'bound on the age of data not yet on disk: the open chunk is written, flushed '
-              'and fsynced before its oldest message gets older than this (s)',
+              'bound on the age of data not yet on disk (s): the open chunk is written, flushed '
+              'and fsynced before its oldest message gets older than this. A SIGKILL or a power '
+              'loss loses at most this much',
               low=0.01, high=60.0),
-    ParamSpec('run_tail_s', 'per_run: seconds recorded after the last planned sample (t_end)',
+    ParamSpec('run_tail_s',
+              'per_run: seconds recorded after the last planned sample (t_end) before the bag '
+              'is closed',
               low=0.0, high=60.0),
     ParamSpec('pre_roll_s',
               'per_run: messages received up to this long before the plan message (before '
-              't_start if the plan came later) are written into its run (samples that '
-              'overtook the plan message); 0 disables (s)',
+              't_start if the plan came later) are written into its run (samples that overtook '
+              "the plan message); a queued motion's run: up to this long before its t_start; 0 "
+              'disables (s)',
               low=0.0, high=10.0),
     ParamSpec('late_plan_s',
-              'messages are kept this long while no run is open, so that a plan message '
-              'delivered after its samples (a reliable message repeated after a lost packet: '
-              'Fast DDS repeats at its heartbeat, 3 s) still gets its whole run; a plan that '
-              'arrives after its end and starts before the oldest message kept (a latched plan '
-              'of an earlier motion) starts none; 0: no late plan starts one (s)',
+              'messages are kept this long while no run is open (s), so that a plan message '
+              'delivered after its samples still gets its whole run, with a WARN: a reliable '
+              "message lost on the way is repeated at the writer's heartbeat (Fast DDS: 3 s). A "
+              'plan that arrives after its end and starts before the oldest message kept (the '
+              'latched plan of a motion over before the recorder started) starts no run. 0: no '
+              'late plan starts one',
               low=0.0, high=60.0),
     ParamSpec('plan_topic',
-              'nav_msgs/Path topic whose new messages start a run (header.stamp = t_start, '
-              'last pose stamp = t_end); its sibling model_parameters (YAML, rate_hz) gives '
-              'the period of the samples checked for losses; relative: one per namespace'),
+              'nav_msgs/Path topic whose new messages start a run (header.stamp = t_start, last '
+              'pose stamp = t_end); a plan whose t_end is already past starts one only as '
+              'late_plan_s says. Its sibling model_parameters (latched YAML, rate_hz) gives the '
+              'period of the samples that are checked for losses and completeness (written into '
+              "each bag's custom_data), and its sibling joint_states the samples checked. "
+              'Relative: resolved in each namespace (root: /primary_controller/planned_path)'),
     ParamSpec('queue_depth',
               'subscription history depth (messages); at 1 kHz, 10000 is 10 s of slack',
               low=1, high=1000000),
@@ -71,8 +89,10 @@ PARAMETERS = (
               'period of the topic discovery for patterns and not yet published topics (s)',
               low=0.01, high=10.0),
     ParamSpec('take_period_s',
-              'period of the take thread: it wakes, takes every queued message of every topic '
-              'and writes them as one batch in received order (s)',
+              'period of the take thread (s): it wakes, takes every queued message of every '
+              'topic and writes them as one batch in received order. Longer: fewer wake-ups, '
+              'more messages per batch; the period used is at most max_unflushed_s / 5 (that '
+              'bound taken within [5 ms, 50 ms]), for the flush bound',
               low=0.001, high=0.1),
 )
 
