@@ -1,9 +1,15 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The part of a node's main() that every node shares: start, spin, one-line errors, clean stop.
 
 `controller_node` and `plant_node` run through `spin_node`; the recorder's main() differs (a
-second signal ends it at once) and keeps its own.
+second signal ends it at once) and keeps its own, with the same command-line checks
+(`init_ros`, `unknown_arguments`, `warn_unmatched_params_files`).
 """
+import difflib
+import os
+import re
 import sys
 
 import rclpy
@@ -11,31 +17,125 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 
 from rclpy.executors import ExternalShutdownException
-from ..control.parameters import unmatched_params_files
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.logging import get_logger_level, LoggingSeverity, set_logger_level
+from ..control.parameters import section_matches, unmatched_params_files
 
 PARAMETER_ERRORS = (ParameterException, InvalidParameterTypeException,
                     InvalidParameterValueException)
+
+
+def clean_rcl_error(text):
+    """Return rcl's error text without its source locations and empty parts."""
+    text = re.sub(r',? at \S+\.(?:c|cpp):\d+', '', str(text))
+    for empty in ('. Error: error not set', 'failed to initialize rcl: ',
+                  'Failed to parse ROS arguments: '):
+        text = text.replace(empty, '')
+    return text.strip()
+
+
+def command_line_problem(args, error):
+    """
+    Return one line naming what is wrong with the command line rcl refused.
+
+    args: the arguments given (sys.argv by default); error: the RCLError (rcl's own text names
+    the rule and its value: "Couldn't parse params file: '--params-file broken.yaml'").
+    """
+    args = list(sys.argv if args is None else args)
+    for flag, value in zip(args, args[1:] + ['']):
+        if flag == '--params-file' and value and not os.path.isfile(value):
+            return f'bad command line: --params-file {value}: no such file'
+        if flag in ('-p', '--param') and value.endswith(':=') and ':=' not in value[:-2]:
+            return f'bad command line: {flag} {value} gives parameter {value[:-2]} no value'
+    text = clean_rcl_error(error)
+    if 'parse' not in text.lower():     # not the arguments: e.g. a bad ROS_DOMAIN_ID
+        return f'cannot start ROS: {text}'
+    return f'bad command line: {text}'
+
+
+def init_ros(args, signal_handler_options=None):
+    """
+    rclpy.init(args); return None, or the one line saying why rcl refused it.
+
+    rcl logs its own "Failed to parse global arguments" line before raising: silenced, so that
+    the line returned is the only one. signal_handler_options: as rclpy.init's.
+    """
+    level = get_logger_level('rcl')
+    set_logger_level('rcl', LoggingSeverity.FATAL)
+    try:
+        rclpy.init(args=args, signal_handler_options=signal_handler_options)
+    except _rclpy.RCLError as err:
+        return command_line_problem(args, err)
+    finally:
+        if get_logger_level('rcl') == LoggingSeverity.FATAL:
+            set_logger_level('rcl', level)
+    return None
+
+
+def non_ros_arguments(args):
+    """
+    Return (args without the ROS arguments, None), or (None, the line naming what rcl refuses).
+
+    args: the command line, program name first (rclpy's remove_ros_args, whose refusal of a
+    malformed --ros-args part is an RCLError traceback otherwise).
+    """
+    from rclpy.utilities import remove_ros_args
+    try:
+        return remove_ros_args(list(args)), None
+    except _rclpy.RCLError as err:
+        return None, command_line_problem(args, err)
 
 
 def unknown_arguments(program, args=None):
     """
     Return the line refusing arguments outside --ros-args (the nodes take none), or None.
 
-    args: the command line (sys.argv by default), program name first.
+    args: the command line (sys.argv by default), program name first. Also the line naming a
+    --ros-args part rcl refuses (when called before rclpy.init, which says it first).
     """
-    from rclpy.utilities import remove_ros_args
-    extra = remove_ros_args(list(sys.argv if args is None else args))[1:]
+    rest, problem = non_ros_arguments(sys.argv if args is None else args)
+    extra = [] if problem else rest[1:]
     if not extra:
-        return None
+        return problem
     return (f'bad command line: unknown argument{"s" if len(extra) > 1 else ""} '
             f'{" ".join(extra)} ({program} takes only ROS arguments: --ros-args -p NAME:=VALUE '
             '--params-file FILE -r FROM:=TO ...)')
 
 
+def unmatched_parameter_rules(args, node_fqn):
+    """
+    Return a WARN line for each `-p NODE:NAME:=VALUE` of args whose NODE is not this node.
+
+    rcl gives such a rule to the node NODE of the root namespace only, and drops it without a
+    word for every other: a misspelt node name, or a node in a namespace, runs on the default.
+    """
+    lines = []
+    for flag, rule in zip(args, args[1:]):
+        target, _, value = rule.partition(':=')
+        if flag not in ('-p', '--param') or ':' not in target:
+            continue
+        node, _, name = target.rpartition(':')
+        if section_matches(node, node_fqn):
+            continue
+        mine = node_fqn.rpartition('/')[2]
+        fix = f'write {flag} {name}:={value}'
+        if section_matches(mine, node_fqn) and difflib.get_close_matches(node, [mine], 1, 0.6):
+            fix = f'did you mean {flag} {mine}:{name}:={value}?'
+        lines.append(f'{flag} {rule}: gives {name} to the node /{node.lstrip("/")}, not to this '
+                     f'node ({node_fqn}): ignored ({fix})')
+    return lines
+
+
 def warn_unmatched_params_files(node, args=None):
-    """Log one WARN per --params-file of the command line that applies to no section of node."""
-    for line in unmatched_params_files(list(sys.argv if args is None else args),
-                                       node.get_fully_qualified_name()):
+    """
+    Log one WARN per --params-file or `-p NODE:NAME:=VALUE` of the command line not for node.
+
+    args: the command line (sys.argv by default); what applies to node is checked by
+    `unknown_parameters` when it is declared.
+    """
+    args = list(sys.argv if args is None else args)
+    fqn = node.get_fully_qualified_name()
+    for line in unmatched_params_files(args, fqn) + unmatched_parameter_rules(args, fqn):
         node.get_logger().warning(line)
 
 
@@ -50,14 +150,13 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=()):
     made. The node is stopped (`node.stop()`) and destroyed in every case; no traceback unless
     the context is still up.
     """
-    problem = unknown_arguments(node_name, args)
+    # rclpy.init first: it refuses a malformed --ros-args part (a params file YAML cannot read,
+    # a trailing --params-file, -p NAME:=[0.1) in one line; remove_ros_args, which
+    # unknown_arguments calls, would raise the same as a traceback.
+    problem = init_ros(args) or unknown_arguments(node_name, args)
     if problem:
         print(f'[{node_name}] {problem}', file=sys.stderr)
-        return 2, None
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # malformed --ros-args or params file: say so, no traceback
-        print(f'[{node_name}] cannot start: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
         return 2, None
     node = None
     try:

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Declaring the nodes' parameters on an rclpy node: descriptors, typed lists, prefixed families.
 
@@ -131,20 +133,34 @@ def unknown_parameters(node, specs, prefixes=()):
     """
     Return one line naming the given parameters that nothing declares, or ''.
 
-    Given: in a params file under this node's name, or with -p (rclpy's overrides); each with
-    the closest declared name when there is one ("gravty (did you mean gravity?)"). prefixes:
-    the families declared as they are found (locked_joint_positions.NAME, ...).
+    Given: in a params file under this node's name, or with -p (rclpy's overrides hold both);
+    each with the closest declared name when there is one ("gravty (did you mean gravity?)",
+    "locked_joint_position.j1 (did you mean locked_joint_positions.j1?)"). prefixes: the
+    families declared as they are found (locked_joint_positions.NAME, ...).
     """
-    import difflib
     names = [spec.name for spec in specs]
     unknown = []
     for name in sorted(getattr(node, '_parameter_overrides', {})):
         if (name in names or name in BUILT_IN or name.startswith(BUILT_IN_PREFIXES)
                 or any(name.startswith(prefix + '.') for prefix in prefixes)):
             continue
-        close = difflib.get_close_matches(name, names + [p + '.NAME' for p in prefixes], 1, 0.6)
-        unknown.append(f'{name} (did you mean {close[0]}?)' if close else name)
+        close = closest_name(name, names, prefixes)
+        unknown.append(f'{name} (did you mean {close}?)' if close else name)
     if not unknown:
         return ''
     return (f'unknown parameter{"s" if len(unknown) > 1 else ""} {", ".join(unknown)}: '
             'ignored (`ros2 param list` shows what this node takes)')
+
+
+def closest_name(name, names, prefixes=()):
+    """Return the declared name, or family member PREFIX.REST, closest to name; or None."""
+    import difflib
+    close = difflib.get_close_matches(name, names, 1, 0.6)
+    if close:
+        return close[0]
+    head, dot, rest = name.partition('.')
+    close = difflib.get_close_matches(head, list(prefixes), 1, 0.6) if dot else []
+    if close:
+        return f'{close[0]}.{rest}'
+    close = difflib.get_close_matches(name, [p + '.NAME' for p in prefixes], 1, 0.6)
+    return close[0] if close else None

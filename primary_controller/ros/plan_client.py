@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 plan_trajectory: call ~/plan_trajectory from the command line (for users without ros2cli).
 
@@ -224,9 +226,40 @@ def parse_command_line(argv):
     args.timeout = 10.0 if args.timeout is None else args.timeout
     if not (math.isfinite(args.timeout) and args.timeout > 0.0):
         raise CommandLineError(f'--timeout must be a number of seconds > 0, got {args.timeout}')
+    if args.namespace.strip('/'):
+        _check_name('--namespace', args.namespace, '/' + args.namespace.strip('/'), 'namespace')
     if args.service is None:
         args.service = '/' + '/'.join(p for p in (args.namespace.strip('/'), SERVICE[1:]) if p)
+    else:
+        args.service = _check_name('--service', args.service, args.service, 'service name')
     return args, motions
+
+
+def _check_name(option, given, name, kind):
+    """
+    Return name (a namespace, or a service name made absolute); raise CommandLineError.
+
+    rclpy refuses a bad one when the client is made, as a traceback
+    (InvalidTopicNameException): said here in one line, with the character it stops at.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    if kind == 'namespace':
+        problem = _rclpy.rclpy_get_validation_error_for_namespace(name)
+    else:
+        problem = _rclpy.rclpy_get_validation_error_for_topic_name(name)
+        try:
+            if problem is None:
+                name = _rclpy.rclpy_expand_topic_name(name, 'plan_trajectory_client', '/')
+                problem = _rclpy.rclpy_get_validation_error_for_full_topic_name(name)
+        except ValueError as err:      # a substitution ROS does not know: '{x}'
+            problem = (str(err).split(', at ')[0].split(': ', 1)[-1], None)
+    if problem:
+        text, at = problem
+        text = text.replace('topic name', kind)
+        where = (f' (at {name[at]!r}, character {at + 1} of {name!r})'
+                 if at is not None and at < len(name) else '')
+        raise CommandLineError(f'{option} {given}: {text}{where}')
+    return name
 
 
 def _is_number(token):
@@ -418,14 +451,21 @@ def send(caller, args, motions, out=print):
 def main(argv=None):
     """Send the motion(s) and report the outcome; see the module docstring for exit codes."""
     import rclpy
+    from .node_main import init_ros, non_ros_arguments
     argv = sys.argv[1:] if argv is None else argv
-    own = rclpy.utilities.remove_ros_args(['plan_trajectory'] + argv)[1:]
+    own, problem = non_ros_arguments(['plan_trajectory'] + argv)
+    if problem:
+        print(f'plan_trajectory: {problem}', file=sys.stderr)
+        return 2
     try:
-        args, motions = parse_command_line(own)
+        args, motions = parse_command_line(own[1:])
     except CommandLineError as exc:
         print(f'plan_trajectory: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=['plan_trajectory'] + argv)
+    problem = init_ros(['plan_trajectory'] + argv)
+    if problem:
+        print(f'plan_trajectory: {problem}', file=sys.stderr)
+        return 2
     caller = None
     try:
         caller = _Caller(args)
