@@ -10,13 +10,14 @@
     with an MCAP recorder, an offline comparison with the paper's closed forms and a MuJoCo plant
     that the torque stream drives.
   </description>
-  <maintainer email="maintainers@primary-controller.example.org">primary_controller maintainers</maintainer>
+  <maintainer email="primary-controller@users.noreply.github.com">primary_controller maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <!-- Every key below is a rosdep key of ros/rosdistro (rosdep/base.yaml, rosdep/python.yaml)
        or a ROS package of the jazzy distribution (test/test_package_xml.py checks it against
        the copies in test/data/rosdistro/). The dependencies that have no rosdep key (the PyPI
-       packages mcap, zstandard, lz4 and example-robot-data) are in requirements.txt only. -->
+       packages mcap, zstandard, lz4 and example-robot-data) are in requirements-pip-only.txt,
+       which requirements.txt includes. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

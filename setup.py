@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """ament_python set-up of primary_controller (executables go to lib/primary_controller)."""
 from glob import glob
 
@@ -19,7 +21,7 @@ setup(
     install_requires=['setuptools', 'numpy'],
     zip_safe=True,
     maintainer='primary_controller maintainers',
-    maintainer_email='maintainers@primary-controller.example.org',
+    maintainer_email='primary-controller@users.noreply.github.com',
     description='Primary-controller torques of serial robot arms (Badoiu), streamed over ROS 2.',
     license='Apache-2.0',
     entry_points={

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The executables' entry points: a Ctrl-C while the node's module is still importing, exit 0."""
 import sys
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 package.xml declares only dependencies that `rosdep install` can resolve on ROS 2 Jazzy.
 
@@ -82,6 +84,30 @@ def test_the_check_finds_keys_without_a_rule():
                          text=True)
     if old.returncode == 0:   # the package.xml of before the fix, where the history has it
         assert set(NO_RULE) <= set(unresolved(depend_keys(old.stdout)))
+
+
+def setup_py_fields():
+    """Return the keyword arguments of setup.py's setup() call that are constants."""
+    import ast
+    tree = ast.parse((REPO / 'setup.py').read_text(encoding='utf-8'))
+    call = next(node for node in ast.walk(tree) if isinstance(node, ast.Call)
+                and getattr(node.func, 'id', '') == 'setup')
+    return {k.arg: k.value.value for k in call.keywords if isinstance(k.value, ast.Constant)}
+
+
+def test_the_maintainer_is_one_and_the_same_in_package_xml_and_setup_py():
+    """One maintainer field, the same in both files, at an address that is not a placeholder."""
+    root = ET.fromstring((REPO / 'package.xml').read_text(encoding='utf-8'))
+    maintainers = root.findall('maintainer')
+    assert len(maintainers) == 1, 'one <maintainer>'
+    name, email = maintainers[0].text.strip(), maintainers[0].get('email')
+    fields = setup_py_fields()
+    assert (fields['maintainer'], fields['maintainer_email']) == (name, email)
+    assert fields['license'] == root.findtext('license') and fields['version'] == root.findtext(
+        'version')
+    # RFC 2606 names (example.org, .invalid, .test, localhost) are placeholders
+    domain = email.rpartition('@')[2]
+    assert not re.search(r'(^|\.)(example|invalid|test|localhost)(\.|$)', domain), email
 
 
 def test_package_xml_is_format_3():
@@ -178,12 +204,21 @@ def test_rosdep_install_fails_on_a_key_without_rule(tmp_path):
 
 
 def test_rosdistro_copies_are_what_extract_cuts(tmp_path):
-    """extract.py on the rosdistro checkout, where one is at hand, gives the committed copies."""
-    git_dir = os.environ.get('PC_ROSDISTRO_GIT_DIR', '/work/.mirror/ros+rosdistro/repo')
+    """
+    extract.py on a ros/rosdistro git directory gives the committed copies.
+
+    The directory comes from PC_ROSDISTRO_GIT_DIR only (a clone of
+    https://github.com/ros/rosdistro, or its .git); unset, the test skips.
+    """
+    git_dir = os.environ.get('PC_ROSDISTRO_GIT_DIR')
     commit = re.search(r'[0-9a-f]{40}', (ROSDISTRO / 'base.yaml').read_text()).group(0)
-    if not Path(git_dir).is_dir() or subprocess.run(
-            ['git', '--git-dir', git_dir, 'cat-file', '-e', commit]).returncode != 0:
-        pytest.skip(f'no ros/rosdistro checkout with {commit} (PC_ROSDISTRO_GIT_DIR)')
+    if not git_dir:
+        pytest.skip('PC_ROSDISTRO_GIT_DIR is not set (a ros/rosdistro git directory with '
+                    f'commit {commit})')
+    found = subprocess.run(['git', '--git-dir', git_dir, 'cat-file', '-e', commit],
+                           capture_output=True, text=True)
+    assert found.returncode == 0, (f'PC_ROSDISTRO_GIT_DIR={git_dir}: no commit {commit} there '
+                                   f'({found.stderr.strip()})')
     copy = tmp_path / 'rosdistro'
     shutil.copytree(ROSDISTRO, copy)
     subprocess.run([sys.executable, str(copy / 'extract.py'), git_dir, commit], check=True,

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The executables' entry points: a Ctrl-C while a node is still importing ends it quietly.
 
