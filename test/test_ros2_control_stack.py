@@ -45,6 +45,7 @@ import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from ros_harness import Harness, Listener, stamp_ns  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from chains import paper_model  # noqa: E402
 from primary_controller.control import ros2_control_block as block  # noqa: E402
@@ -125,7 +126,9 @@ class Hardware:
     def __init__(self, harness, namespace=''):
         self.node = rclpy.create_node('ros2_control_stack_reader', context=harness.context)
         self.topics = RawTopics(self.node, (
-            ('joints', JointState, namespace + '/joint_states'),), BROADCAST_QOS)
+            ('joints', JointState, namespace + '/joint_states'),
+            ('commands', Float64MultiArray, namespace + '/effort_controller/commands')),
+            BROADCAST_QOS)
         harness.add(self.node, events=True)
 
     def states(self, start=0):
@@ -165,11 +168,19 @@ def sample_index(row, Q):
     return k if error[k] <= MATCH_TOL else None
 
 
-def start_stack(tmp_path, name, *args):
-    """Bring the stack up; return (stack, harness, hardware) once the spawners are done."""
+def start_stack(tmp_path, name, *args, controller=None):
+    """
+    Bring the stack up; return (stack, harness, hardware) once the spawners are done.
+
+    controller: with start_controller:=false, a function that starts ours (the
+    controller_manager offers its services, which the spawners wait for, only once it has the
+    robot description, which our controller publishes).
+    """
     spawners = 2 if 'trajectory_controller:=true' in args else 1
     stack = Stack(tmp_path / f'{name}.log', *args)
     try:
+        if controller is not None:
+            controller()
         stack.wait_for(r'\[spawner-\d+\]: process has finished cleanly', spawners)
     except BaseException:
         stack.stop()
@@ -351,24 +362,37 @@ def test_effort_stop_command_at_the_hardware(tmp_path):
     """
     Our node stopped (SIGINT) mid-motion: what the hardware is left with, per stop command.
 
-    The effort controller passes each message on as it is and keeps the last one; GenericSystem
-    keeps its last effort state on a NaN command. nan: the last published sample's Q stays;
-    zero: 0; hold: G(q) of the last published sample (PUMA 560: gravity, so hold != zero).
+    The effort controller writes each message's values to the command interfaces and keeps
+    writing the last one; an all-NaN message it does not write at all (as before any command),
+    and GenericSystem would keep its effort state on a NaN command too. So nan: the last
+    published sample's Q stays at the hardware; zero: 0; hold: G(q) of the last published
+    sample (PUMA 560: gravity, so hold differs from zero and from the sample's Q).
     """
     from ros_harness import start_logged, stop_logged
     config = config_from_file(PUMA_PARAMS)
     model = config.model
     joints = list(model.joint_names)
     overrides = _overrides_file(tmp_path, PUMA_PARAMS)
-    stack, harness, hardware = start_stack(
-        tmp_path, 'puma_no_controller', f'params_file:={PUMA_PARAMS}',
-        'trajectory_controller:=false', 'start_controller:=false')
-    try:
-        for stop in ('nan', 'zero', 'hold'):
-            proc, log = start_logged(tmp_path, f'controller_{stop}', 'controller_node',
+    running = {}
+
+    def start(stop):
+        running[stop] = start_logged(tmp_path, f'controller_{stop}', 'controller_node',
                                      '--ros-args', '--params-file', str(PUMA_PARAMS),
                                      '--params-file', str(overrides),
                                      '-p', f'effort_stop_command:={stop}')
+    try:
+        stack, harness, hardware = start_stack(
+            tmp_path, 'puma_no_controller', f'params_file:={PUMA_PARAMS}',
+            'trajectory_controller:=false', 'start_controller:=false',
+            controller=lambda: start('nan'))
+    except BaseException:
+        stop_logged(*running['nan'])
+        raise
+    try:
+        for stop in ('nan', 'zero', 'hold'):
+            if stop not in running:
+                start(stop)
+            proc, log = running[stop]
             try:
                 listener = Listener(harness)
                 listener.wait_for_stream()
@@ -395,6 +419,8 @@ def test_effort_stop_command_at_the_hardware(tmp_path):
                 assert not last.any(), last
             elif stop == 'nan':   # the NaN command left the last sample's effort in place
                 assert k is not None and k > mid, last
+                sent = hardware.topics.last('commands')
+                assert sent is not None and all(math.isnan(v) for v in sent.data), sent
             else:                 # G(q) of a sample after mid, not that sample's Q
                 G = np.array([gravity_vector_G(model, q) for q in plan.q])
                 error = np.max(np.abs(G - last), axis=1)
