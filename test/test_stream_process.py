@@ -24,6 +24,7 @@ from ros_harness import (BIN, controller_status, gone, Harness, Listener, RawTop
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from primary_controller.control.stream_protocol import Held
 
 # What the watchdog says of a loaded machine (a stall: no tick for 50 ms, a skip), not of the
 # behaviour under test.
@@ -195,19 +196,17 @@ def line(model, q_from, goal, duration):
 def start_link(ns, stop_command='hold', on_event=None):
     """Start a stream process as the controller does; return (link, its StreamRows)."""
     from primary_controller.control.stream_link import StreamLink
+    from primary_controller.control.stream_protocol import StreamConfig
     from primary_controller.ros.stream_rows import StreamRows
     rows = StreamRows(gravity_model(), PERIOD_NS, [0, 1])
-    config = {
-        'node_name': 'link_stream', 'namespace': f'/{ns}',
-        'topics': [(f'/{ns}/joint_states', 'sensor_msgs/msg/JointState', 1000),
-                   (f'/{ns}/dynamics', 'trajectory_msgs/msg/JointTrajectory', 1000),
-                   (f'/{ns}/effort', 'std_msgs/msg/Float64MultiArray', 1000)],
-        'period_ns': PERIOD_NS, 'row_sizes': rows.row_sizes(),
-        'stamp_offsets': rows.stamp_offsets(), 'hold': rows.hold_rows(Q0), 'q': Q0,
-        'max_late_periods': 100, 'spin_margin_ns': 200_000,
-        'realtime': {'priority': 0, 'lock_memory': False, 'cpu_affinity': []},
-        'log_level': 'info', 'max_queued_motions': 16, 'stop_command': stop_command,
-        'stop_row': rows.stop_row(stop_command)}
+    config = StreamConfig(
+        node_name='link_stream', namespace=f'/{ns}',
+        topics=((f'/{ns}/joint_states', 'sensor_msgs/msg/JointState', 1000),
+                (f'/{ns}/dynamics', 'trajectory_msgs/msg/JointTrajectory', 1000),
+                (f'/{ns}/effort', 'std_msgs/msg/Float64MultiArray', 1000)),
+        period_ns=PERIOD_NS, row_sizes=rows.row_sizes(), stamp_offsets=rows.stamp_offsets(),
+        hold=rows.hold_rows(Q0), q=Q0, max_late_periods=100, spin_margin_ns=200_000,
+        max_queued_motions=16, stop_command=stop_command, stop_row=rows.stop_row(stop_command))
     return StreamLink(config, lambda reason: None, on_event), rows
 
 
@@ -285,7 +284,7 @@ def test_two_queued_plans_run_back_to_back_through_the_stream_process(stream_top
     np.testing.assert_array_equal(stamps, t_a + PERIOD_NS * np.arange(len(a.t) + len(b.t) - 1))
     expected = np.concatenate([a.q[:-1], b.q])
     np.testing.assert_array_equal(np.array([m.position for m in run]), expected)
-    held = [(e['generation'], e['stamp_ns']) for e in events if e['event'] == 'held']
+    held = [(e.generation, e.stamp_ns) for e in events if isinstance(e, Held)]
     assert (id_b, end_b + PERIOD_NS) in held and id_a not in [g for g, _ in held], held
 
 

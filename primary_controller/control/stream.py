@@ -29,7 +29,10 @@ when the next sample's deadline passed more than `max_late_periods` periods ago,
 already due is skipped and the stream goes on with the next one at its own deadline, on the same
 grid, as ros2_control's joint_trajectory_controller samples its trajectory at the current time.
 The skip is counted and reported (`on_skip`): a consumer that applies each command as it
-arrives never gets seconds of stale torques in a burst. A shorter lateness is caught up.
+arrives never gets seconds of stale torques in a burst. A shorter lateness is caught up. The
+lateness is checked when the tick wakes and again immediately before each topic's write, so
+that a freeze between the two (or a slow write) does not let a long-due row out: a row late by
+then is dropped with the rest of its sample, and the skip starts at that sample.
 
 A sample's stamp is written into its serialized bytes when it is published (the deadline is the
 stamp), so a plan is handed over unstamped and "start now" is decided here, at the first tick
@@ -394,15 +397,18 @@ class StreamScheduler:
         Publish the sample due at deadline (the clock reached it); return False to stop.
 
         A deadline more than the late limit ago is not published: every sample due by now is
-        skipped (counted, on_skip) and the next one goes out at its own deadline.
+        skipped (counted, on_skip) and the next one goes out at its own deadline. The limit is
+        checked again immediately before each topic's write (a write, or a freeze of the
+        process, may take long): a row late by then is not written, nor the rows after it, and
+        the skip starts at this sample (the rows written before it, of the first topics, are
+        out: the skip names every sample of which a row was dropped).
         """
         woke = time.perf_counter_ns()
         now = self.clock_ns()
         wake_late = now - deadline
-        if self.late_limit_ns is not None and wake_late > self.late_limit_ns:
-            samples, first_ns, last_ns = self._skip_late(now + 1)
-            self.status.record_skip(samples)
-            self.on_skip(samples, wake_late, first_ns, last_ns)
+        limit = self.late_limit_ns
+        if limit is not None and wake_late > limit:
+            self._skip(now, wake_late)
             return True
         queue = self.queue
         if queue and queue[0].anchor_ns <= deadline:
@@ -411,13 +417,25 @@ class StreamScheduler:
             self._start_next()
         stream, k = self.stream, self.k
         sec, nanosec = split_ns(deadline)
+        clock = self.clock_ns
+        written = 0
         for buffer, size, offsets, publish in zip(stream.buffers, stream.row_sizes,
                                                   self.stamp_offsets, self.publishers):
             start = k * size if stream.hold is not None else 0
             for offset in offsets:
                 STAMP.pack_into(buffer, start + offset, sec, nanosec)
-            if publish(buffer[start:start + size]) is False:
+            row = buffer[start:start + size]
+            if limit is not None:
+                late = clock() - deadline
+                if late > limit:       # late by now: this row and the rest are not written
+                    if written:
+                        self._last_stream, self._last_k = stream, k
+                        self.last_published_ns = deadline
+                    self._skip(late + deadline, late)
+                    return True
+            if publish(row) is False:
                 return False
+            written += 1
         self._last_stream, self._last_k = stream, k
         self.last_published_ns = deadline
         done = time.perf_counter_ns()
@@ -434,6 +452,12 @@ class StreamScheduler:
         else:
             self._finish_plan(stream)
         return True
+
+    def _skip(self, now, late_ns):
+        """Skip every sample due by now (the current one first); count and report the skip."""
+        samples, first_ns, last_ns = self._skip_late(now + 1)
+        self.status.record_skip(samples)
+        self.on_skip(samples, late_ns, first_ns, last_ns)
 
     def _set_status(self):
         """Write the end of the last accepted plan and the motions not finished (status)."""

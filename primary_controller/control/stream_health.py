@@ -3,7 +3,7 @@ What the controller knows of its stream process: stalls, skipped samples, what i
 
 No rclpy and no clock of its own: the controller's watchdog thread calls `check` with the
 monotonic time and the stream's last tick (`StreamStatus.last_tick_ns`, CLOCK_MONOTONIC); the
-stream's events ('held', 'skipped', from `stream_link`) go to `on_held` and `on_skipped`. Each
+stream's events (`stream_protocol.Held`, `Skipped`) go to `on_held` and `on_skipped`. Each
 returns what is worth saying on /diagnostics, so that the rules are tested on a fake clock:
 
 - a stall: no tick for longer than stall_s (the process frozen, killed by SIGSTOP, or starved):
@@ -36,7 +36,7 @@ class StreamHealth:
     """Stall, skip and hold bookkeeping of one stream process (thread-safe)."""
 
     stall_ns: int
-    q: np.ndarray                    # what the stream holds (rad or m), from its 'held' events
+    q: np.ndarray                    # what the stream holds (rad or m), from its Held events
     generation: int = 0              # the command id that made that hold (0: the first one)
     stalls: int = 0
     longest_ns: int = 0

@@ -3,34 +3,43 @@ The controller's side of the stream process: start it, hand it plans, notice whe
 
 The stream runs in a process of its own (`stream_process`), so that planning, answering a
 service and rclpy's message conversions in the controller never hold the interpreter lock the
-tick thread needs. The two talk over a Unix SOCK_SEQPACKET socket pair (one pickled dict per
-message; file descriptors ride along with SCM_RIGHTS): a plan's serialized rows are written by
-the controller into memfd files, one per topic, whose descriptors are sent, so the stream maps
-the very pages the controller wrote (no copy, no name to clean up; the memory is freed when the
-stream unmaps it). Counters and histograms come back through a shared `StreamStatus` block, and
-events (what the stream holds, samples it skipped) as messages on the same socket.
+tick thread needs. The two talk over a Unix SOCK_SEQPACKET socket pair, one message of
+`stream_protocol` per packet (its `encode`; file descriptors ride along with SCM_RIGHTS): a
+plan's serialized rows are written by the controller into memfd files, one per topic, whose
+descriptors are sent, so the stream maps the very pages the controller wrote (no copy, no name
+to clean up; the memory is freed when the stream unmaps it). Counters and histograms come back
+through a shared `StreamStatus` block, and events (what the stream holds, samples it skipped)
+as messages on the same socket.
 
 A command cannot outlive its answer: it carries an id and a deadline, the stream refuses it
 after the deadline, and when no answer came the controller withdraws it (the withdrawal is
 handled before the stream's next tick) and reports what the stream says of it; if the stream
 says nothing, it is frozen, and will refuse or withdraw the command before it ticks again.
 
+Stopping is bounded: a stream that does not answer the stop within STOP_ANSWER_S (frozen by
+SIGSTOP, or starved) is resumed with SIGCONT, so that it takes the stop, drops the samples that
+came due meanwhile (`StreamScheduler`'s lateness check before each write) and publishes its last
+effort command; one that has not exited STOP_EXIT_S after that is killed. `stop_note` says so.
+
 Python's multiprocessing offers none of this as one piece (its shared_memory needs names and a
-resource tracker, its Connection no descriptor passing), hence these hundred lines.
+resource tracker, its Connection no descriptor passing), hence these lines.
 """
 import mmap
 import os
-import pickle
+import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from ..core.errors import PlanRejected
 from .stream import StreamStatus
+from .stream_protocol import (decode, encode, EVENTS, Plan, PlanReply, ProtocolError, Ready,
+                              Refused, Reset, Stop, Stopping, Withdraw)
 
 MAX_MESSAGE = 1 << 20
 MAX_FDS = 8
@@ -38,6 +47,8 @@ READY_TIMEOUT_S = 60.0
 REPLY_TIMEOUT_S = 2.0      # a command's deadline: the stream refuses it after that
 REPLY_GRACE_S = 0.2        # then its answer (it was being handled) may still come this long
 WITHDRAW_WAIT_S = 1.0      # the stream's answer to a withdrawal, if it runs at all
+STOP_ANSWER_S = 0.1        # a stream that has not answered a stop by then is not answering
+STOP_EXIT_S = 1.0          # it exits this long after its answer (or SIGCONT), or is killed
 
 
 class StreamLost(RuntimeError):
@@ -45,18 +56,27 @@ class StreamLost(RuntimeError):
 
 
 def send(sock, message, fds=()):
-    """Send one message (a dict) and the file descriptors fds over a SOCK_SEQPACKET socket."""
-    socket.send_fds(sock, [pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)], list(fds))
+    """Send one `stream_protocol` message and the file descriptors fds over the socket."""
+    socket.send_fds(sock, [encode(message)], list(fds))
 
 
 def receive(sock):
-    """Return (message, fds) of the next message; EOFError when the other side is gone."""
+    """
+    Return (message, fds) of the next message; EOFError when the other side is gone.
+
+    ProtocolError (its descriptors closed) when the packet is not a valid message.
+    """
     data, fds, _, _ = socket.recv_fds(sock, MAX_MESSAGE, MAX_FDS)
     if not data:
         for fd in fds:
             os.close(fd)
         raise EOFError('the other end of the stream socket is closed')
-    return pickle.loads(data), fds
+    try:
+        return decode(data), fds
+    except ProtocolError:
+        for fd in fds:
+            os.close(fd)
+        raise
 
 
 class SharedRows:
@@ -95,22 +115,24 @@ def _describe_exit(code):
 
 class StreamLink:
     """
-    Starts the stream process with config (a dict), then offers it plans and resets.
+    Starts the stream process with config (a `StreamConfig`), then offers it plans and resets.
 
     on_lost(reason) is called once, from the reader thread, when the process ends unasked;
-    on_event(message) for each event the stream sends ('held': q, generation, stamp_ns;
-    'skipped': samples, late_ns, first_ns, last_ns), from the reader thread.
+    on_event(event) for each event the stream sends (`stream_protocol.Held`, `Skipped`), from
+    the reader thread. ready: the stream's start-up report as a dict (pid, realtime, warning).
     """
 
     def __init__(self, config, on_lost, on_event=None):
         self.on_lost = on_lost
-        self.on_event = on_event or (lambda message: None)
+        self.on_event = on_event or (lambda event: None)
         self.stopping = False
+        self.stop_note = ''        # after stop(): what it had to do with a stream not answering
         self._replies = {}
         self._next_id = 0
         self._cond = threading.Condition()
         self._commands = threading.Lock()   # one command (and its withdrawal) at a time
         self._gone = None
+        self._stop_answered = False
         self.closed = False        # the stream's end of the socket closed: it ended or died
         self.sock, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         status_fd = os.memfd_create('primary_controller_status', os.MFD_CLOEXEC)
@@ -128,53 +150,63 @@ class StreamLink:
             os.close(status_fd)
         self.sock.settimeout(READY_TIMEOUT_S)
         try:
-            self.ready, _ = receive(self.sock)
-        except (EOFError, OSError) as exc:
+            ready, _ = receive(self.sock)
+            if not isinstance(ready, Ready):
+                raise ProtocolError(f'{type(ready).__name__} instead of Ready')
+        except (EOFError, OSError, ProtocolError) as exc:
             self.process.kill()
             code = self.process.wait()
             raise StreamLost(f'the stream process {_describe_exit(code)} while starting '
                              f'({exc})') from None
+        self.ready = {'pid': ready.pid, 'realtime': ready.realtime, 'warning': ready.warning}
         self.sock.settimeout(None)
         self.pid = self.process.pid
         self._reader = threading.Thread(target=self._read, name='stream_link', daemon=True)
         self._reader.start()
 
     def _read(self):
+        bad = None
         while True:
             try:
                 message, fds = receive(self.sock)
             except (EOFError, OSError):
                 self.closed = True
                 break
+            except ProtocolError as exc:      # a defect: the stream cannot be trusted
+                bad = f'sent a bad message ({exc}): killed'
+                self.process.kill()
+                continue
             for fd in fds:
                 os.close(fd)
-            if 'event' in message:
+            if isinstance(message, EVENTS):
                 self.on_event(message)
                 continue
             with self._cond:
-                self._replies[message.get('id')] = message
+                if isinstance(message, Stopping):
+                    self._stop_answered = True
+                else:
+                    self._replies[message.id] = message
                 self._cond.notify_all()
         try:
             code = self.process.wait(timeout=2.0)
         except subprocess.TimeoutExpired:
             code = None
         with self._cond:
-            self._gone = f'the stream process (pid {self.pid}) {_describe_exit(code)}'
+            self._gone = f'the stream process (pid {self.pid}) {bad or _describe_exit(code)}'
             self._cond.notify_all()
         if not self.stopping:
             self.on_lost(self._gone)
 
-    def _send(self, message, fds=(), deadline_s=None):
-        """Send a command (an id and, with deadline_s, a deadline); return its id."""
+    def _send(self, kind, fds=(), deadline_s=None, **values):
+        """Send a command of class kind (an id and, with deadline_s, a deadline); its id."""
         with self._cond:
             if self._gone:
                 raise StreamLost(self._gone)
             self._next_id += 1
-            message = dict(message, id=self._next_id)
-            if deadline_s is not None:
-                message['deadline_ns'] = time.monotonic_ns() + int(deadline_s * 1e9)
-            send(self.sock, message, fds)
-            return message['id']
+            deadline = (None if deadline_s is None
+                        else time.monotonic_ns() + int(deadline_s * 1e9))
+            send(self.sock, kind(id=self._next_id, deadline_ns=deadline, **values), fds)
+            return self._next_id
 
     def _reply(self, command_id, timeout_s):
         """Return the reply to a command within timeout_s, or None; StreamLost if gone."""
@@ -186,23 +218,24 @@ class StreamLink:
                 raise StreamLost(self._gone)
             return None
 
-    def request(self, message, fds=()):
+    def request(self, kind, fds=(), **values):
         """
-        Send a command and return its reply; StreamLost when the process is gone or silent.
+        Send a command (class kind of `stream_protocol`, its fields) and return its reply.
 
-        No reply by the deadline: the command is withdrawn. The stream's answer to that comes
-        back as the reply ({'withdrawn': False, 'state': 'running' or 'in effect'} when it took
-        effect all the same); with no answer either, StreamLost says that it was withdrawn.
+        StreamLost when the process is gone or silent. No reply by the deadline: the command
+        is withdrawn. The stream's answer to that decides: withdrawn, StreamLost; it took effect
+        all the same ('running' or 'in effect'), the reply with `late` saying so; no answer
+        either, StreamLost says that it was withdrawn.
         """
         with self._commands:
-            command_id = self._send(message, fds, REPLY_TIMEOUT_S)
+            command_id = self._send(kind, fds, REPLY_TIMEOUT_S, **values)
             reply = self._reply(command_id, REPLY_TIMEOUT_S + REPLY_GRACE_S)
-            if reply is not None and not reply.get('expired'):
+            if reply is not None and not isinstance(reply, Refused):
                 return reply
             if reply is not None:
                 raise StreamLost(f'the stream process (pid {self.pid}) took the command too '
-                                 f'late ({reply["reason"]})')
-            withdrawal = self._send({'cmd': 'withdraw', 'target': command_id})
+                                 f'late ({reply.reason})')
+            withdrawal = self._send(Withdraw, target=command_id)
             answer = self._reply(withdrawal, WITHDRAW_WAIT_S)
             with self._cond:     # its own reply, sent before the stream read the withdrawal
                 reply = self._replies.pop(command_id, None)
@@ -211,9 +244,9 @@ class StreamLink:
             if answer is None:
                 raise StreamLost(f'{silence}; the command was withdrawn: the stream refuses or '
                                  'drops it before it ticks again')
-            if answer['withdrawn'] or reply is None:
-                raise StreamLost(f'{silence} ({answer["state"]}): withdrawn, no effect')
-            return dict(reply, late=f'{silence}; it took effect ({answer["state"]})')
+            if answer.withdrawn or reply is None or isinstance(reply, Refused):
+                raise StreamLost(f'{silence} ({answer.state}): withdrawn, no effect')
+            return replace(reply, late=f'{silence}; it took effect ({answer.state})')
 
     def offer(self, rows, requested_start, lead_ns, hold, q_end):
         """
@@ -222,47 +255,75 @@ class StreamLink:
         rows: `StreamRows.plan_rows`: rows[t] the `SharedRows` of topic t (unstamped), then,
         with the effort topic, the plan's G rows (the last command if the stream ends after a
         sample); all closed here. hold[t]: the bytes of the hold sample after the plan, which
-        holds q_end (n,): the stream reports it ('held', with the command id as generation)
+        holds q_end (n,): the stream reports it (`Held`, with the command id as generation)
         once its first sample is out. requested_start: 0 ("start now", only when nothing is
         queued or running) or the start stamp (ns), at or after the end of the last accepted
         plan to be queued behind it (`stream.StreamScheduler.offer`). Several plans may be
         queued at once: each one's shared memory is freed when it is over (or withdrawn).
         """
         try:
-            reply = self.request({'cmd': 'plan', 'count': rows[0].count,
-                                  'requested_start': int(requested_start),
-                                  'lead_ns': int(lead_ns), 'hold': list(hold),
-                                  'q': [float(v) for v in q_end]}, [r.fd for r in rows])
+            reply = self.request(Plan, [r.fd for r in rows], count=rows[0].count,
+                                 requested_start=int(requested_start), lead_ns=int(lead_ns),
+                                 hold=tuple(hold), q=tuple(float(v) for v in q_end))
         except StreamLost as exc:
             raise PlanRejected(f'no stream: {exc}') from None
         finally:
             for r in rows:
                 r.close()
-        if not reply['accepted']:
-            raise PlanRejected(reply['reason'])
-        return reply['t_start'], reply['id']
+        if not isinstance(reply, PlanReply):
+            raise PlanRejected(f'internal error: the stream answered a plan with {reply}')
+        if not reply.accepted:
+            raise PlanRejected(reply.reason)
+        return reply.t_start, reply.id
 
     def reset(self, hold, q):
         """Hold q (its sample's bytes hold[t]) from the next tick; return ('' or why not, id)."""
         try:
-            reply = self.request({'cmd': 'reset', 'hold': list(hold),
-                                  'q': [float(v) for v in q]})
+            reply = self.request(Reset, hold=tuple(hold), q=tuple(float(v) for v in q))
         except StreamLost as exc:
             return f'no stream: {exc}', None
-        return reply['reason'], reply['id']
+        return reply.reason, reply.id
 
-    def stop(self, timeout=3.0):
-        """Stop the stream process and wait for it (killed after timeout s)."""
+    def stop(self, timeout=STOP_EXIT_S):
+        """
+        Stop the stream process and wait for it; return its exit code (bounded, see below).
+
+        It answers the stop within STOP_ANSWER_S, else it is not answering: resumed (SIGCONT)
+        so that it takes the stop; either way it is killed when it has not exited timeout s
+        later. stop_note then says what was done ('' when it answered).
+        """
         self.stopping = True
         try:
-            send(self.sock, {'cmd': 'stop', 'id': 0})
+            send(self.sock, Stop())
         except OSError:
             pass
+        with self._cond:
+            answered = self._cond.wait_for(lambda: self._stop_answered or self.closed
+                                           or self.process.poll() is not None, STOP_ANSWER_S)
+        silent = None
+        if not answered:
+            last = self.status.last_tick_ns()
+            silent = (f'the stream process (pid {self.pid}) was not answering the stop '
+                      f'({STOP_ANSWER_S * 1e3:.0f} ms; its last tick '
+                      f'{(time.monotonic_ns() - last) * 1e-6:.0f} ms ago)' if last else
+                      f'the stream process (pid {self.pid}) was not answering the stop')
+            try:
+                os.kill(self.pid, signal.SIGCONT)   # stopped (SIGSTOP): take the stop now
+            except ProcessLookupError:
+                pass
+        resumed = time.monotonic()
         try:
             self.process.wait(timeout=timeout)
+            if silent:
+                self.stop_note = (f'{silent}: resumed it (SIGCONT); it stopped '
+                                  f'{(time.monotonic() - resumed) * 1e3:.0f} ms later, its last '
+                                  'effort command sent as it stops')
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
+            what = silent or f'the stream process (pid {self.pid}) answered the stop'
+            self.stop_note = (f'{what} and had not exited {timeout:g} s later: killed '
+                              '(SIGKILL); its last effort command may not have gone out')
         self._reader.join(timeout=timeout)
         self.sock.close()
         return self.process.returncode

@@ -187,32 +187,32 @@ class PrimaryController(StreamWatch, Node):
 
     def _start_stream(self, values):
         """Start the stream process: node <name>_stream, the stream topics as resolved here."""
-        topics = [(self.resolve_topic_name('~/joint_states'), 'sensor_msgs/msg/JointState',
-                   STREAM_DEPTH),
-                  (self.resolve_topic_name('~/dynamics'), 'trajectory_msgs/msg/JointTrajectory',
-                   STREAM_DEPTH)]
+        from ..control.stream_protocol import ProtocolError, Realtime, StreamConfig, Topic
+        topics = [Topic(self.resolve_topic_name('~/joint_states'), 'sensor_msgs/msg/JointState',
+                        STREAM_DEPTH),
+                  Topic(self.resolve_topic_name('~/dynamics'),
+                        'trajectory_msgs/msg/JointTrajectory', STREAM_DEPTH)]
         if self.effort_topic:
-            topics.append((self.resolve_topic_name(self.effort_topic),
-                           'std_msgs/msg/Float64MultiArray', STREAM_DEPTH))
-        config = {
-            'node_name': f'{self.get_name()}_stream', 'namespace': self.get_namespace(),
-            'topics': topics, 'period_ns': self.period_ns,
-            'row_sizes': self.rows.row_sizes(), 'stamp_offsets': self.rows.stamp_offsets(),
-            'hold': self.rows.hold_rows(self.config.initial_positions),
-            'q': [float(v) for v in self.config.initial_positions],
-            'max_late_periods': values['max_late_periods'],
-            'max_queued_motions': values['max_queued_motions'],
-            'stop_command': self.config.stop_command,
-            'stop_row': self.rows.stop_row(self.config.stop_command),
-            'spin_margin_ns': int(min(values['spin_margin_us'] * 1e3, self.period_ns / 4)),
-            'realtime': {'priority': values['realtime_priority'],
-                         'lock_memory': values['lock_memory'],
-                         'cpu_affinity': self.config.cpu_affinity},
-            'log_level': _log_level(self.get_logger()),
-        }
+            topics.append(Topic(self.resolve_topic_name(self.effort_topic),
+                                'std_msgs/msg/Float64MultiArray', STREAM_DEPTH))
         try:
+            config = StreamConfig(
+                node_name=f'{self.get_name()}_stream', namespace=self.get_namespace(),
+                topics=tuple(topics), period_ns=self.period_ns,
+                row_sizes=tuple(self.rows.row_sizes()),
+                stamp_offsets=tuple(tuple(o) for o in self.rows.stamp_offsets()),
+                hold=tuple(self.rows.hold_rows(self.config.initial_positions)),
+                q=tuple(float(v) for v in self.config.initial_positions),
+                max_late_periods=values['max_late_periods'],
+                max_queued_motions=values['max_queued_motions'],
+                stop_command=self.config.stop_command,
+                stop_row=self.rows.stop_row(self.config.stop_command),
+                spin_margin_ns=int(min(values['spin_margin_us'] * 1e3, self.period_ns / 4)),
+                realtime=Realtime(values['realtime_priority'], values['lock_memory'],
+                                  tuple(self.config.cpu_affinity)),
+                log_level=_log_level(self.get_logger()))
             return StreamLink(config, self._on_stream_lost, self._on_stream_event)
-        except StreamLost as exc:
+        except (StreamLost, ProtocolError) as exc:
             raise StreamStartError(str(exc)) from None
 
     def _warm_up(self):
@@ -536,11 +536,18 @@ class PrimaryController(StreamWatch, Node):
                                 f'{figures["skipped_samples"]} samples skipped')
 
     def stop(self):
-        """Stop planning (at its next step), the watchdog and the stream process."""
+        """
+        Stop planning (at its next step), the watchdog and the stream process (bounded).
+
+        A stream process that does not answer the stop is resumed, or killed (`StreamLink.stop`):
+        one WARN says which.
+        """
         if getattr(self, 'stopping', None) is not None:
             self.stopping.set()
         if getattr(self, 'stream', None) is not None:
             self.stream.stop()
+            if self.stream.stop_note:
+                self.get_logger().warning(self.stream.stop_note)
         if getattr(self, '_name_lock', None) is not None:
             self._name_lock.close()       # the name is free again (flock ends with the file)
             self._name_lock = None

@@ -12,8 +12,13 @@ CPU set are asked for once (`realtime`). The process ignores SIGINT and SIGTERM,
 controller receives too: it stops on the controller's "stop" or when the controller's end of
 the socket closes (the controller died).
 
-When it stops, it publishes one last command on the effort command topic (the stream topic of
-type std_msgs/Float64MultiArray, when configured), chosen by the config's `stop_command`:
+Everything it receives and sends is a message of `control.stream_protocol` (the start-up
+`StreamConfig`, the commands, their answers and its events), checked on either side.
+
+When it stops, it first answers the stop (`Stopping`: the controller that gets no answer in
+time resumes a frozen stream with SIGCONT, then kills one that does not exit), then publishes
+one last command on the effort command topic (the stream topic of type
+std_msgs/Float64MultiArray, when configured), chosen by the config's `stop_command`:
 'hold' (default) the holding torque G(q) of the last published sample, from the G rows each
 plan carries (this process computes no dynamics); 'zero'; 'nan' (the config's `stop_row`);
 'none' nothing. Joint states and dynamics get no extra sample.
@@ -28,13 +33,15 @@ import socket
 import sys
 import time
 
-from ..control.stream import DEFAULT_MAX_QUEUED_MOTIONS, Stream, StreamScheduler, StreamStatus
+from ..control.stream import Stream, StreamScheduler, StreamStatus
 from ..control.stream_link import receive, send
+from ..control.stream_protocol import (Held, Plan, PlanReply, ProtocolError, Ready,
+                                       Refused, Reset, ResetReply, Skipped, Stop, StreamConfig,
+                                       Stopping, Withdraw, WithdrawReply)
 from ..core.errors import PlanRejected
 from ..stamps import format_ns
 from .realtime import configure_realtime
 
-EFFORT_TYPE = 'std_msgs/msg/Float64MultiArray'   # the effort command topic's type
 LAST_COMMAND_ACK_S = 0.5    # how long the last command waits for its readers' acknowledgement
 
 
@@ -45,30 +52,29 @@ def _anonymous(data):
     return out
 
 
-def _hold_stream(message, sizes, stop_topic=None):
+def _hold_stream(hold, q, generation, sizes, stop_topic=None):
     """
-    Return the hold Stream of a command's 'hold' rows, 'q' and id (its generation).
+    Return the hold Stream of rows hold[t] holding q, made by command generation.
 
     Its stop row is its own effort row (the holding torque G(q)).
     """
-    buffers = [_anonymous(r) for r in message['hold']]
-    return Stream(buffers, list(sizes), q=tuple(message.get('q', ())),
-                  generation=message.get('id') or 0,
+    buffers = [_anonymous(r) for r in hold]
+    return Stream(buffers, list(sizes), q=tuple(q), generation=generation,
                   stop_rows=None if stop_topic is None else buffers[stop_topic])
 
 
-def _plan_stream(message, fds, sizes, stop_topic=None):
-    """Return the plan Stream of a command: its topics' rows, then (effort topic) its G rows."""
+def _plan_stream(plan, fds, sizes, stop_topic=None):
+    """Return the Stream of a `Plan`: its topics' rows (fds), then (effort topic) its G rows."""
     buffers = []
     try:
         for fd, size in zip(fds, list(sizes) + ([sizes[stop_topic]] if stop_topic is not None
                                                 else [])):
-            buffers.append(mmap.mmap(fd, max(message['count'] * size, 1)))
+            buffers.append(mmap.mmap(fd, max(plan.count * size, 1)))
     finally:
         for fd in fds:
             os.close(fd)
-    return Stream(buffers[:len(sizes)], list(sizes), message['count'], generation=message['id'],
-                  hold=_hold_stream(message, sizes, stop_topic),
+    return Stream(buffers[:len(sizes)], list(sizes), plan.count, generation=plan.id,
+                  hold=_hold_stream(plan.hold, plan.q, plan.id, sizes, stop_topic),
                   stop_rows=buffers[len(sizes)] if stop_topic is not None else None)
 
 
@@ -118,52 +124,61 @@ class Commands:
     def handle(self):
         """Handle one command: plan, reset, withdraw, stop; stop when the controller is gone."""
         try:
-            message, fds = receive(self.sock)
+            command, fds = receive(self.sock)
         except (EOFError, OSError):
             self.logger.warning('the controller is gone: stopping the stream')
             self.scheduler.stop()
             return
-        command, reply = message.get('cmd'), {'id': message.get('id')}
-        if command == 'stop':
+        except ProtocolError as exc:      # the controller's bug: say it, take nothing
+            self.logger.error(f'refused a command: {exc}')
+            send(self.sock, Refused(None, f'internal error: {exc}', expired=False))
+            return
+        if isinstance(command, Stop):
+            send(self.sock, Stopping())
             self.scheduler.stop()
             return
-        late_ns = time.monotonic_ns() - message.get('deadline_ns', float('inf'))
+        if not isinstance(command, (Plan, Reset, Withdraw)):
+            for fd in fds:
+                os.close(fd)
+            send(self.sock, Refused(getattr(command, 'id', None), 'internal error: '
+                                    f'{type(command).__name__} is not a command', expired=False))
+            return
+        deadline = float('inf') if command.deadline_ns is None else command.deadline_ns
+        late_ns = time.monotonic_ns() - deadline
         if late_ns > 0:
             for fd in fds:
                 os.close(fd)
-            reply.update(expired=True, reason=f'the command came {late_ns * 1e-6:.0f} ms after '
-                                              'its deadline: not taken')
-        elif command == 'plan':
-            self._plan(message, fds, reply)
-        elif command == 'reset':
-            hold = _hold_stream(message, self.sizes, self.stop_topic)
-            reply['reason'] = self.scheduler.reset(hold)
-            if not reply['reason']:
-                self.taken = {message['id']: hold}
-        elif command == 'withdraw':
-            reply['withdrawn'], reply['state'] = self._withdraw(message['target'])
+            reply = Refused(command.id, f'the command came {late_ns * 1e-6:.0f} ms after its '
+                                        'deadline: not taken')
+        elif isinstance(command, Plan):
+            reply = self._plan(command, fds)
+        elif isinstance(command, Reset):
+            hold = _hold_stream(command.hold, command.q, command.id, self.sizes, self.stop_topic)
+            reply = ResetReply(command.id, self.scheduler.reset(hold))
+            if not reply.reason:
+                self.taken = {command.id: hold}
         else:
-            reply['error'] = f'unknown command {command!r}'
+            reply = WithdrawReply(command.id, *self._withdraw(command.target))
         send(self.sock, reply)
 
-    def _plan(self, message, fds, reply):
+    def _plan(self, command, fds):
+        """Queue a `Plan`; return its `PlanReply`."""
         expected = len(self.sizes) + (self.stop_topic is not None)
         if len(fds) != expected:      # the controller's bug: say it, take nothing
             for fd in fds:
                 os.close(fd)
             what = 'one per topic' + (', then the G rows' if self.stop_topic is not None else '')
-            reply.update(accepted=False, reason=f'internal error: the plan came with {len(fds)} '
-                                                f'row buffers, not {expected} ({what})')
-            return
-        plan = _plan_stream(message, fds, self.sizes, self.stop_topic)
+            return PlanReply(command.id, False, reason=f'internal error: the plan came with '
+                                                       f'{len(fds)} row buffers, not {expected} '
+                                                       f'({what})')
+        plan = _plan_stream(command, fds, self.sizes, self.stop_topic)
         try:
-            reply['t_start'] = self.scheduler.offer(plan, message['requested_start'],
-                                                    message['lead_ns'])
-            reply['accepted'] = True
-            self.taken = {message['id']: plan}
+            t_start = self.scheduler.offer(plan, command.requested_start, command.lead_ns)
         except PlanRejected as exc:
             _release(plan)
-            reply.update(accepted=False, reason=str(exc))
+            return PlanReply(command.id, False, reason=str(exc))
+        self.taken = {command.id: plan}
+        return PlanReply(command.id, True, t_start)
 
     def _withdraw(self, target):
         """Withdraw command target; return (True if it will have no effect, what it is now)."""
@@ -187,14 +202,12 @@ def _events(sock, logger):
             pass
 
     def on_hold(stream, stamp_ns):
-        tell({'event': 'held', 'q': list(stream.q), 'generation': stream.generation,
-              'stamp_ns': stamp_ns})
+        tell(Held(stream.q, stream.generation, stamp_ns))
 
     def on_skip(samples, late_ns, first_ns, last_ns):
         logger.warning(f'skipped {samples} samples after a stall of {late_ns * 1e-6:.0f} ms '
                        f'(stamps {format_ns(first_ns)} to {format_ns(last_ns)} s)')
-        tell({'event': 'skipped', 'samples': samples, 'late_ns': late_ns, 'first_ns': first_ns,
-              'last_ns': last_ns})
+        tell(Skipped(samples, late_ns, first_ns, last_ns))
     return on_hold, on_skip
 
 
@@ -218,58 +231,54 @@ def _publish_last_command(scheduler, publisher, topic, logger):
 
 
 def run(sock, config, status_buffer):
-    """Create the node and publishers, apply the real-time settings, tick until stopped."""
+    """Create the node and publishers of a `StreamConfig`, go real-time, tick until stopped."""
     import rclpy
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from .messages import message_class
-    rclpy.init(args=['--ros-args', '--log-level', config.get('log_level', 'info')],
+    rclpy.init(args=['--ros-args', '--log-level', config.log_level],
                signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(config['node_name'], namespace=config['namespace'],
+    node = rclpy.create_node(config.node_name, namespace=config.namespace,
                              start_parameter_services=False, use_global_arguments=False)
     logger = node.get_logger()
     try:
         publishers = []
-        for name, type_name, depth in config['topics']:
-            qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+        for topic in config.topics:
+            qos = QoSProfile(depth=topic.depth, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST)
-            publishers.append(node.create_publisher(message_class(type_name), name, qos))
-        types = [type_name for _, type_name, _ in config['topics']]
-        stop_topic = types.index(EFFORT_TYPE) if EFFORT_TYPE in types else None
-        sizes = config['row_sizes']
-        period_ns = config['period_ns']
-        hold = _hold_stream({'hold': config['hold'], 'q': config['q'], 'id': 0}, sizes,
-                            stop_topic)
+            publishers.append(node.create_publisher(message_class(topic.type_name), topic.name,
+                                                    qos))
+        stop_topic = config.stop_topic()
+        sizes = config.row_sizes
+        period_ns = config.period_ns
+        hold = _hold_stream(config.hold, config.q, 0, sizes, stop_topic)
         on_hold, on_skip = _events(sock, logger)
         scheduler = StreamScheduler(
-            period_ns, hold, config['stamp_offsets'], [p.publish for p in publishers],
+            period_ns, hold, config.stamp_offsets, [p.publish for p in publishers],
             released=_release, status=StreamStatus(status_buffer),
-            max_late_periods=config['max_late_periods'], on_hold=on_hold, on_skip=on_skip,
-            max_queued_motions=config.get('max_queued_motions', DEFAULT_MAX_QUEUED_MOTIONS),
-            stop_topic=stop_topic, stop_command=config.get('stop_command', 'hold'),
-            stop_row=config.get('stop_row'))
-        realtime = config['realtime']
-        held, warning = configure_realtime(realtime['priority'], realtime['lock_memory'],
-                                           realtime['cpu_affinity'])
+            max_late_periods=config.max_late_periods, on_hold=on_hold, on_skip=on_skip,
+            max_queued_motions=config.max_queued_motions, stop_topic=stop_topic,
+            stop_command=config.stop_command, stop_row=config.stop_row)
+        realtime = config.realtime
+        held, warning = configure_realtime(realtime.priority, realtime.lock_memory,
+                                           list(realtime.cpu_affinity))
         if warning:
             logger.warning(warning)
-        commands = Commands(sock, scheduler, sizes, config['spin_margin_ns'], logger,
-                            stop_topic)
-        logger.info(f'streaming {", ".join(n for n, _, _ in config["topics"])} at '
+        commands = Commands(sock, scheduler, sizes, config.spin_margin_ns, logger, stop_topic)
+        logger.info(f'streaming {", ".join(t.name for t in config.topics)} at '
                     f'{1e9 / period_ns:g} Hz ({held})')
         gc.collect()
         gc.freeze()      # nothing made from here on is cyclic: no collector pauses between ticks
         gc.disable()
         hold.anchor_ns = time.time_ns() + int(period_ns)
-        send(sock, {'id': None, 'ready': True, 'pid': os.getpid(), 'realtime': held,
-                    'warning': warning})
+        send(sock, Ready(os.getpid(), held, warning or ''))
         try:
             scheduler.run(commands.wait_until)
         finally:       # stopped, or the controller went away (a reply's broken pipe)
             if stop_topic is not None:
                 _publish_last_command(scheduler, publishers[stop_topic],
-                                      config['topics'][stop_topic][0], logger)
+                                      config.topics[stop_topic].name, logger)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -286,8 +295,13 @@ def main(argv=None):
     sock = socket.socket(fileno=args.socket_fd)
     try:
         config, fds = receive(sock)
+        if not isinstance(config, StreamConfig):
+            raise ProtocolError(f'{type(config).__name__} instead of StreamConfig')
     except (EOFError, OSError):
         return 1
+    except ProtocolError as exc:      # one line: the controller reads the stream's stderr
+        print(f'[stream_process] bad start-up configuration: {exc}', file=sys.stderr)
+        return 2
     status_buffer = mmap.mmap(fds[0], StreamStatus.size())
     os.close(fds[0])
     try:

@@ -13,6 +13,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from ..control.stream_protocol import Held, Skipped
 from ..stamps import format_ns
 
 WATCH_PERIOD_S = 0.01           # the watchdog reads the stream's last tick this often
@@ -54,19 +55,19 @@ class StreamWatch:
             return False
         return True
 
-    def _on_stream_event(self, message):
-        """Take an event of the stream process (its reader thread): what it holds, skips."""
-        if message['event'] == 'held':
-            self.health.on_held(message['q'], message['generation'])
-        elif message['event'] == 'skipped':
-            self.health.on_skipped(message['samples'])
-            text = (f'skipped {message["samples"]} samples after a stall of '
-                    f'{message["late_ns"] * 1e-6:.0f} ms (stamps {format_ns(message["first_ns"])}'
-                    f' to {format_ns(message["last_ns"])})')
+    def _on_stream_event(self, event):
+        """Take an event of the stream process (its reader thread): `Held`, `Skipped`."""
+        if isinstance(event, Held):
+            self.health.on_held(event.q, event.generation)
+        elif isinstance(event, Skipped):
+            self.health.on_skipped(event.samples)
+            text = (f'skipped {event.samples} samples after a stall of '
+                    f'{event.late_ns * 1e-6:.0f} ms (stamps {format_ns(event.first_ns)} to '
+                    f'{format_ns(event.last_ns)})')
             self.get_logger().warning(text)
             self._stream_status(DiagnosticStatus.WARN, text, {
-                'skipped_samples': message['samples'], 'stall_ms': message['late_ns'] * 1e-6,
-                'first_skipped_ns': message['first_ns'], 'last_skipped_ns': message['last_ns']})
+                'skipped_samples': event.samples, 'stall_ms': event.late_ns * 1e-6,
+                'first_skipped_ns': event.first_ns, 'last_skipped_ns': event.last_ns})
 
     def _stream_status(self, level, message, values=None):
         """Publish a `<node>: stream` status on /diagnostics (no-op once the context is down)."""
