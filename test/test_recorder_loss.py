@@ -96,6 +96,17 @@ class RawStream:
                                                              t_start))
         return n
 
+    def wait_published(self, count, timeout=20.0):
+        """Wait until count samples were published since start()."""
+        deadline = time.monotonic() + timeout
+        while len(self.published) < count:
+            assert time.monotonic() < deadline, f'the stream published {len(self.published)}'
+            time.sleep(0.01)
+
+    def wait_published_until(self, stamp, timeout=60.0):
+        """Wait until the sample stamped `stamp` (ns, on the grid) was published."""
+        self.wait_published((stamp - self.t0) // PERIOD_NS + 1, timeout)
+
     def stop(self):
         self._stop.set()
         self._thread.join(5.0)
@@ -144,13 +155,12 @@ def test_a_300_s_plan_is_recorded_with_no_hole(node, tmp_path):
     try:
         stream.wait_subscribed()
         stream.start()
-        time.sleep(0.5)
+        stream.wait_published(500)       # the stream runs when the plan comes
         t_start = next_ms(0.3)
         n = stream.publish_plan(t_start, 300.0)
         rec.wait_for_line('opened run file', timeout=30)
-        time.sleep(3.0)
-        stream.stop()
-        time.sleep(0.3)
+        stream.wait_published_until(t_start + 3000 * PERIOD_NS)   # 3 s of the run
+        stream.stop()                    # every sample acknowledged: the recorder has them
         code = rec.stop()
     finally:
         rec.kill()
@@ -181,8 +191,7 @@ def test_forced_loss_is_counted_logged_and_in_the_metadata(node, tmp_path):
         t_start = next_ms(0.3)
         n = stream.publish_plan(t_start, 1.5)
         rec.wait_for_line('opened run file')
-        while stream.published[-1] < t_start + (n + 100) * PERIOD_NS:
-            time.sleep(0.05)
+        stream.wait_published_until(t_start + (n + 100) * PERIOD_NS)
         stream.stop()
         rec.wait_for_line('closed run file', timeout=10)
         code = rec.stop()

@@ -222,6 +222,16 @@ class FakeController:
         with self._lock:
             self._run, self._next_k = (t_start_ns, n_samples), 0
 
+    def wait_published(self, count, timeout=20.0):
+        """Wait until count joint states were published since start() (a stream that lags)."""
+        wait_until(lambda: len(self.published) >= count, timeout)
+
+    def wait_acked(self, timeout=10.0):
+        """Wait until every reader of the stream acknowledged every sample published (has it)."""
+        from rclpy.duration import Duration
+        for pub in (self.joint_pub, self.dyn_pub):
+            assert pub.wait_for_all_acked(Duration(seconds=timeout)), 'stream not acknowledged'
+
     def stop(self):
         """Stop the stream thread."""
         self._stop.set()
@@ -314,3 +324,78 @@ def without_a_skip(record, log_of, skipped_text, attempts=3):
             return result
     raise AssertionError(f'{attempts} recordings, each with a skip after a stall:\n'
                          f'{log_of(result)}')
+
+
+# -- run files of recorder_node (test_recorder_node*.py) ---------------------------------------
+URDF = '<robot name="fake"><link name="base_link"/></robot>'
+
+
+def bag_dirs(path):
+    return sorted(p for p in Path(path).iterdir() if p.is_dir())
+
+
+def as_ros(data, cls):
+    """Return the rclpy message of CDR bytes."""
+    from rclpy.serialization import deserialize_message
+    return deserialize_message(data, cls)
+
+
+def joint_key(msg):
+    """Identity of a JointState: stamp, names and the bit patterns of every value."""
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec, tuple(msg.name),
+            bits(msg.position), bits(msg.velocity), bits(msg.effort))
+
+
+def joint_slice(fc, items):
+    """Index in fc.published of the first recorded joint state; asserts no gap, no duplicate."""
+    from sensor_msgs.msg import JointState
+    recorded = [joint_key(as_ros(m.data, JointState)) for _, c, m, _ in items
+                if c.topic == '/primary_controller/joint_states']
+    assert recorded, 'no joint states recorded'
+    published = [joint_key(p[1]) for p in fc.published]
+    start = published.index(recorded[0])
+    assert recorded == published[start:start + len(recorded)]   # contiguous, bit for bit
+    return start, len(recorded)
+
+
+def check_run_samples(items, t_start, n):
+    """Assert the n planned samples are in the file once each, stamped exactly, bit for bit."""
+    run = [(m, d) for _, c, m, d in items if c.topic == '/primary_controller/joint_states'
+           and t_start <= d.header.stamp.sec * 10**9 + d.header.stamp.nanosec
+           <= t_start + (n - 1) * PERIOD_NS]
+    assert len(run) == n
+    for k, (message, decoded) in enumerate(run):
+        stamp = decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
+        assert stamp == t_start + k * PERIOD_NS
+        position, velocity, effort = sample_values(k)
+        assert bits(decoded.position) == bits(position)
+        assert bits(decoded.velocity) == bits(velocity)
+        assert bits(decoded.effort) == bits(effort)
+        assert message.publish_time <= message.log_time
+    return run
+
+
+def by_topic(items):
+    out = {}
+    for _, channel, message, decoded in items:
+        out.setdefault(channel.topic, []).append((message, decoded))
+    return out
+
+
+def wait_until(predicate, timeout=5.0):
+    """Poll predicate until true; assert it became true."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, 'condition not reached'
+        time.sleep(0.02)
+
+
+def begin_run(fc, rec, n=5000, lead_ns=200_000_000):
+    """Start the fake stream and a run of n samples lead_ns from now; wait for its file."""
+    fc.wait_subscribed()
+    fc.start()
+    t_start = fc.now_ns() + lead_ns
+    fc.publish_plan(t_start, n)
+    fc.schedule_run(t_start, n)
+    rec.wait_for_line('opened run file')
+    return t_start

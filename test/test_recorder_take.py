@@ -41,6 +41,12 @@ class GatedRecorder(Recorder):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, take_batch=100, **kwargs)
         self.gate = None
+        self.written = 0      # messages handed to write() (by the take thread or the drain)
+
+    def write(self, batch):
+        """Write a batch; count its messages."""
+        super().write(batch)
+        self.written += len(batch)
 
     def step(self):
         """Wait at the gate once (nothing is taken meanwhile), then take a batch unless skip."""
@@ -127,6 +133,14 @@ def messages_in_file_order(path):
     return out
 
 
+def wait_written(rec, count, timeout=20.0):
+    """Wait until the core wrote count messages."""
+    deadline = time.monotonic() + timeout
+    while rec.node.core.written < count:
+        assert time.monotonic() < deadline, f'{rec.node.core.written} of {count} written'
+        time.sleep(0.01)
+
+
 def check_complete_and_ordered(path, bursts):
     """Every message of `bursts` bursts once; file order = received order; topics in order."""
     messages = messages_in_file_order(path)
@@ -146,9 +160,10 @@ def test_backlogs_on_several_topics_are_written_whole_and_in_received_order(cont
         assert gate.reached.wait(5.0)
         rec.publish_burst()           # 800 + 1600 + 2400 queued: 8 to 24 batches of 100
         gate.opened.set()
-        time.sleep(0.5)
+        burst = ROUNDS * sum(range(1, len(TOPICS) + 1))
+        wait_written(rec, burst)      # worked off by the take thread
         rec.publish_burst(1)          # and a second backlog while it runs
-        time.sleep(0.5)
+        wait_written(rec, 2 * burst)
     finally:
         path = rec.stop()
     check_complete_and_ordered(path, bursts=2)
