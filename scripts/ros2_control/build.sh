@@ -282,11 +282,12 @@ colcon_build() {  # colcon_build TARGET...: build up to them; on failure name th
   fi
   local failed
   failed=$(sed -n 's/^Failed *<<< \([^ ]*\).*/\1/p' "$out" | head -n1)
+  local took=$(( $(date +%s) - START ))
   if [ -n "$failed" ]; then
-    echo "ros2-control: package $failed failed: its log is" \
+    echo "ros2-control: package $failed failed after $((took / 60)) min: its log is" \
          "$ROS2_CONTROL_WS/log/latest_build/$failed/stdout_stderr.log" >&2
   else
-    echo "ros2-control: colcon build failed: see $out" >&2
+    echo "ros2-control: colcon build failed after $((took / 60)) min: see $out" >&2
   fi
   tail -n 5 "$out" >&2
   exit 1
