@@ -1,35 +1,30 @@
 """
-The launch files (launch/*.launch.py) and the live-view files (RViz config, Foxglove layout).
+The launch files (launch/*.launch.py) from their syntax tree, and the live-view files.
 
-`launch` and `launch_ros` are not installable in the venv (no ros-jazzy-launch* wheels on PyPI),
-so the files are checked in two ways: their descriptions are built when launch_ros is
-importable (a ROS 2 Jazzy install), skipped otherwise; and, always, from their syntax tree:
-the executables and files they name exist, the launch API names and keywords they use are
-those of Jazzy's launch / launch_ros, every LaunchConfiguration is declared, and the demo's
-recorder-output gate works on the recorder's own log lines.
+`launch` and `launch_ros` are not installable in the venv (no ros-jazzy-launch* wheels on PyPI):
+here the files are read from their syntax tree, always: the executables and files they name
+exist, the launch API names and keywords they use are those of Jazzy's launch / launch_ros,
+every LaunchConfiguration is declared, and the demo's recorder-output gate works on the
+recorder's own log lines; and the live-view files (RViz config, Foxglove layout) name the
+controller's topics. The files run by the real `ros2 launch` of the Jazzy wheels (skipped
+without them): test_ros2_launch.py.
 """
 import ast
-import importlib.util
 import json
-import os
 import re
-import signal
 import subprocess
-import sys
-import threading
-import time
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import pytest
 import yaml
 
 from conftest import REPO
+# test_colcon_build.py imports EDITABLE_PREFIX, install_ros2_wheels and Ros2 from here.
+from launch_support import (  # noqa: F401
+    _calls, _console_scripts, _constants, _declared, _keyword, _text, _tree, BIN,
+    EDITABLE_PREFIX, install_ros2_wheels, LAUNCH_DIR, LAUNCH_FILES, PACKAGE, Ros2,
+)
 
-PACKAGE = 'primary_controller'
-LAUNCH_DIR = REPO / 'launch'
-LAUNCH_FILES = sorted(LAUNCH_DIR.glob('*.launch.py'))
-BIN = Path(sys.executable).parent
 LAUNCH_PACKAGES = ('launch', 'launch_ros')
 
 # The Jazzy launch / launch_ros API the files may use: (module, name) -> keyword arguments.
@@ -70,21 +65,6 @@ JAZZY_API = {
 }
 
 
-def _tree(path):
-    return ast.parse(path.read_text(encoding='utf-8'), filename=str(path))
-
-
-def _constants(tree):
-    """Return the module-level NAME = 'text' assignments."""
-    out = {}
-    for node in tree.body:
-        if (isinstance(node, ast.Assign) and len(node.targets) == 1
-                and isinstance(node.targets[0], ast.Name)
-                and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)):
-            out[node.targets[0].id] = node.value.value
-    return out
-
-
 def _imports(tree):
     """Return local name -> (module, name) of the `from X import Y` of launch and launch_ros."""
     out = {}
@@ -93,34 +73,6 @@ def _imports(tree):
             for alias in node.names:
                 out[alias.asname or alias.name] = (node.module, alias.name)
     return out
-
-
-def _calls(tree, name):
-    return [node for node in ast.walk(tree) if isinstance(node, ast.Call)
-            and isinstance(node.func, ast.Name) and node.func.id == name]
-
-
-def _keyword(call, name):
-    return next((k.value for k in call.keywords if k.arg == name), None)
-
-
-def _text(node, constants):
-    """Return the str a Constant or a module-level str constant's Name stands for, else None."""
-    if isinstance(node, ast.Constant) and isinstance(node.value, str):
-        return node.value
-    if isinstance(node, ast.Name):
-        return constants.get(node.id)
-    return None
-
-
-def _console_scripts():
-    tree = _tree(REPO / 'setup.py')
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    return {s.value.split('=')[0].strip() for s in value.elts}
-    raise AssertionError('no console_scripts in setup.py')
 
 
 def _interface_topics():
@@ -135,7 +87,7 @@ def _interface_topics():
 
 def test_the_launch_files():
     assert [p.name for p in LAUNCH_FILES] == ['controller.launch.py', 'demo.launch.py',
-                                              'view.launch.py']
+                                              'ros2_control.launch.py', 'view.launch.py']
 
 
 def _exec_depends():
@@ -200,10 +152,6 @@ def callable_named(tree, name):
     """Return whether the module defines a function `name` taking no argument."""
     return any(isinstance(n, ast.FunctionDef) and n.name == name and not n.args.args
                for n in tree.body)
-
-
-def _declared(tree, constants):
-    return {_text(c.args[0], constants) for c in _calls(tree, 'DeclareLaunchArgument')}
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
@@ -406,329 +354,6 @@ def test_launch_files_lint():
     pep257 = subprocess.run([str(BIN / 'ament_pep257'), str(LAUNCH_DIR)], capture_output=True,
                             text=True, cwd=REPO)
     assert pep257.returncode == 0, pep257.stdout + pep257.stderr
-
-
-# -- the launch files run: ros2 launch from the Jazzy wheels of ../shared ----------------------
-# `launch`, `launch_ros` and ros2cli are not on PyPI. Where the wheels built from their jazzy
-# sources are at hand (../shared/ros2-jazzy-wheels, or PC_ROS2_WHEELS), a module fixture installs
-# them into a directory of its own (pip --target, off the venv) and the tests below run the real
-# `ros2 launch` / `ros2 run` / `ros2 pkg` on the package; elsewhere they skip, saying why.
-WHEELS = Path(os.environ.get('PC_ROS2_WHEELS', REPO.parent / 'shared' / 'ros2-jazzy-wheels'))
-EDITABLE_PREFIX = REPO / 'resource' / 'editable_prefix'
-
-
-class Ros2:
-    """The `ros2` command of the wheels installed in target, in an environment of its own."""
-
-    def __init__(self, target, prefixes):
-        self.target = target
-        self.env = dict(os.environ)
-        self.env['PYTHONPATH'] = os.pathsep.join(
-            [str(target)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p])
-        self.env['AMENT_PREFIX_PATH'] = os.pathsep.join([str(p) for p in prefixes]
-                                                        + [sys.prefix])
-        # our console scripts and xacro (the venv), the wheels' ros2
-        self.env['PATH'] = os.pathsep.join([str(BIN), str(target / 'bin'),
-                                            os.environ.get('PATH', '')])
-        self.env['PYTHONUNBUFFERED'] = '1'
-
-    def command(self, *args):
-        return [sys.executable, str(self.target / 'bin' / 'ros2'), *map(str, args)]
-
-    def run(self, *args, timeout=120, env=None, cwd=None):
-        return subprocess.run(self.command(*args), env=env or self.env, cwd=cwd,
-                              capture_output=True, text=True, timeout=timeout)
-
-    def popen(self, *args, env=None, cwd=None):
-        return Launched(subprocess.Popen(
-            self.command(*args), env=env or self.env, cwd=cwd, stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True, start_new_session=True))
-
-
-class Launched:
-    """A `ros2 launch` process whose output is read as it comes, stopped with SIGINT."""
-
-    def __init__(self, process):
-        self.process = process
-        self.lines = []
-        self._changed = threading.Condition()
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self):
-        for line in self.process.stdout:
-            with self._changed:
-                self.lines.append(line)
-                self._changed.notify_all()
-        with self._changed:
-            self._changed.notify_all()
-
-    @property
-    def output(self):
-        return ''.join(self.lines)
-
-    def wait_for(self, pattern, timeout=120.0):
-        """
-        Return the match of pattern in the output, once there.
-
-        Fail after timeout s, when launch has ended, or when one of its processes died.
-        """
-        deadline = time.monotonic() + timeout
-        with self._changed:
-            while True:
-                output = self.output
-                match = re.search(pattern, output)
-                if match:
-                    return match
-                left = deadline - time.monotonic()
-                ended = self.process.poll() is not None and not self._reader.is_alive()
-                if left <= 0 or ended or 'process has died' in output:
-                    pytest.fail(f'no {pattern!r} in the launch output:\n{output}')
-                self._changed.wait(min(left, 0.5))
-
-    def stop(self, timeout=30.0):
-        """SIGINT (Ctrl-C) to ros2 launch; return its exit code (SIGKILL to its group if hung)."""
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-        try:
-            code = self.process.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.process.pid, signal.SIGKILL)
-            code = self.process.wait()
-        self._reader.join(10)
-        return code
-
-
-def install_ros2_wheels(target):
-    """Install the Jazzy launch / ros2cli wheels into target, or skip the calling test."""
-    wheels = sorted(WHEELS.glob('*.whl'))
-    if not wheels:
-        pytest.skip(f'no ROS 2 Jazzy launch / ros2cli wheels in {WHEELS} (not on PyPI; a '
-                    'ROS 2 Jazzy install has the real packages)')
-    pip = [sys.executable, '-m', 'pip', 'install', '-q', '--disable-pip-version-check',
-           '--target', str(target)]
-    subprocess.run(pip + ['--no-deps'] + [str(w) for w in wheels], check=True,
-                   capture_output=True)
-    # Their PyPI dependencies the venv lacks (the wheels' README; psutil: ros2 node list).
-    missing = [name for module, name in (('osrf_pycommon', 'osrf-pycommon'),
-                                         ('importlib_metadata', 'importlib-metadata'),
-                                         ('psutil', 'psutil'))
-               if importlib.util.find_spec(module) is None]
-    if missing:
-        out = subprocess.run(pip + missing, capture_output=True, text=True)
-        if out.returncode != 0:
-            pytest.skip(f'pip could not install {missing} for the wheels: {out.stderr[-300:]}')
-    return target
-
-
-@pytest.fixture(scope='module')
-def ros2(tmp_path_factory):
-    """Return the wheels' `ros2` with the package found through resource/editable_prefix."""
-    target = install_ros2_wheels(tmp_path_factory.mktemp('ros2_wheels'))
-    return Ros2(target, [EDITABLE_PREFIX])
-
-
-@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
-def test_descriptions_build(ros2, path):
-    """launch_ros loads each file; `ros2 launch --show-args` lists what the file declares."""
-    code = ('import json, sys, importlib.util, launch\n'
-            'spec = importlib.util.spec_from_file_location("f", sys.argv[1])\n'
-            'module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module)\n'
-            'd = module.generate_launch_description()\n'
-            'assert isinstance(d, launch.LaunchDescription)\n'
-            'print(json.dumps([a.name for a in d.get_launch_arguments()]))\n')
-    out = subprocess.run([sys.executable, '-c', code, str(path)], env=ros2.env,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    tree = _tree(path)
-    assert _declared(tree, _constants(tree)) <= set(json.loads(out.stdout))
-    shown = ros2.run('launch', '--show-args', PACKAGE, path.name)
-    assert shown.returncode == 0, shown.stdout + shown.stderr
-    for name in _declared(tree, _constants(tree)):
-        assert f"'{name}':" in shown.stdout, shown.stdout
-
-
-def _wildcard_params(tmp_path, **values):
-    """Return a copy of the installed paper_2dof.yaml under the key /**/primary_controller."""
-    document = yaml.safe_load((REPO / 'config' / 'paper_2dof.yaml').read_text())
-    (parameters,) = [v['ros__parameters'] for k, v in document.items()
-                     if k.rsplit('/', 1)[-1] == PACKAGE]
-    parameters.update(values)
-    path = tmp_path / 'wildcard.yaml'
-    path.write_text(yaml.safe_dump({f'/**/{PACKAGE}': {'ros__parameters': parameters}}))
-    return path
-
-
-def _mcap_topics(path):
-    from mcap.reader import make_reader
-    with open(path, 'rb') as f:
-        return {c.topic for c in make_reader(f).get_summary().channels.values()}
-
-
-@pytest.mark.timeout(300)
-def test_demo_runs_in_the_namespace_given(ros2, tmp_path):
-    """
-    ros2 launch primary_controller demo.launch.py namespace:=left: every node in /left.
-
-    The controller gets the params_file given to the demo (a /**/primary_controller key, at
-    500 Hz: the request's 1.15 s are 576 samples, not 1151), the recorder records /left's
-    topics, the request goes to /left/primary_controller/plan_trajectory and is accepted.
-    Before the fix the namespace was '' whatever namespace:= said.
-    """
-    out = tmp_path / 'runs'
-    params = _wildcard_params(tmp_path, rate_hz=500.0)
-    demo = ros2.popen('launch', PACKAGE, 'demo.launch.py', 'namespace:=left',
-                      f'output_dir:={out}', f'params_file:={params}', cwd=tmp_path)
-    try:
-        demo.wait_for(r'plan_trajectory exited with code \d+', timeout=180)
-        assert 'plan_trajectory exited with code 0' in demo.output, demo.output
-        assert re.search(r'accepted: 576 samples', demo.output), demo.output
-        closed = demo.wait_for(r'closed run file (\S+) \((\d+) messages\)', timeout=60)
-        wanted = {'/left/primary_controller', '/left/primary_controller_stream',
-                  '/left/mcap_recorder'}
-        listed = set()
-        for _ in range(5):   # discovery on a loaded machine: a node may come in a later look
-            nodes = ros2.run('node', 'list', '--no-daemon', '--spin-time', '3')
-            listed |= set(nodes.stdout.split())
-            if wanted <= listed:
-                break
-    finally:
-        code = demo.stop()
-    assert code == 0, demo.output
-    assert wanted <= listed, (listed, nodes.stderr)
-    assert not {'/primary_controller', '/primary_controller_stream', '/mcap_recorder'} & listed
-    # Each node logs under its namespace.name (the request's client prints, does not log: its
-    # call reached /left/primary_controller/plan_trajectory, it was accepted).
-    for logger in ('left.primary_controller', 'left.primary_controller_stream',
-                   'left.mcap_recorder'):
-        assert f'[{logger}]:' in demo.output, logger
-    assert 'subscribed to /left/primary_controller/joint_states' in demo.output
-    topics = _mcap_topics(closed.group(1))
-    assert {'/left/primary_controller/joint_states', '/left/primary_controller/dynamics',
-            '/left/primary_controller/planned_path',
-            '/left/primary_controller/robot_description'} <= topics, topics
-    assert not any(t.startswith('/primary_controller/') for t in topics), topics
-
-
-FAKE_NODE = """#!{python}
-# A stand-in of {package}'s {executable} for test_launch_files.py: starts a node as the real one
-# does (its name, the launch's arguments), reports what it was given and what it received.
-import json, os, sys, time
-import xml.etree.ElementTree as ET
-import rclpy
-from rclpy.qos import DurabilityPolicy, QoSProfile
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String
-
-rclpy.init(args=sys.argv)
-node = rclpy.create_node({node!r}, automatically_declare_parameters_from_overrides=True)
-argv = rclpy.utilities.remove_ros_args(sys.argv)[1:]
-report = {{'node': node.get_fully_qualified_name(), 'argv': argv,
-          'parameters': {{n: p.value for n, p in node._parameters.items()}}, 'topics': {{}}}}
-got = {{}}
-if {executable!r} == 'robot_state_publisher':
-    wanted = {{'joint_states': JointState}}
-    report['topics'] = {{'joint_states': node.resolve_topic_name('joint_states')}}
-else:   # rviz2: the topics of its displays in the -d configuration
-    import yaml
-    with open(argv[argv.index('-d') + 1]) as f:
-        displays = yaml.safe_load(f)['Visualization Manager']['Displays']
-    report['topics'] = {{d[k]['Value']: node.resolve_topic_name(d[k]['Value'])
-                        for d in displays for k in d if k.endswith('Topic')}}
-    wanted = {{d['Description Topic']['Value']: String for d in displays
-              if 'Description Topic' in d}}
-for name, kind in wanted.items():
-    qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL if kind is String
-                     else DurabilityPolicy.VOLATILE)
-    node.create_subscription(kind, name, lambda msg, n=name: got.setdefault(n, msg), qos)
-deadline = time.monotonic() + 60
-while len(got) < len(wanted) and time.monotonic() < deadline:
-    rclpy.spin_once(node, timeout_sec=0.1)
-report['received'] = {{n: (list(m.name) if isinstance(m, JointState)
-                          else [j.get('name') for j in ET.fromstring(m.data).iter('joint')])
-                      for n, m in got.items()}}
-with open(os.path.join(os.environ['FAKE_REPORTS'], {executable!r} + '.json'), 'w') as f:
-    json.dump(report, f)
-"""
-
-
-def _fake_prefix(root):
-    """Return an ament prefix with stand-ins of robot_state_publisher and rviz2."""
-    for package, executable, node in (('robot_state_publisher', 'robot_state_publisher',
-                                       'robot_state_publisher'), ('rviz2', 'rviz2', 'rviz')):
-        marker = root / 'share' / 'ament_index' / 'resource_index' / 'packages' / package
-        marker.parent.mkdir(parents=True, exist_ok=True)
-        marker.write_text('')
-        (root / 'share' / package).mkdir(parents=True, exist_ok=True)
-        exe = root / 'lib' / package / executable
-        exe.parent.mkdir(parents=True, exist_ok=True)
-        exe.write_text(FAKE_NODE.format(python=sys.executable, package=package,
-                                        executable=executable, node=node))
-        exe.chmod(0o755)
-    return root
-
-
-@pytest.mark.timeout(300)
-@pytest.mark.parametrize('namespace', ['', 'left'])
-def test_view_follows_the_controller(ros2, tmp_path, namespace):
-    """
-    view.launch.py next to controller.launch.py, in the root and in /left.
-
-    robot_state_publisher and rviz2 are stand-ins (not installable here) that start their node
-    from the launch's command line as the real ones do: robot_state_publisher gets the URDF as
-    its robot_description string parameter and receives the controller's joint states on its
-    remapped joint_states; RViz's configuration topics resolve to the controller's
-    ~/robot_description (the URDF received, transient local) in the namespace.
-    """
-    fake = _fake_prefix(tmp_path / 'fake_prefix')
-    reports = tmp_path / 'reports'
-    reports.mkdir()
-    env = dict(ros2.env, FAKE_REPORTS=str(reports),
-               AMENT_PREFIX_PATH=os.pathsep.join([str(fake), ros2.env['AMENT_PREFIX_PATH']]))
-    ns = f'/{namespace}' if namespace else ''
-    given = [f'namespace:={namespace}'] if namespace else []   # '': the default
-    controller = ros2.popen('launch', PACKAGE, 'controller.launch.py', *given, env=env,
-                            cwd=tmp_path)
-    try:
-        controller.wait_for(r'stream process pid \d+', timeout=120)
-        view = ros2.run('launch', PACKAGE, 'view.launch.py', *given, env=env, cwd=tmp_path,
-                        timeout=180)
-    finally:
-        code = controller.stop()
-    assert view.returncode == 0, view.stdout + view.stderr
-    assert code == 0, controller.output
-    rsp = json.loads((reports / 'robot_state_publisher.json').read_text())
-    rviz = json.loads((reports / 'rviz2.json').read_text())
-    assert rsp['node'] == f'{ns}/robot_state_publisher' and rviz['node'] == f'{ns}/rviz'
-    assert rsp['topics'] == {'joint_states': f'{ns}/primary_controller/joint_states'}
-    assert rsp['received'] == {'joint_states': ['joint1', 'joint2']}
-    urdf = ET.fromstring(rsp['parameters']['robot_description'])
-    paper = ET.parse(REPO / 'config' / 'paper_2dof.urdf').getroot()
-    assert [j.get('name') for j in urdf.iter('joint')] == [
-        j.get('name') for j in paper.iter('joint')]
-    assert rviz['argv'][0] == '-d' and Path(rviz['argv'][1]).samefile(
-        REPO / 'config' / 'primary_controller.rviz')
-    assert rviz['topics'] == {f'/{PACKAGE}/{t}': f'{ns}/{PACKAGE}/{t}'
-                              for t in ('robot_description', 'planned_path')}
-    assert rviz['received'] == {'/primary_controller/robot_description': [
-        j.get('name') for j in paper.iter('joint')]}
-
-
-def test_ros2_finds_the_package_through_the_editable_prefix(ros2, tmp_path):
-    """The README's editable route: ros2 pkg / ros2 run resolve primary_controller."""
-    prefix = ros2.run('pkg', 'prefix', PACKAGE)
-    assert prefix.returncode == 0 and Path(prefix.stdout.strip()) == EDITABLE_PREFIX, (
-        prefix.stdout + prefix.stderr)
-    executables = ros2.run('pkg', 'executables', PACKAGE)
-    assert {f'{PACKAGE} {name}' for name in _console_scripts()} <= set(
-        executables.stdout.splitlines()), executables.stdout + executables.stderr
-    demo = ros2.run('run', PACKAGE, 'paper_demo', cwd=tmp_path)
-    assert demo.returncode == 0, demo.stdout + demo.stderr
-    assert f'model: {EDITABLE_PREFIX}/share/{PACKAGE}/config/paper_2dof.urdf' in demo.stdout
-    # The venv alone (AMENT_PREFIX_PATH=$PWD/.venv, the route before) does not register it.
-    venv_only = dict(ros2.env, AMENT_PREFIX_PATH=sys.prefix)
-    before = ros2.run('pkg', 'prefix', PACKAGE, env=venv_only)
-    assert before.returncode != 0 and 'Package not found' in before.stdout + before.stderr
 
 
 # -- live view: RViz config and Foxglove layout ------------------------------------------------
