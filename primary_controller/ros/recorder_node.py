@@ -13,7 +13,9 @@ thread (`taken.TakeLoop`) wakes every `take_period_s` and runs a step of the cor
 queued message of every subscription (raw CDR bytes + rmw info), merge them by received
 timestamp, write them with one writer call per batch, end runs, run the flush bound; it polls
 the message-lost events once a second (and the core when a file opens or closes). The core
-alone touches the bags, the runs, the pre-roll and the latched copies.
+alone touches the bags, the runs, the pre-roll and the latched copies. Under an rmw that gives
+no reception times (rmw_cyclonedds_cpp: the take time, no sequence numbers) the receive times
+are estimated from the send times (`TopicTake`).
 
 CPU at the controller's 1 kHz stream (2 x 1000 messages/s, scripts/bench_recorder.py, 30 s on
 a shared 2-core machine): ~7 % of a core, 0 lost; the former path (a subscription callback per
@@ -42,6 +44,7 @@ from rclpy.logging import get_logger_level, LoggingSeverity, set_logger_level
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import get_rmw_implementation_identifier
 from std_msgs.msg import String
 
 from ..control.parameters import ConfigError
@@ -82,24 +85,64 @@ def _ignore(*_):
     pass
 
 
-def take_topic(topic, limit, max_count):
-    """
-    Take up to max_count raw messages of a recorded topic, the core's take; see `Recorder`.
+# rmws whose message info carries no reception time and no publication sequence numbers:
+# rmw_cyclonedds_cpp (jazzy, rmw_node.cpp message_info_from_sample_info) gives the time of the
+# take as received_timestamp and RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED.
+TAKE_TIME_RMWS = ('rmw_cyclonedds_cpp',)
+SEQUENCE_UNSUPPORTED = 2 ** 64 - 1   # RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED
 
-    The take ends after the first message received after limit (ns). Return (items,
-    publishers): items (received ns, topic, data, source ns, publication sequence number);
-    None once the subscription is being destroyed.
+
+class TopicTake:
     """
-    taken = take_queued(topic.source, max_count, raw=True,
-                        last=lambda info: info['received_timestamp'] > limit)
-    if taken is None:
-        return None
-    items = [(info['received_timestamp'], topic, data, info['source_timestamp'],
-              info['publication_sequence_number']) for data, info in taken]
-    try:
-        return items, topic.source.get_publisher_count() if items else 0
-    except InvalidHandle:
-        return None
+    The core's take (see `Recorder`): raw messages of a recorded topic and their receive times.
+
+    take_time_stamps: the rmw stamps a message with the time it is taken, not received
+    (`TAKE_TIME_RMWS`). Then every queued message would be "received" at its take, after the
+    batch's limit: the take would end after one message a topic (the recorder fell behind the
+    1 kHz stream under Cyclone DDS, 100 messages/s, and closed the run with none of its
+    samples). The receive time is then estimated as the send time (source_timestamp, this
+    machine's system clock, the receive time's clock), not before the subscription was created
+    (a latched message sent before) and not after the take.
+    """
+
+    def __init__(self, take_time_stamps):
+        self.take_time_stamps = take_time_stamps
+        self._since = {}     # topic name -> system clock ns when its subscription was created
+
+    def subscribed(self, topic, wall_ns):
+        """Note when topic's subscription was created (system clock, ns)."""
+        self._since[topic.name] = wall_ns
+
+    def received(self, topic, info):
+        """Return a message's receive time (ns) from its rmw message info."""
+        if not self.take_time_stamps:
+            return info['received_timestamp']
+        since = self._since.get(topic.name, 0)
+        return min(info['received_timestamp'], max(info['source_timestamp'], since))
+
+    def __call__(self, topic, limit, max_count):
+        """
+        Take up to max_count raw messages of a recorded topic.
+
+        The take ends after the first message received after limit (ns). Return (items,
+        publishers): items (received ns, topic, data, source ns, publication sequence number
+        or None); None once the subscription is being destroyed.
+        """
+        taken = take_queued(topic.source, max_count, raw=True,
+                            last=lambda info: self.received(topic, info) > limit)
+        if taken is None:
+            return None
+        items = [(self.received(topic, info), topic, data, info['source_timestamp'],
+                  _sequence(info['publication_sequence_number'])) for data, info in taken]
+        try:
+            return items, topic.source.get_publisher_count() if items else 0
+        except InvalidHandle:
+            return None
+
+
+def _sequence(number):
+    """Return a publication sequence number, None if the rmw gives none."""
+    return None if number == SEQUENCE_UNSUPPORTED else number
 
 
 def poll_message_lost(topics):
@@ -134,6 +177,7 @@ class RecorderNode(Node):
         self._closed_pub = self.create_publisher(
             String, '~/closed_files', closed_qos,
             event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        self._take = TopicTake(get_rmw_implementation_identifier() in TAKE_TIME_RMWS)
         # The flush check leads the bound by a tick; a batch is taken at least once a tick.
         take_period_s = min(config.take_period_s, flush_tick_s(config.max_unflushed_s))
         self.create_timer(config.discovery_period_s, self._discover,
@@ -141,7 +185,7 @@ class RecorderNode(Node):
         # From here on the take thread alone uses the core (the main thread once it ended).
         self.core = core_class(
             config.recording_options(), specs, shared, clock_ns=self._now,
-            log=self.get_logger(), take=take_topic, closed=self._publish_closed,
+            log=self.get_logger(), take=self._take, closed=self._publish_closed,
             refresh_losses=poll_message_lost,
             sim_time=lambda: self.get_clock().ros_time_is_active)
         self._discover()
@@ -193,6 +237,7 @@ class RecorderNode(Node):
         self._topics[name] = topic
         # Raw (serialized bytes), in a group no executor runs: the take thread takes them and
         # polls their message-lost events (rmw).
+        self._take.subscribed(topic, time.time_ns())
         topic.source = self.create_subscription(
             cls, name, _ignore, qos, raw=True, callback_group=self.taken_group,
             event_callbacks=SubscriptionEventCallbacks(
