@@ -56,6 +56,7 @@ ROS_ARGS = {
     'unclosed list': (['-p', 'start_tolerance:=[0.1'],
                       ("Couldn't parse parameter override rule", "'-p start_tolerance:=[0.1'")),
     'trailing --params-file': (['--params-file'], ('trailing --params-file',)),
+    'bad remap': (['-r', '__ns:=bad-ns'], ('-r __ns:=bad-ns', 'remap rule')),
 }
 
 
@@ -68,6 +69,13 @@ def test_a_command_line_rcl_refuses_is_one_line_and_exit_2(executable, case, tmp
     code, lines = one_line_run(tmp_path, executable, '--ros-args', *args)
     assert_one_line(code, lines, 'bad command line: ', *words)
     assert f'[{NODES[executable]}]' in lines[0], lines
+
+
+def test_a_bad_remap_rule_says_what_a_remap_rule_is(tmp_path):
+    """What a remap rule is: rcl's own text is its lexer's ("Expected lexeme type 19, ...")."""
+    code, lines = one_line_run(tmp_path, 'plant_node', '--ros-args', '-r', '__ns:=bad-ns')
+    assert_one_line(code, lines, '[plant] bad command line: -r __ns:=bad-ns: not a remap rule '
+                    "(FROM:=TO, names of letters, digits, '_' and '/'; rcl: Expected lexeme")
 
 
 @pytest.mark.parametrize('args, words', [

@@ -50,6 +50,10 @@ def command_line_problem(args, error):
     text = clean_rcl_error(error)
     if 'parse' not in text.lower():     # not the arguments: e.g. a bad ROS_DOMAIN_ID
         return f'cannot start ROS: {text}'
+    remap = re.match(r"Couldn't parse remap rule: '(.*)'\. Error: (.*)", text)
+    if remap:    # rcl's own words are its lexer's ("Expected lexeme type 19, got 18 at ...")
+        return (f'bad command line: {remap.group(1)}: not a remap rule (FROM:=TO, names of '
+                f"letters, digits, '_' and '/'; rcl: {remap.group(2)})")
     return f'bad command line: {text}'
 
 
