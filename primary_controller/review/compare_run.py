@@ -10,11 +10,13 @@ prints a table per joint (peak and minimum torque with their times, max and RMS 
 the reference), the motor sizing of the recorded samples (peak |Q|, RMS Q, peak |q'|, peak
 |Q q'|, delivered and regenerated energy) and the run facts, and exits 0 when the largest error
 is within --tolerance N m, no sample is missing, duplicated or off the grid and no joint
-position jumps; else 1 with the reason (2: unreadable). --csv writes the run's samples of
-~/dynamics, one row per sample. A bag directory (as `ros2 bag` takes it) stands for its one
-file (metadata.yaml's relative_file_paths, else the one .mcap in it; several: exit 2 naming
-them). Output into a pipe that closes early (`| head -1`) ends quietly: the rest is not printed,
-files are still written, and the exit code is the verdict's.
+position jumps; else 1 with the reason (2: unreadable, or a bad command line: a numeric
+option that is not a finite number in its range, --tolerance and --tracking-bound >= 0,
+--run-index a whole number >= 0, is one line naming it and its value). --csv writes the run's
+samples of ~/dynamics, one row per sample. A bag directory (as `ros2 bag` takes it) stands for
+its one file (metadata.yaml's relative_file_paths, else the one .mcap in it; several: exit 2
+naming them). Output into a pipe that closes early (`| head -1`) ends quietly: the rest is not
+printed, files are still written, and the exit code is the verdict's.
 
 The reference (`comparison.reference`; the line "reference: ..." of the table and the JSON
 facts "reference" (in words) and "reference_route" say which): by default ('independent') the
@@ -41,7 +43,10 @@ or when the file holds no plant samples of the run).
 A file may hold several robots (a recorder with `namespaces`): the robot in namespace NS is the
 one of NS/primary_controller/{robot_description,model_parameters,planned_path,dynamics,
 joint_states}. With one robot in the file it is taken whatever its namespace; with several,
---namespace picks one (without it: one line naming them, exit 2).
+--namespace picks one (without it: one line naming them, exit 2). A file may hold several
+runs of a robot (a continuous recording, a per_run file of queued motions): --run-index K
+compares run K (0: the first, the plans in order); the table's line "run K of the N runs in the
+file ..." and the JSON facts run_index and runs_in_file say which and how many.
 
 A run cut short (the controller died, the recorder was stopped before t_end) or with holes is
 said first: the first line is "incomplete run: ..." and the exit code 3, whatever the
@@ -49,7 +54,11 @@ comparison of the recorded part says (it is never PASS with a hole). Holes come 
 "N samples skipped after a stall of M ms" when the samples around a hole were received later
 than their stamps explain, or when the controller's /diagnostics skip status in the file
 (`NS/primary_controller: stream`, skipped_samples, stall_ms) covers it (its message is quoted
-then), else "N samples lost (DDS)". A cut short is known from the recorder's metadata
+then), else "N samples lost (DDS)"; samples missing before the first one recorded, with no
+sample before t_start in the file, are a hole only when such a skip status covers them, else
+the recorder's word on them is said (its run_detail: "N samples skipped after a stall of M
+ms" when the sample before the run and the first one show the stream skipped them, else "the
+first N are missing"). A cut short is known from the recorder's metadata
 (custom_data `primary_controller.run` in the metadata.yaml next to the file, if it names the
 file, else in the file's `rosbag2` record) and from the data (no sample stamped t_end), so a
 recovered file is caught too.
@@ -67,6 +76,7 @@ import numpy as np
 from ..recording.run_checks import describe_holes
 from .comparison import (compare, grid_indices, reference, ROUTES, run_holes, run_sizing,
                          sizing_rows, verdict)
+from .options import BadOption, index, number
 from .pinocchio_reference import pinocchio_version
 from .run_file import (bag_file, choose_namespace, DYNAMICS_FIELDS, load_run, load_tracking,
                        PLANT_JOINT_STATES, PLANT_TIP, plant_topics, RobotChoiceError, RunFile,
@@ -195,6 +205,10 @@ def format_report(facts, joints, ok, reason, tolerance, sizing=None):
         lines.append('')
     where = '' if facts.get('namespace', '/') == '/' else f' in {facts["namespace"]}'
     lines.append(f'robot: {facts["robot"]}{where}; reference: {facts["reference"]}')
+    runs = facts.get('runs_in_file', 1)
+    if runs > 1:
+        lines.append(f'run {facts["run_index"]} of the {runs} runs in the file (its plans in '
+                     f'order): --run-index 0 to {runs - 1} picks one')
     lines.append(f'duration {facts["duration_s"]:.6g} s at {facts["rate_hz"]:g} Hz: '
                  f'{facts["samples_recorded"]} of {facts["samples_expected"]} samples recorded, '
                  f'{len(facts["missing_samples"])} missing, '
@@ -224,12 +238,15 @@ def main(argv=None):
     Compare one run file; exit 0 (pass), 1 (fail), 2 (unreadable) or 3 (incomplete run).
 
     2 also when the file holds several robots and --namespace names none of them, a bag
-    directory holds several files, or --reference pinocchio without Pinocchio (one line). A
-    closed stdout (a pipe) ends the output only.
+    directory holds several files, --reference pinocchio without Pinocchio, or a numeric
+    option is not a finite number in its range (one line). A closed stdout (a pipe) ends the
+    output only.
     """
-    args = parse_arguments(argv)
     try:
+        args = parse_arguments(argv)
         code = _compare(args)
+    except BadOption as exc:
+        code = _Stop(EXIT_UNREADABLE, f'compare_run: {exc}').say()
     except _Stop as stop:
         code = stop.say()
     _say(None)     # flush: a reader gone by now is no error either
@@ -295,8 +312,9 @@ def parse_arguments(argv=None):
     """Return compare_run's parsed command line (argv: the arguments, default sys.argv[1:])."""
     p = argparse.ArgumentParser(prog='compare_run', description=__doc__.split('\n\n')[0])
     p.add_argument('run', help='the run file (.mcap)')
-    p.add_argument('--tolerance', type=float, default=1e-6,
-                   help='largest accepted |recorded - reference| torque, N m (default 1e-6)')
+    p.add_argument('--tolerance', default='1e-6',
+                   help='largest accepted |recorded - reference| torque, N m (default 1e-6; '
+                        'finite, >= 0)')
     p.add_argument('--json', metavar='FILE', help='also write the report as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG figures (matplotlib) into DIR')
     p.add_argument('--csv', metavar='FILE',
@@ -304,19 +322,30 @@ def parse_arguments(argv=None):
                         'torque terms, from ~/dynamics) as CSV')
     p.add_argument('--namespace', metavar='NS',
                    help='the robot of namespace NS (e.g. /left) in a file that holds several')
-    p.add_argument('--tracking-bound', type=float, metavar='MM',
+    p.add_argument('--tracking-bound', metavar='MM',
                    help='largest accepted tip deviation of the plant from the planned line, mm '
-                        '(needs the plant topics in the run; default: reported, not judged)')
+                        '(finite, >= 0; needs the plant topics in the run; default: reported, '
+                        'not judged)')
     p.add_argument('--reference', choices=ROUTES, default='independent',
                    help="independent (default): the paper's closed forms for the paper's arm, "
                         'the matrix route of eq. (7)-(13) (core.dynamics) for any other robot; '
                         "matrix: the matrix route for any robot; pinocchio: Pinocchio's rnea "
                         'of the recorded URDF (Pinocchio installed; else exit 2)')
-    p.add_argument('--run-index', type=int, default=0,
+    p.add_argument('--run-index', default='0',
                    help='which plan of the file, in order (default 0: the first); a plan '
                         'received after its end with none of its samples in the file (a '
                         'latched earlier motion) is not counted')
-    return p.parse_args(argv)
+    return checked_numbers(p.parse_args(argv))
+
+
+def checked_numbers(args):
+    """Return args with the numeric options as numbers; BadOption (one line) if one is not."""
+    args.tolerance = number('--tolerance', args.tolerance, 'a torque in N m', low=0.0)
+    if args.tracking_bound is not None:
+        args.tracking_bound = number('--tracking-bound', args.tracking_bound,
+                                     'a distance in mm', low=0.0)
+    args.run_index = index('--run-index', args.run_index, 'the run of the file, 0: the first')
+    return args
 
 
 class _Stop(Exception):

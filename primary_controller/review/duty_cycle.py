@@ -232,6 +232,9 @@ def build_cycle(files, cycle_s=None):
     t = (stamps - t0) * 1e-9
     samples = len(t)
     if cycle_s is not None:
+        if not np.isfinite(cycle_s) or cycle_s <= 0:
+            raise BadRuns(f"--cycle {cycle_s:g}: expected the cycle's length in s, a finite "
+                          'number > 0')
         if cycle_s < t[-1] - 1e-9:
             raise BadRuns(f"--cycle {cycle_s:g}: shorter than the runs (from the first run's "
                           f"start to the last run's end: {t[-1]:.6g} s)")

@@ -20,7 +20,8 @@ and the rotor inertia counted once when the model's motor_inertias carry it).
 
 Per joint: RMS and peak motor torque, peak and RMS motor speed, peak power, the margin to each
 rating, the worst operating points (time, speed, torque) and PASS/FAIL. Exit 0 when every joint
-is within its ratings, 1 when one is not (named), 2 on bad input (one line). --json writes the
+is within its ratings, 1 when one is not (named), 2 on bad input (one line: a run file, the
+motors file, an output, or --cycle that is not a finite number > 0 s). --json writes the
 report, --csv the cycle's operating points (t, per joint w, tau, P; 'held' rows fill gaps),
 --plots per joint the points on the torque-speed plane over the envelope and tau(t).
 
@@ -40,6 +41,7 @@ import numpy as np
 from ..core.drives import Drive, joint_duty, motor_speed, motor_torque
 from .duty_cycle import BadRuns, build_cycle, read_run_file
 from .motors_file import BadMotors, match_joints, read_motors
+from .options import BadOption, number
 
 EXIT_PASS, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 CONVENTION = ("motor torque tau = Q_L/(N eta) + N J q'' while the motor drives (Q_L q' >= 0, "
@@ -53,7 +55,7 @@ class BadOutput(ValueError):
     """An output the command line names cannot be written; the message is the line to print."""
 
 
-BAD_INPUT = (BadRuns, BadMotors, BadOutput)     # exit 2, one line
+BAD_INPUT = (BadRuns, BadMotors, BadOutput, BadOption)     # exit 2, one line
 
 
 # ------------------------------------------------------------------------------ the drives
@@ -103,9 +105,21 @@ def size_joints(cycle, drives):
         drive, said, source = rotor_inertia_used(drives[j], I_m)
         speed = motor_speed(cycle.dq[:, j], drive.gear_ratio)
         tau = motor_torque(cycle.Q[:, j], cycle.dq[:, j], cycle.ddq[:, j], drive, I_m)
-        out.append(JointSizing(name, drive, said, source, speed, tau,
-                               joint_duty(cycle.t, speed, tau, drive)))
+        duty = joint_duty(cycle.t, speed, tau, drive)
+        _finite_figures(name, duty)
+        out.append(JointSizing(name, drive, said, source, speed, tau, duty))
     return out
+
+
+def _finite_figures(name, duty):
+    """Raise BadRuns when a joint's figures are not finite (never a verdict on nan or inf)."""
+    figures = {'RMS torque': duty.rms_torque, 'peak torque': duty.peak_torque,
+               'peak speed': duty.peak_speed, 'RMS speed': duty.rms_speed,
+               'peak power': duty.peak_power}
+    bad = [f'{what} {value}' for what, value in figures.items() if not math.isfinite(value)]
+    if bad:
+        raise BadRuns(f'{name}: {", ".join(bad)} over the cycle: the samples of the runs hold '
+                      'values that are not finite (or too large to add up); not sized')
 
 
 # ------------------------------------------------------------------------------ the report
@@ -311,19 +325,22 @@ def parse_arguments(argv=None):
     p.add_argument('--json', metavar='FILE', help='also write the report as JSON')
     p.add_argument('--csv', metavar='FILE', help='write the operating points of the cycle')
     p.add_argument('--plots', metavar='DIR', help='write PNG figures (matplotlib) into DIR')
-    p.add_argument('--cycle', type=float, metavar='S',
+    p.add_argument('--cycle', metavar='S',
                    help="the cycle's length, s from the first run's start (default: to the "
-                        "last run's end); after the last run the arm holds its last pose")
+                        "last run's end; finite, > 0, not shorter than the runs); after the "
+                        'last run the arm holds its last pose')
     p.add_argument('--namespace', metavar='NS',
                    help='the robot of namespace NS in files that hold several')
     return p.parse_args(argv)
 
 
 def size(args):
-    """Return (cycle, sized) of the command line's files and motors (BadRuns, BadMotors)."""
+    """Return (cycle, sized) of the command line's files and motors (BAD_INPUT: one line)."""
+    cycle_s = None if args.cycle is None else number('--cycle', args.cycle,
+                                                     "the cycle's length in s", above=0.0)
     drives = read_motors(args.motors)
     files = [read_run_file(path, args.namespace) for path in args.runs]
-    cycle = build_cycle(files, args.cycle)
+    cycle = build_cycle(files, cycle_s)
     return cycle, size_joints(cycle, match_joints(args.motors, drives,
                                                   cycle.files[0].joint_names))
 
