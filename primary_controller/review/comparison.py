@@ -71,6 +71,8 @@ class RecordedRun:
     #                                  sample before t_start, if any (the recorder's pre-roll)
     after: tuple = None              # (stamp ns, receive ns) of the first sample after t_end
     skips: tuple = ()                # `StreamSkip`s the controller reported on /diagnostics
+    run_index: int = 0               # which run of the file it is (0: the first)
+    runs_in_file: int = 1            # how many runs of the robot the file holds
 
 
 @dataclass(frozen=True)
@@ -269,7 +271,7 @@ def run_holes(run):
         stamps, received = [run.before[0]] + stamps, [run.before[1]] + received
     if run.after is not None:
         stamps, received = stamps + [run.after[0]], received + [run.after[1]]
-    holes = []
+    holes = [] if run.before is not None else _skipped_head(run, stamps, period_ns)
     for i in range(len(stamps) - 1):
         first = max(int(np.floor((stamps[i] - t0) / period_ns + 1e-6)) + 1, 0)
         last = min(int(np.ceil((stamps[i + 1] - t0) / period_ns - 1e-6)) - 1, K - 1)
@@ -278,6 +280,21 @@ def run_holes(run):
                                received[i + 1] - received[i], period_ns)
             holes.append(_explained(Hole(first, last - first + 1, stall), run, period_ns))
     return holes
+
+
+def _skipped_head(run, stamps, period_ns):
+    """
+    Return [the `Hole` of the samples before the first recorded one] if /diagnostics skipped them.
+
+    With no sample before t_start in the file, nothing in the data bounds them: only a skip
+    status of the controller that covers them says the stream skipped them (else []).
+    """
+    K, t0 = len(run.plan_t_ns), int(run.plan_t_ns[0])
+    count = K if not stamps else min(int(round((stamps[0] - t0) / period_ns)), K)
+    if count <= 0:
+        return []
+    hole = _explained(Hole(0, count), run, period_ns)
+    return [hole] if hole.note else []
 
 
 def run_jumps(run):
@@ -360,6 +377,8 @@ def compare(run, ref):
         'off_grid_samples': int(np.count_nonzero(off)),
         'largest_period_error_s': period_err,
         'plan_path_deviation_m': ref.path_deviation,
+        'run_index': int(run.run_index),
+        'runs_in_file': int(run.runs_in_file),
     }
     facts.update(_tip_facts(distance, angle, idx))
     facts.update(check_facts(run))

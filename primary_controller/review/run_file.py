@@ -313,7 +313,8 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
             raise RunFileError(f'{path}: no message on {topics[topic]}')
     joint_msgs = msgs[topics[JOINT_STATES]]
     joint_stamps = header_stamps([m for _, m in joint_msgs])
-    plan_log_ns, plan = _plan_of_run(path, msgs[topics[PLAN]], joint_stamps, run_index)
+    plan_log_ns, plan, runs_in_file = _plan_of_run(path, msgs[topics[PLAN]], joint_stamps,
+                                                   run_index)
     params, model = _recorded_model(path, msgs, topics, plan_log_ns)
     t_ns, x, R = path_arrays(plan.poses)
     in_plan = (joint_stamps >= t_ns[0]) & (joint_stamps <= t_ns[-1])
@@ -328,7 +329,8 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
         receive_ns=np.array([log for log, _ in js], dtype=np.int64), q=q, dq=dq, Q=Q,
         ddq=values[:, 2], terms=values[:, 4:], terms_stamps_ns=header_stamps(dyn),
         dynamics=values, namespace=namespace, before=before, after=after,
-        skips=stream_skips(msgs.get(DIAGNOSTICS, ()), namespace))
+        skips=stream_skips(msgs.get(DIAGNOSTICS, ()), namespace), run_index=run_index,
+        runs_in_file=runs_in_file)
 
 
 def _bounding_samples(path, joint_msgs, joint_stamps, t_ns, model):
@@ -407,14 +409,18 @@ def _run_plans(plan_msgs, joint_stamps):
 
 
 def _plan_of_run(path, plan_msgs, joint_stamps, run_index):
-    """Return (log time ns, nav_msgs/Path) of run run_index among (log_time ns, Path) plan_msgs."""
+    """
+    Return (log time ns, nav_msgs/Path, runs in the file) of run run_index of plan_msgs.
+
+    plan_msgs: (log_time ns, Path); the runs as `_run_plans` counts them.
+    """
     plans, over = _run_plans(plan_msgs, joint_stamps)
     if not 0 <= run_index < len(plans):
         older = (f' (and {over} received after its end, none of its samples in the file: not '
                  'a run)') if over else ''
         raise RunFileError(f'{path}: run {run_index} requested, the file has {len(plans)} '
                            f'plan(s){older}')
-    return plans[run_index]
+    return plans[run_index] + (len(plans),)
 
 
 def run_spans(msgs, namespace='/'):
