@@ -14,21 +14,22 @@ class BadOption(ValueError):
     """A numeric option that is not a finite number in its range; the message is the line."""
 
 
-def number(option, text, what, low=None, above=None):
+def number(option, text, what, low=None, above=None, high=None):
     """
     Return the finite float of an option's text, or raise BadOption naming option and text.
 
     what: what it is, with its unit ('a length in s'); low: the least value allowed (>=), above:
-    the value it must exceed (>); None: no bound.
+    the value it must exceed (>), high: the largest allowed (<=); None: no bound.
     """
-    bound = (f' >= {low:g}' if low is not None else '') + (
-        f' > {above:g}' if above is not None else '')
+    bounds = [f'{sign} {v:g}' for sign, v in (('>=', low), ('>', above), ('<=', high))
+              if v is not None]
     try:
         value = float(text)
     except (TypeError, ValueError):
         value = math.nan
     if (not math.isfinite(value) or low is not None and value < low
-            or above is not None and value <= above):
+            or above is not None and value <= above or high is not None and value > high):
+        bound = f' {" and ".join(bounds)}' if bounds else ''
         raise BadOption(f'{option} {text}: expected {what}, a finite number{bound}')
     return value
 
