@@ -16,8 +16,9 @@ from primary_controller.core import paper_2dof
 from primary_controller.core.kinematics import forward_kinematics
 from primary_controller.core.paper_2dof import PAPER
 from primary_controller.core.planner import (minimum_duration_for_effort, plan_line,
-                                             PlannerSettings, PlanRejected)
-from primary_controller.core.trajectory import straight_line
+                                             plan_motion, PlannerSettings, PlanRejected)
+from primary_controller.core.sizing import motor_sizing
+from primary_controller.core.trajectory import matrix_quaternion, straight_line
 
 MODEL = paper_model()
 Q0 = np.array(paper_2dof.PAPER_INITIAL_Q)
@@ -136,6 +137,30 @@ def test_start_not_at_the_current_pose_gives_both_positions():
     assert 'start (0.5, 0.31, 0) m is not the current end-effector position (0.5, 0.3, 0) m' \
         in message
     assert number(r'distance ' + NUMBER, message) == pytest.approx(0.01, rel=1e-3)
+
+
+def test_a_start_off_what_q_now_is_names_it():
+    """A queued motion's q_now is the previous goal: the refusal says so, not 'current'."""
+    message = reject(MODEL, Q0, GOAL, START, 1.15,
+                     start_is='the goal of the motion it is queued behind')
+    assert message.startswith('start (0.5, 0.5, 0) m is not the goal of the motion it is '
+                              'queued behind (0.5, 0.3, 0) m (distance 0.2 m'), message
+
+
+def test_plan_motion_carries_the_quaternions_the_holding_torque_and_the_sizing():
+    """One core call for all a plan carries; each part equals its own function's answer."""
+    gravity = MODEL.with_extras(gravity=np.array([0.0, -9.81, 0.0]))
+    motion = plan_motion(gravity, Q0, START, GOAL, 1.15)
+    plan = plan_line(gravity, Q0, START, GOAL, 1.15)
+    np.testing.assert_array_equal(motion.plan.terms.Q, plan.terms.Q)
+    np.testing.assert_array_equal(motion.quaternions, matrix_quaternion(plan.R))
+    np.testing.assert_array_equal(motion.goal_q, plan.q[-1])
+    np.testing.assert_allclose(motion.holding_torque, plan.terms.gravity[-1], atol=1e-12)
+    assert np.abs(motion.holding_torque).max() > 1.0       # in gravity: not zero
+    sizing = motor_sizing(plan.t, plan.dq, plan.terms.Q)
+    for field in ('peak_torque', 'rms_torque', 'peak_speed', 'peak_power', 'positive_energy',
+                  'regenerated_energy'):
+        np.testing.assert_array_equal(getattr(motion.sizing, field), getattr(sizing, field))
 
 
 def test_unreachable_start():

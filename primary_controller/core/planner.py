@@ -14,7 +14,8 @@ from .fast.dynamics import generalized_forces, generalized_forces_Q
 from .inverse_geometry import inverse_geometry, singular_values, structural_rank, task_jacobian
 from .joint_motion import joint_motion
 from .kinematics import tip_frame
-from .trajectory import rotation_log, sample_count, sample_times, straight_line
+from .sizing import motor_sizing, MotorSizing
+from .trajectory import matrix_quaternion, rotation_log, sample_count, sample_times, straight_line
 
 
 @dataclass(frozen=True)
@@ -106,14 +107,45 @@ def minimum_duration_for_effort(model, plan, margin=1.0):
     return hi
 
 
+@dataclass(frozen=True)
+class Motion:
+    """What an accepted plan carries: its samples, their quaternions, its hold and its sizing."""
+
+    plan: Plan
+    quaternions: np.ndarray      # (N, 4) x y z w of plan.R
+    holding_torque: np.ndarray   # (n,) G(q) of the last sample: what holds the goal at rest
+    sizing: MotorSizing          # peak / RMS torque, speed, power, energy per joint
+
+    @property
+    def goal_q(self):
+        """Return the configuration (n,) the motion ends at (and is then held at)."""
+        return self.plan.q[-1]
+
+
+def plan_motion(model, q_now, start, goal, duration, settings=PlannerSettings(),
+                start_R=None, goal_R=None, rank=None, start_is=None):
+    """
+    Return the `Motion` of the line start -> goal: `plan_line` and what follows from it.
+
+    One call for all a plan carries to the stream and the answer: the samples (eq. (7)), the
+    orientations as quaternions, the holding torque G(q) at the goal and the motor sizing.
+    """
+    plan = plan_line(model, q_now, start, goal, duration, settings, start_R, goal_R, rank,
+                     start_is)
+    return Motion(plan, matrix_quaternion(plan.R), holding_torque(model, plan.q[-1]),
+                  motor_sizing(plan.t, plan.dq, plan.terms.Q))
+
+
 def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
-              start_R=None, goal_R=None, rank=None):
+              start_R=None, goal_R=None, rank=None, start_is=None):
     """
     Return the checked `Plan` of the line start -> goal (m, base frame) in duration (s).
 
     q_now: the current configuration (n,); the start must be its tip position within
     settings.start_tolerance. For chains with 6+ joints the orientations start_R, goal_R (3, 3) are
     tracked (start_R must be the current one within the tolerance, in rad); otherwise ignored.
+    start_is: what q_now is, for a refused start (default 'the current end-effector position';
+    a queued motion's: the goal of the motion before it).
     """
     q_now, start, goal, duration = _checked_request(model, q_now, start, goal, duration,
                                                     start_R, goal_R)
@@ -122,7 +154,8 @@ def plan_line(model, q_now, start, goal, duration, settings=PlannerSettings(),
     x_now, R_now = tip_pose(model, q_now)
     rank = structural_rank(model) if rank is None else rank
     six = model.task_dim == 6
-    _check_start(model, q_now, start, start_R, x_now, R_now, settings.start_tolerance, six)
+    _check_start(model, q_now, start, start_R, x_now, R_now, settings.start_tolerance, six,
+                 start_is or CURRENT_POSE)
     _check_goal(model, goal, q_now, goal_R if six else None)
     # Start from the exact current pose, so the stream is continuous.
     R_start, R_goal = (R_now, goal_R) if six else (None, None)
@@ -217,7 +250,10 @@ def _grid_and_notes(model, duration, rate):
     return t, notes
 
 
-def _check_start(model, q_now, start, start_R, x_now, R_now, tolerance, six):
+CURRENT_POSE = 'the current end-effector position'
+
+
+def _check_start(model, q_now, start, start_R, x_now, R_now, tolerance, six, start_is):
     """Reject a start (3,) m [start_R (3, 3)] farther than tolerance (m, rad) from x_now, R_now."""
     # The line then starts at the exact current pose, reachable by definition: a start a little
     # off a planar arm's plane is fine.
@@ -227,13 +263,13 @@ def _check_start(model, q_now, start, start_R, x_now, R_now, tolerance, six):
             inverse_geometry(model, start[None], q_now, None if not six else start_R[None])
         except Unreachable as exc:
             raise PlanRejected(f'start {_fmt(start)} m is unreachable ({exc})') from None
-        raise PlanRejected(f'start {_fmt(start)} m is not the current end-effector position '
-                           f'{_fmt(x_now)} m (distance {gap:.3g} m > start_tolerance '
-                           f'{tolerance:g} m)')
+        raise PlanRejected(f'start {_fmt(start)} m is not {start_is} {_fmt(x_now)} m '
+                           f'(distance {gap:.3g} m > start_tolerance {tolerance:g} m)')
     if six:
         angle = np.linalg.norm(rotation_log(np.asarray(start_R) @ R_now.T))
         if angle > tolerance:
-            raise PlanRejected(f'start orientation differs from the current one by {angle:.3g} '
+            which = 'the current one' if start_is == CURRENT_POSE else f'the one at {start_is}'
+            raise PlanRejected(f'start orientation differs from {which} by {angle:.3g} '
                                f'rad > start_tolerance {tolerance:g}')
 
 
