@@ -4,6 +4,7 @@ Test helpers: an rclpy context with an executor thread, a stream listener and a 
 Imported by the node tests only (conftest.py has already pinned DDS to localhost and a domain).
 """
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -25,6 +26,9 @@ from primary_controller.ros.plan_client import build_request
 
 STREAM_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 BIN = Path(sys.executable).parent
+# A client's first request goes this long after it saw its service (Listener.call: the server's
+# side of the response match).
+FIRST_CALL_PAUSE_S = 0.5
 
 
 class Harness:
@@ -98,7 +102,17 @@ class Listener:
                                                  reliability=ReliabilityPolicy.RELIABLE))
         self.plan_client = self.node.create_client(GetPlan, namespace + '/plan_trajectory')
         self.reset_client = self.node.create_client(Trigger, namespace + '/reset')
+        self.ready_since = {}   # client -> time.monotonic() since when it sees its service
+        self.node.create_timer(0.05, self._note_ready)
         harness.add(self.node, events=True)
+
+    def _note_ready(self):
+        """Note since when the listener's own clients see their service (dropped when not)."""
+        for client in (self.plan_client, self.reset_client):
+            if client.service_is_ready():
+                self.ready_since.setdefault(client, time.monotonic())
+            else:
+                self.ready_since.pop(client, None)
 
     def _on_diag(self, msg):
         with self.lock:
@@ -139,9 +153,12 @@ class Listener:
         if client not in self.used_clients:
             # wait_for_service returns once the request reader is matched; rmw_fastrtps drops a
             # response whose reader has not matched within 100 ms (ros2/rmw_fastrtps#390, #467),
-            # which a loaded 2-core machine can take: give the first call of a client time.
+            # which a loaded 2-core machine can take: give the first call of a client time,
+            # FIRST_CALL_PAUSE_S since it saw its service (the listener's own clients: as noted
+            # by its timer, often long before this call; any other: from now).
             self.used_clients.add(client)
-            time.sleep(0.5)
+            since = self.ready_since.get(client, time.monotonic())
+            time.sleep(max(0.0, since + FIRST_CALL_PAUSE_S - time.monotonic()))
         future = client.call_async(request)
         deadline = time.monotonic() + timeout
         while not future.done():
@@ -190,11 +207,36 @@ def wait_for(predicate, timeout, what):
         time.sleep(0.05)
 
 
+def wait_past(t_ns, timeout, what):
+    """Wait until the system clock (the nodes' ROS time) is past t_ns; fail with what."""
+    wait_for(lambda: time.time_ns() > t_ns, timeout, what)
+
+
+def accepted_t_end_ns(answer):
+    """Return t_end (ns, ROS time) of the last 'accepted: ...' line plan_trajectory printed."""
+    ends = re.findall(r'^accepted: .*, t_end = (\d+)\.(\d{9}) s', answer, re.M)
+    assert ends, f'no accepted motion in {answer!r}'
+    return int(ends[-1][0]) * 10**9 + int(ends[-1][1])
+
+
 def controller_status(listener):
     """Return the KeyValues of the last controller status the listener got ({} before one)."""
     with listener.lock:
         found = [s for s in listener.diag if s.name.endswith(': controller')]
     return {kv.key: kv.value for kv in found[-1].values} if found else {}
+
+
+def controller_status_count(listener):
+    """Return how many controller statuses the listener got (each one: the 1 s status timer)."""
+    with listener.lock:
+        return sum(1 for s in listener.diag if s.name.endswith(': controller'))
+
+
+def wait_next_status(listener, timeout=10.0):
+    """Wait for the controller's next status on /diagnostics (after what was done before)."""
+    before = controller_status_count(listener)
+    wait_for(lambda: controller_status_count(listener) > before, timeout,
+             'no controller status on /diagnostics')
 
 
 def stream_pid(listener, timeout=20.0):

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from ros_harness import Harness, start_logged, stop_logged
+from ros_harness import accepted_t_end_ns, Harness, start_logged, stop_logged, wait_past
 from sensor_msgs.msg import JointState
 from test_recorder_support import Recorder
 
@@ -36,6 +36,7 @@ def _plan(start, goal):
                           capture_output=True, text=True, timeout=60)
     assert call.returncode == 0, call.stdout + call.stderr
     assert call.stdout.startswith('accepted: 1151 samples'), call.stdout
+    return call.stdout
 
 
 def _wait_for_log(path, text, timeout):
@@ -93,8 +94,8 @@ def _record_two_runs(tmp_path, heavy):
                               'start_delay:=1.0')
     codes, runs = {}, []
     try:
-        _plan(['0.5', '0.3'], ['0.5', '0.5'])
-        time.sleep(1.0 + 1.15 + 0.5)   # the motion is over (start_delay + its duration)
+        answer = _plan(['0.5', '0.3'], ['0.5', '0.5'])
+        wait_past(accepted_t_end_ns(answer), 30.0, 'the first motion never ended')
         for name, args, start, goal in (
                 ('plant', (), ['0.5', '0.5'], ['0.5', '0.3']),
                 ('heavy_plant', ('--ros-args', '-p', f'robot_description_file:={heavy}'),

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from nav_msgs.srv import GetPlan
-from ros_harness import Harness, Listener, start_process
+from ros_harness import Harness, Listener, start_process, wait_next_status
 
 from primary_controller.ros.plan_client import build_request
 
@@ -65,7 +65,7 @@ def test_a_300_s_check_neither_pauses_the_stream_nor_keeps_memory(cores_to_itsel
         assert client.wait_for_service(timeout_sec=20.0)
         # Warm: one short check, then the idle size.
         listener.call(client, build_request(START, GOAL, 1.15))
-        time.sleep(1.0)
+        wait_next_status(listener)    # the status after the answer hands memory back
         idle = rss_mb(proc.pid)
         begin = time.time_ns()
         response = listener.call(client, build_request(START, GOAL, 300.0), timeout=120.0)

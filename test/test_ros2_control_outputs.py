@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from ros_harness import Harness, Listener, STREAM_QOS, stamp_ns
+from ros_harness import Harness, Listener, STREAM_QOS, stamp_ns, wait_past
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
@@ -76,8 +76,7 @@ def test_effort_commands_and_the_trajectory_carry_the_plan(outputs):
     assert response.plan.poses
     t_start = stamp_ns(response.plan.poses[0].header.stamp)
     t_end = stamp_ns(response.plan.poses[-1].header.stamp)
-    while time.time_ns() < t_end + 100_000_000:
-        time.sleep(0.05)
+    wait_past(t_end + 100_000_000, 10.0, 'the run never ended')
     with lock:
         efforts = np.array([deserialize_message(r, Float64MultiArray).data
                             for r in received['effort']])

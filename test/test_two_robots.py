@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from ros_harness import start_logged, stop_logged
+from ros_harness import accepted_t_end_ns, start_logged, stop_logged, wait_past
 from test_recorder_support import Recorder
 
 from chains import planar_chain
@@ -57,6 +57,7 @@ def _plan_both(left, right):
     assert [call.returncode for call in calls] == [0, 0], answers
     assert answers[0].startswith('accepted: 1151 samples'), answers
     assert answers[1].startswith('accepted: 501 samples'), answers
+    return answers
 
 
 def _xyz(point):
@@ -78,8 +79,8 @@ def test_two_robots_one_recorder_both_runs_compare(tmp_path, capsys):
         # A first motion of each, recorded by no one, leaves a latched plan: a recorder that
         # receives both ('already over; not a new run') shows that each controller's
         # planned_path writer has matched its reader, which its 'subscribed to' line does not.
-        _plan_both((['0.5', '0.3'], ['0.5', '0.5']), (_xyz(x0), _xyz(x1)))
-        time.sleep(1.15 + 0.5)   # both motions are over
+        answers = _plan_both((['0.5', '0.3'], ['0.5', '0.5']), (_xyz(x0), _xyz(x1)))
+        wait_past(max(map(accepted_t_end_ns, answers)), 30.0, 'the first motions never ended')
         recorders = [Recorder(bag_dir, 'split:=continuous', 'namespaces:=[/left, /right]',
                               'run_tail_s:=0.2'),
                      Recorder(runs_dir, 'namespaces:=[left, right]', 'run_tail_s:=0.2')]
