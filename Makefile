@@ -61,6 +61,20 @@ docs: $(STAMP)
 ros2-control: $(STAMP)
 	bash scripts/ros2_control/build.sh
 
+# The node and stream tests under Cyclone DDS (README: Middleware): the kit's env.sh preloads
+# rmw_cyclonedds_cpp over the wheels' Fast DDS for pytest and every process it starts; Debian's
+# runtime libraries are installed when missing; without the kit: one line, and nothing run.
+CYCLONEDDS_KIT ?= $(abspath $(CURDIR)/../shared/ros2-jazzy-rmw-cyclonedds)
+CYCLONEDDS_TESTS ?= test/test_cyclonedds.py test/test_stream.py test/test_controller_node.py \
+	test/test_recorder_node.py test/test_plant_node.py
+.PHONY: test-cyclonedds
+test-cyclonedds: $(STAMP)
+	@test -f $(CYCLONEDDS_KIT)/env.sh || { echo "test-cyclonedds: skipped: no Cyclone DDS kit at $(CYCLONEDDS_KIT)"; exit 0; }; \
+	dpkg -s libddsc0debian libiceoryx-binding-c2 >/dev/null 2>&1 || { s=$$(test $$(id -u) = 0 || echo sudo); \
+	  $$s apt-get update -qq && $$s apt-get install -y -qq libddsc0debian libiceoryx-binding-c2; } || exit 1; \
+	. $(CYCLONEDDS_KIT)/env.sh $(VENV) && PC_CYCLONEDDS_KIT=$(CYCLONEDDS_KIT) \
+	  $(VENV)/bin/pytest -q $(CYCLONEDDS_TESTS)
+
 clean:
 	rm -rf build install log out .pytest_cache
 
