@@ -81,10 +81,14 @@ def _nodes(context):
                            LaunchConfiguration('description_file').perform(context), trajectory)
     folder = tempfile.mkdtemp(prefix='ros2_control_bring_up_')
     files = SimpleNamespace(params=LaunchConfiguration('params_file').perform(context),
-                            overrides=setup.controller_overrides,
+                            overrides=os.path.join(folder, 'primary_controller.yaml'),
                             manager=os.path.join(folder, 'controller_manager.yaml'))
-    with open(files.manager, 'w', encoding='utf-8') as f:
-        yaml.safe_dump(setup.manager_parameters, f)
+    # Files, not dicts: launch_ros would read the URDF text of a dict value as YAML.
+    for path, document in ((files.overrides, {'/**/primary_controller': {
+            'ros__parameters': setup.controller_overrides}}),
+            (files.manager, setup.manager_parameters)):
+        with open(path, 'w', encoding='utf-8') as f:
+            yaml.safe_dump(document, f)
     manager = '/' + '/'.join(p for p in namespace.split('/') + ['controller_manager'] if p)
     preload = os.environ.get('ROS2_CONTROL_LD_PRELOAD', '')
     spawn = ['--controller-manager', manager, '--controller-manager-timeout', SPAWN_TIMEOUT,

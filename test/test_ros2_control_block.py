@@ -214,3 +214,104 @@ def test_check_says_absent_partial_or_stale(tmp_path):
     (ws / '.built').write_text('hash: 0\ntargets: controller_manager\npackages: rclcpp\n')
     out = run_build('--check', ROS2_CONTROL_WS=str(ws))
     assert out.returncode == 3 and 'stale' in out.stdout, out.stdout
+
+
+# -- the launch file's wiring, with stand-ins for the C++ executables ---------------------------
+# The real `ros2 launch` of the Jazzy wheels runs launch/ros2_control.launch.py with our real
+# controller_node; `controller_manager`'s ros2_control_node and spawner are stand-ins (a prefix
+# of their own) that write down what they were started with. The real ones:
+# test_ros2_control_stack.py, once `make ros2-control` has built them.
+STAND_IN = """#!{python}
+import json, os, signal, sys, time
+with open({record!r} + '/' + os.path.basename(sys.argv[0]) + '-' + str(os.getpid()), 'w') as f:
+    json.dump({{'argv': sys.argv[1:], 'LD_PRELOAD': os.environ.get('LD_PRELOAD')}}, f)
+if os.path.basename(sys.argv[0]) == 'ros2_control_node':
+    signal.signal(signal.SIGINT, lambda *a: sys.exit(0))
+    while True:
+        time.sleep(1)
+"""
+
+
+def _stand_in_prefix(folder, record):
+    import sys
+    prefix = folder / 'prefix'
+    index = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
+    index.mkdir(parents=True)
+    (index / 'controller_manager').write_text('')
+    (prefix / 'share' / 'controller_manager').mkdir(parents=True)
+    lib = prefix / 'lib' / 'controller_manager'
+    lib.mkdir(parents=True)
+    for name in ('ros2_control_node', 'spawner'):
+        (lib / name).write_text(STAND_IN.format(python=sys.executable, record=str(record)))
+        (lib / name).chmod(0o755)
+    return prefix
+
+
+def _records(record):
+    import json
+    return {path.name: json.loads(path.read_text()) for path in record.iterdir()}
+
+
+@pytest.mark.timeout(200)
+def test_the_launch_file_wires_the_bring_up(tmp_path):
+    """
+    ros2_control_node gets the controllers' YAML, the remap to our description and the preload.
+
+    The spawners activate the broadcaster and the effort controller and load the trajectory
+    controller inactive; our controller starts with the overrides and publishes the URDF with
+    the block on the topic the controller_manager is remapped to, and streams on
+    effort_controller/commands.
+    """
+    import os
+    import time
+    from launch_support import EDITABLE_PREFIX, install_ros2_wheels, Ros2
+    import rclpy
+    import rclpy.executors
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    record = tmp_path / 'record'
+    record.mkdir()
+    ros2 = Ros2(install_ros2_wheels(tmp_path / 'wheels'),
+                [EDITABLE_PREFIX, _stand_in_prefix(tmp_path, record)])
+    env = dict(ros2.env, ROS2_CONTROL_LD_PRELOAD='/lib/preloaded.so')
+    launched = ros2.popen('launch', 'primary_controller', 'ros2_control.launch.py',
+                          'trajectory_controller:=true', 'namespace:=wired', env=env)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('wiring_probe', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    got = []
+    node.create_subscription(
+        String, '/wired/primary_controller/robot_description', lambda m: got.append(m.data),
+        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                   reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        launched.wait_for(r'streaming .*/wired/effort_controller/commands')
+        deadline = time.monotonic() + 30
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.2)
+        assert got and block.SYSTEM_NAME in got[0] and '<ros2_control' in got[0]
+        topics = dict(node.get_topic_names_and_types())
+        assert '/wired/joint_trajectory_controller/joint_trajectory' in topics
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        code = launched.stop()
+    assert code == 0, launched.output
+    runs = _records(record)
+    (manager,) = [r for name, r in runs.items() if name.startswith('ros2_control_node')]
+    argv = manager['argv']
+    assert manager['LD_PRELOAD'] == '/lib/preloaded.so'
+    assert 'robot_description:=primary_controller/robot_description' in argv
+    assert '__ns:=/wired' in argv
+    params = yaml.safe_load(open(argv[argv.index('--params-file') + 1]))
+    assert params['/**/controller_manager']['ros__parameters']['update_rate'] == 1000
+    spawned = sorted(r['argv'] for name, r in runs.items() if name.startswith('spawner'))
+    assert [a[:2] for a in spawned] == [['joint_state_broadcaster', 'effort_controller'],
+                                        ['joint_trajectory_controller', '--inactive']]
+    for argv in spawned:
+        assert argv[argv.index('--controller-manager') + 1] == '/wired/controller_manager'
+        assert os.path.samefile(argv[argv.index('--param-file') + 1],
+                                manager['argv'][manager['argv'].index('--params-file') + 1])
