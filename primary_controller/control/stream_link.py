@@ -127,6 +127,7 @@ class StreamLink:
         self.on_event = on_event or (lambda event: None)
         self.stopping = False
         self.stop_note = ''        # after stop(): what it had to do with a stream not answering
+        self._last_command = config.stop_topic() is not None and config.stop_command != 'none'
         self._replies = {}
         self._next_id = 0
         self._cond = threading.Condition()
@@ -316,8 +317,9 @@ class StreamLink:
             self.process.wait(timeout=timeout)
             if silent:
                 self.stop_note = (f'{silent}: resumed it (SIGCONT); it stopped '
-                                  f'{(time.monotonic() - resumed) * 1e3:.0f} ms later, its last '
-                                  'effort command sent as it stops')
+                                  f'{(time.monotonic() - resumed) * 1e3:.0f} ms later'
+                                  + (', its last effort command sent as it stopped'
+                                     if self._last_command else ''))
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
