@@ -41,8 +41,45 @@ def pytest_sessionstart(session):
 
 
 def pytest_sessionfinish(session, exitstatus):
-    """Remove what this session's killed processes left (ros.fastdds_shm)."""
+    """
+    End every process this session started and left running, then what they left in /dev/shm.
+
+    A test that times out (pytest-timeout) or fails before its clean-up leaves its nodes running
+    (six controller_node of a SIGINT test ran on, each with a SCHED_FIFO stream, for as long as
+    the machine was up); each xdist worker ends its own (the controller's descendants are the
+    workers themselves: it leaves them be).
+    """
+    xdist_controller = (not hasattr(session.config, 'workerinput')
+                        and session.config.getoption('dist', 'no') != 'no')
+    if not xdist_controller:
+        _end_descendants()
     remove_stale_fastdds_segments()
+
+
+def _descendants(pid):
+    """Return the pids of every living descendant of pid (from /proc/*/stat), deepest last."""
+    children = {}
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child)
+    return out
+
+
+def _end_descendants():
+    import signal
+    for pid in _descendants(os.getpid()):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
 
 
 @pytest.fixture(scope='module')
