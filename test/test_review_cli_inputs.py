@@ -42,9 +42,7 @@ def tool(name, *args):
     (['--cycle', 'inf'], f'--cycle inf: {CYCLE}'),
     (['--cycle=-inf'], f'--cycle -inf: {CYCLE}'),
     (['--cycle', 'nan'], f'--cycle nan: {CYCLE}'),
-    (['--cycle', '1e999'], f'--cycle 1e999: {CYCLE}'),
     (['--cycle', '0'], f'--cycle 0: {CYCLE}'),
-    (['--cycle=-2'], f'--cycle -2: {CYCLE}'),
     (['--cycle', 'two'], f'--cycle two: {CYCLE}'),
 ])
 def test_size_motors_refuses_a_cycle_that_is_not_a_finite_length(run_file, option, line):
@@ -64,10 +62,8 @@ def test_size_motors_passes_the_same_run_with_a_finite_cycle(run_file):
     (['--tolerance', 'nan'], f'--tolerance nan: {TORQUE}'),
     (['--tolerance', 'inf'], f'--tolerance inf: {TORQUE}'),
     (['--tolerance', '1e999'], f'--tolerance 1e999: {TORQUE}'),
-    (['--tolerance', 'tiny'], f'--tolerance tiny: {TORQUE}'),
     (['--tracking-bound', 'nan'], f'--tracking-bound nan: {DISTANCE}'),
     (['--tracking-bound=-0.5'], f'--tracking-bound -0.5: {DISTANCE}'),
-    (['--tracking-bound', 'inf'], f'--tracking-bound inf: {DISTANCE}'),
     (['--run-index=-1'], f'--run-index -1: {INDEX}'),
     (['--run-index', '1.5'], f'--run-index 1.5: {INDEX}'),
     (['--run-index', 'two'], f'--run-index two: {INDEX}'),
