@@ -5,18 +5,20 @@ Freezes of the stream process in a motion: how often a row long due is still pub
         [--duration 1.2]
 
 Starts a `controller_node` (the paper arm, effort_command_topic set, in namespace /bench_freeze
-of the ROS_DOMAIN_ID of the environment; LOCALHOST discovery) and, per freeze, plans a line
-(back and forth between (0.5, 0.3) and (0.5, 0.5)), stops its stream process with SIGSTOP
-freeze_at s after the motion's start, for freeze_for s, lets it go with SIGCONT and waits for
-the motion's end. A subscriber of its own takes joint_states, ~/dynamics and the effort
-commands raw, each with rmw's source timestamp (the writer's clock when it wrote the row): a
-row's lateness is its source timestamp minus its stamp (the effort rows carry no stamp: each
-is the row of the joint_states sample written just before it, in the same tick). The stream's
-skip rule says no row goes out later than max_late_periods periods (0.1 s at the defaults)
-after its stamp; the figure is how many freezes still let one out, and the worst lateness of a
-published row over all freezes (and its topic). Rows taken before the first freeze or in the
-idle hold between motions count too. A loaded machine adds stalls of its own: they are in the
-figures as they are in a real run.
+(--namespace) of the ROS_DOMAIN_ID of the environment; LOCALHOST discovery) and, per freeze,
+plans a line from where the arm is to the farther of (0.5, 0.3) and (0.5, 0.5) (a plan refused
+or not answered in 60 s on a loaded machine is planned again, counted), stops its stream
+process with SIGSTOP freeze_at s after the motion's start, for freeze_for s, lets it go with
+SIGCONT and waits for the motion's end. A subscriber of its own takes joint_states, ~/dynamics
+and the effort commands raw, each with rmw's source timestamp (the writer's clock when it wrote
+the row): a row's lateness is its source timestamp minus its stamp (the effort rows carry no
+stamp: each is the row of the joint_states sample written just before it, in the same tick).
+The stream's skip rule says no row goes out later than max_late_periods periods (0.1 s at the
+defaults) after its stamp; the figure is how many freezes still let one out, and the worst
+lateness of a published row over all freezes (and its topic). Rows taken before the first
+freeze or in the idle hold between motions count too. A loaded machine adds stalls of its own:
+they are in the figures as they are in a real run. Effort rows whose joint_states
+sample this subscriber lost are left out (counted).
 """
 import argparse
 import os
@@ -39,25 +41,37 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
-from primary_controller.control.controller_config import default_parameters  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
+
+from primary_controller.control.controller_config import (config_from_file,  # noqa: E402
+                                                          default_parameters)
+from primary_controller.core.planner import tip_pose  # noqa: E402
 from primary_controller.ros.plan_client import build_request  # noqa: E402
 
-NS = '/bench_freeze'
-TOPICS = (('joint_states', JointState, f'{NS}/primary_controller/joint_states'),
-          ('dynamics', JointTrajectory, f'{NS}/primary_controller/dynamics'),
-          ('effort', Float64MultiArray, f'{NS}/effort'))
-ENDS = ((0.5, 0.3), (0.5, 0.5))
+NS = '/bench_freeze'      # the controller's namespace (--namespace)
+
+
+def topics(ns):
+    """Return (key, class, name) of the three stream topics of the controller in ns."""
+    return (('joint_states', JointState, f'{ns}/primary_controller/joint_states'),
+            ('dynamics', JointTrajectory, f'{ns}/primary_controller/dynamics'),
+            ('effort', Float64MultiArray, f'{ns}/effort'))
+
+
+ENDS = ((0.5, 0.3), (0.5, 0.5))   # m: each line goes to the farther one from the tip
 VENV_BIN = Path(sys.executable).parent
 
 
 class Rows:
     """Takes the three topics raw every 5 ms on a thread: (stamp or None, source ts) per row."""
 
-    def __init__(self, node):
+    def __init__(self, node, ns):
         qos = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE)
         self.subs = {key: node.create_subscription(cls, name, lambda data: None, qos, raw=True)
-                     for key, cls, name in TOPICS}
-        self.rows = {key: [] for key, _, _ in TOPICS}
+                     for key, cls, name in topics(ns)}
+        self.rows = {key: [] for key in self.subs}
+        self.newest = None           # the newest joint_states row (serialized)
+        self.unpaired = 0            # effort rows whose joint_states sample is unknown
         self.lock = threading.Lock()
         self.done = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
@@ -78,9 +92,16 @@ class Rows:
                     if key != 'effort':       # CDR: 4-byte header, then header.stamp
                         sec, nanosec = unpack('<iI', data, 4)
                         stamp = sec * 1_000_000_000 + nanosec
-                    taken.append((stamp, info['source_timestamp']))
+                    taken.append((stamp, info['source_timestamp'],
+                                  info['publication_sequence_number']))
+                    if key == 'joint_states':
+                        self.newest = data
                 with self.lock:
                     self.rows[key].extend(taken)
+
+    def newest_joint_state(self):
+        """Return the newest joint_states row taken (serialized), None before one."""
+        return self.newest
 
     def newest_stamp(self):
         """Return the stamp of the newest joint_states row taken (0: none)."""
@@ -88,25 +109,32 @@ class Rows:
             return self.rows['joint_states'][-1][0] if self.rows['joint_states'] else 0
 
     def lateness(self):
-        """Return {topic: (stamps, lateness ns)} of every row taken so far, in arrival order."""
+        """
+        Return {topic: (stamps, lateness ns)} of every row taken so far, in arrival order.
+
+        An effort row is the row of the joint_states sample written just before it (by source
+        timestamp) when that one and the next joint_states row are consecutive writes (their
+        publication sequence numbers): if this subscriber lost joint_states rows in between,
+        its sample is unknown and it is left out (counted by `unpaired`).
+        """
         with self.lock:
-            taken = {key: list(value) for key, value in self.rows.items()}
-        out = {}
-        for key in ('joint_states', 'dynamics'):
-            r = np.array(taken[key], dtype=np.int64).reshape(-1, 2)
-            out[key] = (r[:, 0], r[:, 1] - r[:, 0])
-        js = out['joint_states'][0], np.array(taken['joint_states'],
-                                              dtype=np.int64).reshape(-1, 2)[:, 1]
-        effort = np.array([source for _, source in taken['effort']], dtype=np.int64)
-        # Each effort row is the row of the joint_states sample written just before it.
-        order = np.argsort(js[1], kind='stable')
-        at = np.maximum(np.searchsorted(js[1][order], effort, side='right') - 1, 0)
-        stamps = js[0][order][at] if len(js[0]) else np.zeros(len(effort), dtype=np.int64)
-        out['effort'] = (stamps, effort - stamps)
+            taken = {key: np.array(value, dtype=np.int64).reshape(-1, 3)
+                     for key, value in self.rows.items() if key != 'effort'}
+            effort = np.array([row[1] for row in self.rows['effort']], dtype=np.int64)
+        out = {key: (r[:, 0], r[:, 1] - r[:, 0]) for key, r in taken.items()}
+        js = taken['joint_states'][np.argsort(taken['joint_states'][:, 1], kind='stable')]
+        at = np.searchsorted(js[:, 1], effort, side='right') - 1
+        # Written after the newest joint_states row taken: paired at a later call (the rows of
+        # each topic are taken in turn, so the effort rows may be ahead).
+        effort, at = effort[at < len(js) - 1], at[at < len(js) - 1]
+        known = (at >= 0) & (js[at + 1, 2] == js[np.maximum(at, 0), 2] + 1)
+        stamps = np.where(known, js[np.maximum(at, 0), 0], -1)
+        self.unpaired = int(np.count_nonzero(~known))
+        out['effort'] = (stamps, np.where(known, effort - stamps, 0))
         return out
 
 
-def stream_pid(controller_pid, timeout_s=30.0):
+def stream_pid(controller_pid, timeout_s=120.0):
     """Return the pid of the controller's child (its stream process)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -129,14 +157,23 @@ def wait_until(predicate, timeout_s, what):
         time.sleep(0.005)
 
 
-def plan(client, k, duration):
-    """Plan motion k (alternately there and back); return (t_start, t_end) ns, or None."""
-    start, goal = ENDS[k % 2], ENDS[(k + 1) % 2]
-    future = client.call_async(build_request(start, goal, duration))
-    wait_until(future.done, 60.0, 'no answer to a plan request')
-    poses = future.result().plan.poses
-    if not poses:
+def plan(client, rows, model, duration):
+    """
+    Plan a line from where the arm is to the farther of ENDS; return (t_start, t_end) ns.
+
+    None when refused, or not answered within 60 s (a loaded machine: the motion, if it was
+    accepted after all, is over when the next plan starts from where the arm is then).
+    """
+    q = np.array(deserialize_message(rows.newest_joint_state(), JointState).position)
+    x = tip_pose(model, q)[0]
+    goal = max(ENDS, key=lambda end: np.hypot(end[0] - x[0], end[1] - x[1]))
+    future = client.call_async(build_request((x[0], x[1]), goal, duration))
+    deadline = time.monotonic() + 60.0
+    while not future.done() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    if not future.done() or not future.result().plan.poses:
         return None
+    poses = future.result().plan.poses
     stamp = (lambda p: p.header.stamp.sec * 1_000_000_000 + p.header.stamp.nanosec)
     return stamp(poses[0]), stamp(poses[-1])
 
@@ -147,33 +184,42 @@ def main(argv=None):
     p.add_argument('--freeze-at', type=float, default=0.3, help='s after the motion starts')
     p.add_argument('--freeze-for', type=float, default=0.6, help='s')
     p.add_argument('--duration', type=float, default=1.2, help='s, of each motion')
+    p.add_argument('--namespace', default=NS, help='of the controller it starts')
+    p.add_argument('--out', help='also write every row (stamp, source timestamp) to this .npz')
     args = p.parse_args(argv)
     defaults = default_parameters()
+    model = config_from_file().model
     limit_ns = int(defaults['max_late_periods'] * 1e9 / defaults['rate_hz'])
     controller = subprocess.Popen(
-        [str(VENV_BIN / 'controller_node'), '--ros-args', '-r', f'__ns:={NS}',
-         '-p', f'effort_command_topic:={NS}/effort'],
+        [str(VENV_BIN / 'controller_node'), '--ros-args', '-r', f'__ns:={args.namespace}',
+         '-p', f'effort_command_topic:={args.namespace}/effort'],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
-    taker = rclpy.create_node('bench_freeze_rows')
-    caller = rclpy.create_node('bench_freeze_client')
+    taker = rclpy.create_node('bench_freeze_rows', namespace=args.namespace)
+    caller = rclpy.create_node('bench_freeze_client', namespace=args.namespace)
     executor = SingleThreadedExecutor()
     executor.add_node(caller)
     threading.Thread(target=executor.spin, daemon=True).start()
-    rows = Rows(taker)
-    client = caller.create_client(GetPlan, f'{NS}/primary_controller/plan_trajectory')
+    rows = Rows(taker, args.namespace)
+    client = caller.create_client(GetPlan,
+                                  f'{args.namespace}/primary_controller/plan_trajectory')
     late_freezes, planned, worst = 0, 0, (0, '', 0)
     try:
         pid = stream_pid(controller.pid)
-        wait_until(lambda: client.service_is_ready(), 60.0, 'no plan service')
-        wait_until(lambda: len(rows.rows['effort']) > 1000, 60.0, 'no stream')
-        seen = {key: 0 for key, _, _ in TOPICS}
+        wait_until(lambda: client.service_is_ready(), 120.0, 'no plan service')
+        wait_until(lambda: len(rows.rows['effort']) > 1000 and rows.newest is not None, 120.0,
+                   'no stream')
+        seen = {key: 0 for key in rows.subs}
+        refused = 0
         for k in range(args.freezes):
-            times = plan(client, k, args.duration)
-            if times is None:          # refused (e.g. a stall of the loaded machine): again
-                times = plan(client, k, args.duration)
-                if times is None:
-                    raise SystemExit('bench_freeze: two plans in a row refused')
+            times = plan(client, rows, model, args.duration)
+            while times is None:       # refused or late (a stall of the loaded machine): again
+                refused += 1
+                if refused > max(10, args.freezes // 5):
+                    raise SystemExit(f'bench_freeze: {refused} plans refused or not answered')
+                newest = rows.newest_stamp()
+                wait_until(lambda: rows.newest_stamp() > newest, 120.0, 'no stream')
+                times = plan(client, rows, model, args.duration)
             planned += 1
             t_start, t_end = times
             wait_until(lambda: time.time_ns() >= t_start + args.freeze_at * 1e9, 30.0, 'never')
@@ -182,17 +228,22 @@ def main(argv=None):
             os.kill(pid, signal.SIGCONT)
             wait_until(lambda: rows.newest_stamp() > t_end + 50_000_000, 60.0,
                        'the motion did not end')
-            late_here = False
+            said = []
             for key, (stamps, late) in rows.lateness().items():
                 new, new_stamps = late[seen[key]:], stamps[seen[key]:]
                 seen[key] = len(late)
-                if len(new) and new.max() > limit_ns:
-                    late_here = True
+                over = np.flatnonzero(new > limit_ns)
+                if len(over):
+                    said.append(f'{key}: {len(over)} rows, the latest {new.max() * 1e-6:.1f} ms '
+                                f'(stamp {new_stamps[int(np.argmax(new))] / 1e9:.6f} s, the '
+                                f'motion {t_start / 1e9:.6f} to {t_end / 1e9:.6f} s)')
                 if len(new) and new.max() > worst[0]:
                     worst = (int(new.max()), key, int(new_stamps[int(np.argmax(new))]))
-            late_freezes += late_here
+            late_freezes += bool(said)
             print(f'freeze {k + 1}/{args.freezes}: '
-                  f'{"a row published late" if late_here else "no late row"}', flush=True)
+                  f'{"late: " + "; ".join(said) if said else "no late row"}', flush=True)
+    except KeyboardInterrupt:        # Ctrl-C: the figures of the freezes done
+        pass
     finally:
         rows.done.set()
         controller.send_signal(signal.SIGINT)
@@ -202,7 +253,15 @@ def main(argv=None):
             controller.kill()
         executor.shutdown()
         rclpy.try_shutdown()
+    if args.out:
+        with rows.lock:
+            np.savez(args.out, **{key: np.array([[-1 if v is None else v for v in row]
+                                                 for row in value], dtype=np.int64)
+                                  for key, value in rows.rows.items()})
     late_ms, topic, stamp = worst[0] * 1e-6, worst[1], worst[2]
+    print(f'{refused} plans refused or not answered in 60 s, planned again; {rows.unpaired} '
+          'effort rows left out (this subscriber lost the joint_states rows around them)',
+          flush=True)
     print(f'{late_freezes} of {planned} freezes ({args.freeze_for:g} s, {args.freeze_at:g} s '
           f'into a {args.duration:g} s motion) let a row out later than the skip limit '
           f'({limit_ns * 1e-6:g} ms); the worst lateness of a published row: {late_ms:.1f} ms '
