@@ -108,6 +108,10 @@
     # A measured state older than this refuses the plan, s. In [0.001, 3600]; settable at run time
     # (ros2 param set).
     measured_state_max_age_s: 0.5
+    # The clock offset allowed between a measured state's header.stamp and this clock, s: a state
+    # stamped further ahead, or older by its stamp than measured_state_max_age_s plus this, refuses
+    # the plan (so does stamp 0). In [0, 60]; settable at run time (ros2 param set).
+    measured_stamp_tolerance_s: 0.1
     # Accepted motions not finished, the running one included, at most: a plan_trajectory whose
     # start stamp is at or after the end of the last accepted motion, starting at its goal, is
     # queued and runs back to back; one more is refused naming the bound. In [1, 1000]; read-only.
@@ -131,6 +135,10 @@
     # plan (~/planned_path) and answer the caller before the first sample. In [0, 10]; settable at
     # run time (ros2 param set).
     start_delay: 0.1
+    # How long a starting controller looks in the ROS graph for a node of its own name (on another
+    # machine; one on this host is refused at once by a lock file), s, before its stream starts; 0
+    # = one look (a node not discovered by then is not seen). In [0, 60]; read-only.
+    name_check_wait_s: 1.0
     # The watchdog: no tick of the stream for longer than this (s) is a stall: an ERROR status
     # '<this node's name>: stream' on /diagnostics at once, plans refused while it lasts, a WARN
     # with the stall count and the longest stall when ticks come back; takes effect at once. In

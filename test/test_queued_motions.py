@@ -141,6 +141,15 @@ def test_three_motions_back_to_back_stream_every_stamp_once_the_fourth_is_refuse
     np.testing.assert_allclose(at[b[1]].position, at[a[0]].position, atol=1e-9)  # at q0 again
 
 
+def test_a_queued_start_off_the_previous_goal_says_which_position_is_which(idle):
+    """The arm is at LOW, the motion it would queue behind ends at HIGH: both named as such."""
+    a = span(idle.plan(LOW, HIGH, 0.4))
+    reason = rejected(idle, lambda: idle.plan(LOW, MID, 0.2, start_ns=a[1]))
+    assert reason.startswith('start (0.5, 0.3, 0) m is not the goal of the motion it is '
+                             'queued behind (0.5, 0.5, 0) m (distance 0.2 m > start_tolerance '
+                             '0.001 m)'), reason
+
+
 def run_cli(*args, timeout=60):
     """Run the plan_trajectory console script; return (exit code, stdout lines, stderr)."""
     call = subprocess.run([str(BIN / 'plan_trajectory'), *args], capture_output=True,

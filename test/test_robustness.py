@@ -117,11 +117,11 @@ def test_memory_estimate_bounds_what_a_plan_takes():
 def test_a_failing_request_is_answered_and_the_node_keeps_streaming(node_and_listener,
                                                                     monkeypatch, failure):
     node, listener, _ = node_and_listener
-    import primary_controller.ros.controller_node as controller_node
+    import primary_controller.control.session as session
 
     def broken(*args, **kwargs):
         raise failure('simulated')
-    monkeypatch.setattr(controller_node, 'plan_line', broken)
+    monkeypatch.setattr(session, 'plan_motion', broken)
     reason = reason_of(listener, lambda: listener.plan(START, GOAL, 1.15))
     expected = 'out of memory' if failure is MemoryError else 'internal error: RuntimeError'
     assert expected in reason

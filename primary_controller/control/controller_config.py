@@ -147,6 +147,11 @@ PARAMETERS = (
     ParamSpec('measured_state_max_age_s',
               'a measured state older than this refuses the plan, s',
               read_only=False, low=0.001, high=3600.0),
+    ParamSpec('measured_stamp_tolerance_s',
+              "the clock offset allowed between a measured state's header.stamp and this "
+              'clock, s: a state stamped further ahead, or older by its stamp than '
+              'measured_state_max_age_s plus this, refuses the plan (so does stamp 0)',
+              read_only=False, low=0.0, high=60.0),
     ParamSpec('max_queued_motions',
               'accepted motions not finished, the running one included, at most: a '
               'plan_trajectory whose start stamp is at or after the end of the last accepted '
@@ -174,6 +179,11 @@ PARAMETERS = (
               'earliest start of a "start now" request after its plan is computed, s: time to '
               'publish the plan (~/planned_path) and answer the caller before the first sample',
               read_only=False, low=0.0, high=10.0),
+    ParamSpec('name_check_wait_s',
+              'how long a starting controller looks in the ROS graph for a node of its own name '
+              '(on another machine; one on this host is refused at once by a lock file), s, '
+              'before its stream starts; 0 = one look (a node not discovered by then is not '
+              'seen)', low=0.0, high=60.0),
     ParamSpec('stream_stall_s',
               'the watchdog: no tick of the stream for longer than this (s) is a stall: an '
               "ERROR status '<this node's name>: stream' on /diagnostics at once, plans refused "
@@ -291,7 +301,8 @@ def load_config(get, prefixed=lambda prefix: {}):
             value = [float(v) for v in value]
         raise ConfigError(f'parameter {exc.parameter}={value!r}: {exc.reason}') from None
     for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay',
-                'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb', 'stream_stall_s'):
+                'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb', 'stream_stall_s',
+                'measured_stamp_tolerance_s', 'name_check_wait_s'):
         finite_number(key, get(key))
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')),
                   command_order(model, string_list('command_joints', get('command_joints'))),

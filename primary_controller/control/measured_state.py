@@ -5,8 +5,12 @@ With `measured_joint_states_topic` set, each plan starts from the measured posit
 chain's joints (matched by name: the message may list them in any order, with other joints),
 and `~/reset` re-syncs the stream's hold to them. A plan is refused, with the distance, when
 what the stream holds (the start of the next sample it would publish) is farther from the
-measured state than `start_tolerance`: the first planned sample would jump there. No rclpy
-here but the message fields: the node subscribes and hands each message to `MeasuredState.take`.
+measured state than `start_tolerance`: the first planned sample would jump there. A state is
+used when it arrived at most `measured_state_max_age_s` ago and its header.stamp agrees with the
+controller's clock within that age and `measured_stamp_tolerance_s` (the clock offset allowed);
+a message whose names and positions do not pair up, or that lacks a chain joint, is dropped and
+the refusal says why. No rclpy here but the message fields: the node subscribes and hands each
+message to `MeasuredState.take`.
 """
 import threading
 import time
@@ -14,11 +18,12 @@ import time
 import numpy as np
 
 from ..core.errors import PlanRejected
+from ..stamps import format_ns
 from .plan_request import numbers_text
 
 
 class MeasuredState:
-    """The last measured positions of the chain's joints, their age, and the checks on them."""
+    """The last measured positions of the chain's joints, their stamp, age, and the checks."""
 
     def __init__(self, topic, joint_names, monotonic=time.monotonic):
         self.topic = topic
@@ -27,36 +32,74 @@ class MeasuredState:
         self.lock = threading.Lock()
         self.q = None              # (n,) rad or m, in the chain's order
         self.received = None       # monotonic time of the message, s
-        self.missing = ()          # chain joints the last message did not carry
+        self.stamp_ns = None       # its header.stamp, ns (ROS time)
+        self.dropped = ''          # why the last message was not taken ('' when it was)
 
-    def take(self, names, positions):
-        """Keep a message's positions of the chain's joints (JointState name, position)."""
+    def take(self, names, positions, stamp_ns):
+        """Keep a message's positions of the chain's joints (JointState name, position, stamp)."""
         index = {name: i for i, name in enumerate(names)}
-        missing = tuple(name for name in self.joint_names
-                        if name not in index or index[name] >= len(positions))
+        missing = tuple(name for name in self.joint_names if name not in index)
+        if len(names) != len(positions):
+            dropped = (f'{len(names)} names and {len(positions)} positions (each name needs '
+                       'its position)')
+        elif missing:
+            dropped = f'it lacks the chain joints {", ".join(missing)} (matched by name)'
+        else:
+            dropped = ''
         with self.lock:
-            self.missing = missing
-            if not missing:
-                self.q = np.array([positions[index[name]] for name in self.joint_names])
+            self.dropped = dropped
+            if not dropped:
+                self.q = np.array([positions[index[name]] for name in self.joint_names],
+                                  dtype=float)
                 self.received = self.monotonic()
+                self.stamp_ns = int(stamp_ns)
 
-    def positions(self, max_age_s):
-        """Return the measured q (n,), at most max_age_s s old, or raise PlanRejected."""
+    def positions(self, max_age_s, now_ns, stamp_tolerance_s):
+        """
+        Return the measured q (n,), at most max_age_s s old, or raise PlanRejected.
+
+        Old by arrival or by header.stamp against now_ns (ROS time): the stamp may differ from
+        this clock by stamp_tolerance_s (measured_stamp_tolerance_s: the clock offset of the
+        publisher's host), so one stamped more than that ahead, or more than max_age_s plus
+        that ago, is refused, and an unset stamp (0) too.
+        """
         with self.lock:
-            q, received, missing = self.q, self.received, self.missing
-        if missing and q is None:
-            raise PlanRejected(f'the measured state on {self.topic} lacks the chain joints '
-                               f'{", ".join(missing)} (matched by name)')
+            q, received, stamp, dropped = self.q, self.received, self.stamp_ns, self.dropped
+        because = f'; its last message was dropped: {dropped}' if dropped else ''
+        if q is None and dropped:
+            raise PlanRejected(f'no usable measured state on {self.topic}: its last message was '
+                               f'dropped: {dropped}')
         if q is None:
             raise PlanRejected(f'no measured state on {self.topic} yet '
                                '(measured_joint_states_topic)')
         age = self.monotonic() - received
         if age > max_age_s:
             raise PlanRejected(f'the measured state on {self.topic} is {age:.3g} s old '
-                               f'(measured_state_max_age_s {max_age_s:g} s)')
+                               f'(measured_state_max_age_s {max_age_s:g} s){because}')
+        _check_stamp(self.topic, stamp, now_ns, max_age_s, stamp_tolerance_s, age, because)
         if not np.all(np.isfinite(q)):
-            raise PlanRejected(f'the measured state on {self.topic} is not finite: {q.tolist()}')
+            raise PlanRejected(f'the measured state on {self.topic} is not finite: '
+                               f'{q.tolist()}{because}')
         return q.copy()
+
+
+def _check_stamp(topic, stamp_ns, now_ns, max_age_s, tolerance_s, arrived_s, because=''):
+    """Refuse a measured state's header.stamp (ns): unset, in the future, or too old."""
+    if stamp_ns == 0:
+        raise PlanRejected(f'the measured state on {topic} has header.stamp 0 (unset): it '
+                           'must carry the time it was measured, within '
+                           f'measured_stamp_tolerance_s {tolerance_s:g} s of this clock{because}')
+    ahead = (stamp_ns - now_ns) * 1e-9
+    if ahead > tolerance_s:
+        raise PlanRejected(f'the measured state on {topic} is stamped {ahead:.3g} s in the '
+                           f'future (header.stamp {format_ns(stamp_ns)} s, now '
+                           f'{format_ns(now_ns)} s): more than measured_stamp_tolerance_s '
+                           f'{tolerance_s:g} s of clock offset{because}')
+    if -ahead > max_age_s + tolerance_s:
+        raise PlanRejected(f'the measured state on {topic} is stamped {-ahead:.3g} s ago '
+                           f'(header.stamp {format_ns(stamp_ns)} s, arrived {arrived_s:.3g} s '
+                           f'ago): older than measured_state_max_age_s {max_age_s:g} s + '
+                           f'measured_stamp_tolerance_s {tolerance_s:g} s{because}')
 
 
 def check_start(measured_q, held_q, measured_x, held_x, tolerance):

@@ -6,8 +6,12 @@ reason refuses them all, and `ros2 param set` prints it. use_sim_time=true is re
 start-up (the stream's deadlines and stamps are system time: a /clock would make every stamp a
 lie and the diagnostics silent). A payload is checked as a whole (mass, centre of mass and
 inertia together, as `core.payload.checked_payload` takes them) and takes effect at the next
-request.
+request. rclpy hands a double-array parameter set at run time (`ros2 param set`, `ros2 param
+load`, SetParametersAtomically) over as an `array.array('d')`, one from a params file at
+start-up as a list: both are read as a list of floats here (`plain`).
 """
+import array
+
 from ..core.errors import ModelError
 from ..core.payload import checked_payload
 
@@ -23,18 +27,23 @@ def refusal(parameters, current, tip_link):
     parameters: the rclpy Parameters of one set request; current(name) -> the value now (the
     payload's other parameters); tip_link: the link that holds the payload.
     """
-    given = {p.name: p.value for p in parameters}
+    given = {p.name: plain(p.value) for p in parameters}
     if given.get('use_sim_time'):
         return SIM_TIME_REFUSED
     if any(name in given for name in PAYLOAD):
         values = [given[name] if name in given else current(name) for name in PAYLOAD]
         try:
-            checked_payload(tip_link, *values)
+            checked_payload(tip_link, *(plain(v) for v in values))
         except ModelError as exc:
             return str(exc)
     return ''
 
 
+def plain(value):
+    """Return a parameter value with an array.array (rclpy's double arrays) as a list."""
+    return value.tolist() if isinstance(value, array.array) else value
+
+
 def payload_values(get):
     """Return (mass, center_of_mass, inertia) of the payload parameters, get(name) -> value."""
-    return tuple(get(name) for name in PAYLOAD)
+    return tuple(plain(get(name)) for name in PAYLOAD)
