@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO
-from test_launch_files import _console_scripts, EDITABLE_PREFIX, install_ros2_wheels, Ros2
+from launch_support import _console_scripts, EDITABLE_PREFIX, install_ros2_wheels, Ros2
 from test_package_xml import installed_by, rosdep_install
 
 PACKAGE = 'primary_controller'

@@ -19,10 +19,9 @@ import pytest
 import yaml
 
 from conftest import REPO
-# test_colcon_build.py imports EDITABLE_PREFIX, install_ros2_wheels and Ros2 from here.
-from launch_support import (  # noqa: F401
-    _calls, _console_scripts, _constants, _declared, _keyword, _text, _tree, BIN,
-    EDITABLE_PREFIX, install_ros2_wheels, LAUNCH_DIR, LAUNCH_FILES, PACKAGE, Ros2,
+from launch_support import (
+    _calls, _console_scripts, _constants, _declared, _keyword, _text, _tree, BIN, LAUNCH_DIR,
+    LAUNCH_FILES, PACKAGE,
 )
 
 LAUNCH_PACKAGES = ('launch', 'launch_ros')

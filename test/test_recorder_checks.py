@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from test_recorder_core import grid, joint_state, MS, ns_of, plan, PREFIX, read_bag, Rig, \
-    robot, stamps_of, T0
+from recorder_rig import grid, joint_state, MS, ns_of, plan, PREFIX, read_bag, Rig, robot, \
+    stamps_of, T0
 
 
 def quintic(t_start, n, q0=(0.0, 1.5708), q1=(0.4183, 1.0083)):

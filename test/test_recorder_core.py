@@ -9,10 +9,8 @@ test_recorder_core_drain.py; queued plans: test_recorder_core_queued.py.
 """
 import re
 
-# test_recorder_checks.py imports the rig's names from here (joint_state among them).
-from recorder_rig import (  # noqa: F401
-    grid, joint_state, JOINT_STATE, MS, ns_of, plan, PREFIX, read_bag, Rig, robot,
-    stamps_of, STRING, string, T0,
+from recorder_rig import (
+    grid, MS, ns_of, plan, PREFIX, read_bag, Rig, robot, stamps_of, STRING, string, T0,
 )
 
 
