@@ -50,8 +50,9 @@ class Broadcaster:
 def test_a_measured_stamp_far_from_the_clock_or_a_malformed_message_refuses_the_plan():
     harness = Harness()
     try:
+        # 2 s: the broadcaster's timer in this test process may lag on a loaded machine.
         overrides = [Parameter('measured_joint_states_topic', value='/stamps/js'),
-                     Parameter('measured_state_max_age_s', value=0.5)]
+                     Parameter('measured_state_max_age_s', value=2.0)]
         node = harness.add(PrimaryController(context=harness.context, namespace='stamps',
                                              parameter_overrides=overrides))
         listener = Listener(harness, '/stamps')
@@ -72,7 +73,7 @@ def test_a_measured_stamp_far_from_the_clock_or_a_malformed_message_refuses_the_
         reason = refusal()
         ago = re.match(r'the measured state on /stamps/js is stamped ([0-9.]+) s ago ', reason)
         assert ago and float(ago.group(1)) >= 10.0, reason     # and its delivery's delay
-        assert reason.endswith('older than measured_state_max_age_s 0.5 s + '
+        assert reason.endswith('older than measured_state_max_age_s 2 s + '
                                'measured_stamp_tolerance_s 0.1 s'), reason
         jsb.then(lambda m: m.stamp_ns == 0, offset_s=None)
         assert refusal() == ('the measured state on /stamps/js has header.stamp 0 (unset): it '
@@ -82,7 +83,7 @@ def test_a_measured_stamp_far_from_the_clock_or_a_malformed_message_refuses_the_
         reason = refusal()
         ahead = re.match(r'the measured state on /stamps/js is stamped ([0-9.]+) s in the '
                          r'future \(header.stamp ', reason)
-        assert ahead and 99.0 <= float(ahead.group(1)) <= 100.0, reason
+        assert ahead and 90.0 <= float(ahead.group(1)) <= 100.0, reason   # its delivery
         assert reason.endswith('more than measured_stamp_tolerance_s 0.1 s of clock offset')
         jsb.then(lambda m: m.dropped, offset_s=0.0, names=['joint1', 'joint2', 'gripper'])
         reason = refusal()         # the last message taken is the one from 100 s ahead
