@@ -57,8 +57,14 @@ CMAKE_ARGS=(-DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$PY" -DCMAKE_BUILD_TYPE=Re
 VENV_HASH=$( { "$PY" -c 'import sys; print(sys.version)'
   "$PY" -m pip list --disable-pip-version-check --format freeze 2>/dev/null | grep -i '^ros-' || true
 } | sha256sum | cut -d' ' -f1)
-HASH=$( { cat "$HERE/ros2_control.repos" "$HERE"/patches/*.patch
-  echo "${ALL_TARGETS[*]}" "${CMAKE_ARGS[*]}" "$VENV_HASH"; } | sha256sum | cut -d' ' -f1)
+targets_hash() {  # targets_hash TARGET...: the hash of a workspace built up to them
+  { cat "$HERE/ros2_control.repos" "$HERE"/patches/*.patch
+    echo "$*" "${CMAKE_ARGS[*]}" "$VENV_HASH"; } | sha256sum | cut -d' ' -f1
+}
+HASH=$(targets_hash "${ALL_TARGETS[@]}")
+# The stamp is written when the base set is built, and again when the trajectory controller's
+# chain is: a workspace with the base set alone is built (without joint_trajectory_controller).
+BASE_HASH=$(targets_hash "${TARGETS[@]}")
 STAMP=$ROS2_CONTROL_WS/.built
 
 write_setup() {
@@ -102,7 +108,8 @@ if [ "$CHECK" = 1 ]; then
     fi
     exit 3
   fi
-  if [ "$(sed -n 's/^hash: //p' "$STAMP")" != "$HASH" ]; then
+  STAMPED=$(sed -n 's/^hash: //p' "$STAMP")
+  if [ "$STAMPED" != "$HASH" ] && [ "$STAMPED" != "$BASE_HASH" ]; then
     echo "stale ros2_control workspace $ROS2_CONTROL_WS (built from other inputs: the script," \
          "the pinned set, the patches or the venv changed): run make ros2-control"
     exit 3
@@ -292,20 +299,28 @@ colcon_build() {  # colcon_build TARGET...: build up to them; on failure name th
   tail -n 5 "$out" >&2
   exit 1
 }
+stamp() {  # stamp HASH TARGET...: the workspace is built up to these targets
+  local hash=$1
+  shift
+  PACKAGES=$(cd "$ROS2_CONTROL_WS/install" && ls -d */ | tr -d / | tr '\n' ' ')
+  write_setup
+  ELAPSED=$(( $(date +%s) - START ))
+  {
+    echo "hash: $hash"
+    echo "built: $(date -u +%FT%TZ) in ${ELAPSED} s"
+    echo "targets: $*"
+    echo "packages: $PACKAGES"
+  } > "$STAMP.new"
+  mv "$STAMP.new" "$STAMP"
+  say "built $(echo "$PACKAGES" | wc -w) packages up to $* in $((ELAPSED / 60)) min" \
+      "$((ELAPSED % 60)) s into $ROS2_CONTROL_WS: $PACKAGES"
+}
 colcon_build "${TARGETS[@]}"
-[ "$ROS2_CONTROL_JTC" = 1 ] && colcon_build "${JTC_TARGETS[@]}"
-
-PACKAGES=$(cd "$ROS2_CONTROL_WS/install" && ls -d */ | tr -d / | tr '\n' ' ')
-write_setup
-ELAPSED=$(( $(date +%s) - START ))
-{
-  echo "hash: $HASH"
-  echo "built: $(date -u +%FT%TZ) in ${ELAPSED} s"
-  echo "targets: ${ALL_TARGETS[*]}"
-  echo "packages: $PACKAGES"
-} > "$STAMP"
-say "built $(echo "$PACKAGES" | wc -w) packages in $((ELAPSED / 60)) min $((ELAPSED % 60)) s" \
-    "into $ROS2_CONTROL_WS: $PACKAGES"
+stamp "$BASE_HASH" "${TARGETS[@]}"
+if [ "$ROS2_CONTROL_JTC" = 1 ]; then
+  colcon_build "${JTC_TARGETS[@]}"
+  stamp "$HASH" "${ALL_TARGETS[@]}"
+fi
 say ". $ROS2_CONTROL_WS/setup.bash, then ros2 launch primary_controller ros2_control.launch.py"
 }
 
