@@ -128,7 +128,7 @@ def test_a_continuous_file_with_two_runs_says_so_and_names_run_index(harness, tm
 
 ATTEMPTS = 5
 TOPIC = '/headskip/primary_controller/joint_states'
-DWELL_S = 3.0            # B's start after A's end: B answered late still leaves time to freeze
+DWELL_S = 4.0            # B's start after A's end: B answered late still leaves time to freeze
 HEAD = re.compile(r'incomplete: \d+ of 1501 samples recorded; .*\(samples 0-(\d+)')
 ONE_SKIP = re.compile(r'incomplete: \d+ of 1501 samples recorded; (\d+) samples skipped after '
                       r'a stall of (\d+) ms \(samples 0-(\d+)\)$')
@@ -136,12 +136,12 @@ ONE_SKIP = re.compile(r'incomplete: \d+ of 1501 samples recorded; (\d+) samples 
 
 def test_a_run_whose_first_samples_the_stream_skipped_says_the_stall(harness, tmp_path):
     """
-    A (0.3 s), B queued 3 s after A's end (1.5 s); the stream frozen from A's end + 0.2 s.
+    A (0.3 s), B queued 4 s after A's end (1.5 s); the stream frozen from A's end + 0.2 s.
 
     B's run opens 0.5 s before its t_start (its pre-roll) while the stream is silent; SIGCONT
     0.6 s into B: the stream skips what was due, and B's file holds no sample before that.
     The recorder saw the stream's last sample before the freeze (kept for late plans) and the
-    first after it, with no publication in between: a skip after a ~3.4 s stall. Up to 5
+    first after it, with no publication in between: a skip after a ~4.4 s stall. Up to 5
     attempts: a B that the loaded machine stalled once more, or lost samples of, is recorded
     again (compare_run's first line is then the data's holes, not the recorder's report), and
     so is one whose plan was answered too late to freeze the stream before B's pre-roll, or
