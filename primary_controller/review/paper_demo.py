@@ -14,6 +14,7 @@ from ..control.controller_config import config_from_file
 from ..core import paper_2dof
 from ..core.planner import plan_line, PlannerSettings
 from ..paths import config_file
+from .options import BadOption, number
 
 
 def peak_table(t, Q, names):
@@ -30,10 +31,14 @@ def peak_table(t, Q, names):
 def main(argv=None):
     """Print the paper case's summary; exit 1 if the engine disagrees with eq. (20)-(24)."""
     p = argparse.ArgumentParser(prog='paper_demo', description=__doc__.split('\n\n')[0])
-    p.add_argument('--rate', type=float, default=1000.0, help='sample rate, Hz (default 1000)')
+    p.add_argument('--rate', default='1000', help='sample rate, Hz (default 1000)')
     args = p.parse_args(argv)
-    if not (np.isfinite(args.rate) and 1.0 <= args.rate <= 10000.0):
-        p.error(f'--rate {args.rate:g}: expected a rate in [1, 10000] Hz')
+    try:
+        rate = number('--rate', args.rate, 'a sample rate in Hz', low=1.0, high=10000.0)
+    except BadOption as exc:     # one line, exit 2, as compare_run and size_motors
+        print(f'paper_demo: {exc}', file=sys.stderr)
+        return 2
+    args.rate = rate
     config = config_from_file()     # config/paper_2dof.yaml, as the node starts
     model = config.model
     plan = plan_line(model, config.initial_positions, paper_2dof.PAPER_START + (0.0,),
