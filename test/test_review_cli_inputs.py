@@ -77,3 +77,11 @@ def test_compare_run_passes_the_same_run_with_good_numbers(run_file):
     code, out, err = tool('compare_run', run_file, '--tolerance', '1e-6', '--run-index', '0')
     assert code == 0, out + err
     assert out.splitlines()[-1] == 'PASS: max error within 1e-06 N m, no sample missing'
+
+
+@pytest.mark.parametrize('rate', ['inf', '0.5', 'fast'])
+def test_paper_demo_refuses_a_rate_out_of_range_in_one_line(rate):
+    code, out, err = tool('paper_demo', '--rate', rate)
+    assert code == 2 and out == '', (code, out, err)
+    assert err == (f'paper_demo: --rate {rate}: expected a sample rate in Hz, a finite number '
+                   '>= 1 and <= 10000\n'), err
