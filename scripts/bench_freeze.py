@@ -14,7 +14,9 @@ and the effort commands raw, each with rmw's source timestamp (the writer's cloc
 the row): a row's lateness is its source timestamp minus its stamp (the effort rows carry no
 stamp: each is the row of the joint_states sample written just before it, in the same tick).
 The stream's skip rule says no row goes out later than max_late_periods periods (0.1 s at the
-defaults) after its stamp; the figure is how many freezes still let one out, and the worst
+defaults) after its stamp; the figure is how many freezes still let one out (written late, by the
+source timestamp: the stream's decision; or received late, by rmw's receive timestamp: a
+freeze inside the write, after its timestamp, shows only there), and the worst
 lateness of a published row over all freezes (and its topic). Rows taken before the first
 freeze or in the idle hold between motions count too. A loaded machine adds stalls of its own:
 they are in the figures as they are in a real run. Effort rows whose joint_states
@@ -93,7 +95,8 @@ class Rows:
                         sec, nanosec = unpack('<iI', data, 4)
                         stamp = sec * 1_000_000_000 + nanosec
                     taken.append((stamp, info['source_timestamp'],
-                                  info['publication_sequence_number']))
+                                  info['publication_sequence_number'],
+                                  info['received_timestamp']))
                     if key == 'joint_states':
                         self.newest = data
                 with self.lock:
@@ -110,7 +113,11 @@ class Rows:
 
     def lateness(self):
         """
-        Return {topic: (stamps, lateness ns)} of every row taken so far, in arrival order.
+        Return {topic: (stamps, written, received)} of every row taken so far, in arrival order.
+
+        written: the row's source timestamp minus its stamp (ns), received: rmw's receive
+        timestamp minus its stamp (a freeze inside the write, after the writer took its
+        timestamp, shows only there).
 
         An effort row is the row of the joint_states sample written just before it (by source
         timestamp) when that one and the next joint_states row are consecutive writes (their
@@ -118,19 +125,23 @@ class Rows:
         its sample is unknown and it is left out (counted by `unpaired`).
         """
         with self.lock:
-            taken = {key: np.array(value, dtype=np.int64).reshape(-1, 3)
+            taken = {key: np.array(value, dtype=np.int64).reshape(-1, 4)
                      for key, value in self.rows.items() if key != 'effort'}
-            effort = np.array([row[1] for row in self.rows['effort']], dtype=np.int64)
-        out = {key: (r[:, 0], r[:, 1] - r[:, 0]) for key, r in taken.items()}
+            both = np.array([row[1::2] for row in self.rows['effort']],
+                            dtype=np.int64).reshape(-1, 2)
+        effort, received = both[:, 0], both[:, 1]
+        out = {key: (r[:, 0], r[:, 1] - r[:, 0], r[:, 3] - r[:, 0]) for key, r in taken.items()}
         js = taken['joint_states'][np.argsort(taken['joint_states'][:, 1], kind='stable')]
         at = np.searchsorted(js[:, 1], effort, side='right') - 1
         # Written after the newest joint_states row taken: paired at a later call (the rows of
         # each topic are taken in turn, so the effort rows may be ahead).
-        effort, at = effort[at < len(js) - 1], at[at < len(js) - 1]
+        ready = at < len(js) - 1
+        effort, received, at = effort[ready], received[ready], at[ready]
         known = (at >= 0) & (js[at + 1, 2] == js[np.maximum(at, 0), 2] + 1)
         stamps = np.where(known, js[np.maximum(at, 0), 0], -1)
         self.unpaired = int(np.count_nonzero(~known))
-        out['effort'] = (stamps, np.where(known, effort - stamps, 0))
+        out['effort'] = (stamps, np.where(known, effort - stamps, 0),
+                         np.where(known, received - stamps, 0))
         return out
 
 
@@ -203,7 +214,9 @@ def main(argv=None):
     rows = Rows(taker, args.namespace)
     client = caller.create_client(GetPlan,
                                   f'{args.namespace}/primary_controller/plan_trajectory')
-    late_freezes, planned, worst = 0, 0, (0, '', 0)
+    late_freezes, planned = 0, 0
+    worst = {'written': (0, '', 0), 'received': (0, '', 0)}
+    late_by, counted = {'written': 0, 'received': 0}, set()
     try:
         pid = stream_pid(controller.pid)
         wait_until(lambda: client.service_is_ready(), 120.0, 'no plan service')
@@ -229,17 +242,24 @@ def main(argv=None):
             wait_until(lambda: rows.newest_stamp() > t_end + 50_000_000, 60.0,
                        'the motion did not end')
             said = []
-            for key, (stamps, late) in rows.lateness().items():
-                new, new_stamps = late[seen[key]:], stamps[seen[key]:]
-                seen[key] = len(late)
-                over = np.flatnonzero(new > limit_ns)
-                if len(over):
-                    said.append(f'{key}: {len(over)} rows, the latest {new.max() * 1e-6:.1f} ms '
-                                f'(stamp {new_stamps[int(np.argmax(new))] / 1e9:.6f} s, the '
-                                f'motion {t_start / 1e9:.6f} to {t_end / 1e9:.6f} s)')
-                if len(new) and new.max() > worst[0]:
-                    worst = (int(new.max()), key, int(new_stamps[int(np.argmax(new))]))
+            for key, (stamps, written, received) in rows.lateness().items():
+                new, new_stamps = written[seen[key]:], stamps[seen[key]:]
+                arrived = received[seen[key]:]
+                seen[key] = len(written)
+                for what, late in (('written', new), ('received', arrived)):
+                    over = np.flatnonzero(late > limit_ns)
+                    if len(over):
+                        said.append(f'{key}: {len(over)} rows {what} late, the latest '
+                                    f'{late.max() * 1e-6:.1f} ms (stamp '
+                                    f'{new_stamps[int(np.argmax(late))] / 1e9:.6f} s, the motion '
+                                    f'{t_start / 1e9:.6f} to {t_end / 1e9:.6f} s)')
+                        late_by[what] += 1 if what not in counted else 0
+                        counted.add(what)
+                    if len(late) and late.max() > worst[what][0]:
+                        worst[what] = (int(late.max()), key,
+                                       int(new_stamps[int(np.argmax(late))]))
             late_freezes += bool(said)
+            counted.clear()
             print(f'freeze {k + 1}/{args.freezes}: '
                   f'{"late: " + "; ".join(said) if said else "no late row"}', flush=True)
     except KeyboardInterrupt:        # Ctrl-C: the figures of the freezes done
@@ -258,14 +278,14 @@ def main(argv=None):
             np.savez(args.out, **{key: np.array([[-1 if v is None else v for v in row]
                                                  for row in value], dtype=np.int64)
                                   for key, value in rows.rows.items()})
-    late_ms, topic, stamp = worst[0] * 1e-6, worst[1], worst[2]
-    print(f'{refused} plans refused or not answered in 60 s, planned again; {rows.unpaired} '
-          'effort rows left out (this subscriber lost the joint_states rows around them)',
-          flush=True)
     print(f'{late_freezes} of {planned} freezes ({args.freeze_for:g} s, {args.freeze_at:g} s '
           f'into a {args.duration:g} s motion) let a row out later than the skip limit '
-          f'({limit_ns * 1e-6:g} ms); the worst lateness of a published row: {late_ms:.1f} ms '
-          f'({topic}, stamp {stamp / 1e9:.6f} s)')
+          f'({limit_ns * 1e-6:g} ms): {late_by["written"]} written late (source timestamp), '
+          f'{late_by["received"]} received late (receive timestamp)')
+    for what in ('written', 'received'):
+        late, topic, stamp = worst[what]
+        print(f'the worst lateness of a published row, {what}: {late * 1e-6:.1f} ms ({topic}, '
+              f'stamp {stamp / 1e9:.6f} s)')
     return 0
 
 
