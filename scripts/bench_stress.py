@@ -38,7 +38,7 @@ HERE = Path(__file__).resolve().parent
 BIN = Path(sys.executable).parent
 TOPIC = '/primary_controller/joint_states'
 RATE_HZ = 1000.0
-READERS = ('plain', 'raw', 'recorder', 'plain', 'frozen', 'raw', 'recorder')
+READERS = ('plain', 'raw', 'frozen', 'recorder', 'plain', 'raw', 'recorder')   # in turn
 FROZEN_S, FREEZE_AFTER_S, RECORDER_STAY_S = 2.0, 0.3, 1.5
 START_TIMEOUT_S = 240.0   # a process's start-up (over 120 s seen at a load average of 40)
 
