@@ -143,7 +143,7 @@ def test_three_motions_back_to_back_stream_every_stamp_once_the_fourth_is_refuse
 
 def test_a_queued_start_off_the_previous_goal_says_which_position_is_which(idle):
     """The arm is at LOW, the motion it would queue behind ends at HIGH: both named as such."""
-    a = span(idle.plan(LOW, HIGH, 0.4))
+    a = span(idle.plan(LOW, HIGH, 2.0))       # long enough to queue behind on a loaded machine
     reason = rejected(idle, lambda: idle.plan(LOW, MID, 0.2, start_ns=a[1]))
     assert reason.startswith('start (0.5, 0.3, 0) m is not the goal of the motion it is '
                              'queued behind (0.5, 0.5, 0) m (distance 0.2 m > start_tolerance '
