@@ -91,13 +91,17 @@ def test_addresses_are_read_as_proc_net_writes_them(tmp_path):
 def test_the_stream_environment_takes_the_profile_only_in_localhost_mode_with_fast_dds():
     """LOCALHOST + Fast DDS: the profile, SYSTEM_DEFAULT, no widening variable; else unchanged."""
     caller = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '7',
+              loopback.TRANSPORT_VARIABLE: 'udp_loopback',
               'ROS_STATIC_PEERS': '192.168.1.5', 'FASTDDS_DEFAULT_PROFILES_FILE': '/x.xml',
               'ROS_LOCALHOST_ONLY': '0', 'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}
     env = loopback.stream_environment(caller)
     assert env == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT', 'ROS_DOMAIN_ID': '7',
-                   'FASTRTPS_DEFAULT_PROFILES_FILE': str(loopback.config_file(loopback.PROFILE))}
+                   loopback.TRANSPORT_VARIABLE: 'udp_loopback',
+                   'FASTRTPS_DEFAULT_PROFILES_FILE': str(loopback.config_file(loopback.PROFILE)),
+                   loopback.PROVE_VARIABLE: '1'}
     assert os.path.exists(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
     for other in ({**caller, 'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'},
+                  {**caller, loopback.TRANSPORT_VARIABLE: ''},
                   {**caller, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}):
         assert loopback.stream_environment(other) == other
 
@@ -112,7 +116,7 @@ def _run(code, args, env, timeout=60, prefix=()):
 def test_a_publisher_with_the_stream_environment_binds_loopback_only_and_is_heard():
     """Real processes: every socket on 127.0.0.1; a LOCALHOST reader elsewhere hears it."""
     topic = f'/loopback_probe_{os.getpid()}'
-    env = loopback.stream_environment(dict(os.environ))
+    env = loopback.stream_environment({**os.environ, loopback.TRANSPORT_VARIABLE: 'udp_loopback'})
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
     publisher = subprocess.Popen([sys.executable, '-c', PUBLISHER, topic, '8'], env=env,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -142,3 +146,122 @@ def test_the_proof_names_a_participant_without_the_profile():
     sockets = [(t, loopback.ipaddress.ip_address(a), p) for t, a, p in json.loads(out)]
     wide = loopback.non_loopback(sockets)
     assert wide and any(str(address) == '0.0.0.0' for _, address, _ in wide), sockets
+
+
+UDP = {loopback.TRANSPORT_VARIABLE: 'udp_loopback'}
+BAD_PROFILES = {
+    'a wildcard whitelist': ('<address>127.0.0.1</address>', '<address>0.0.0.0</address>',
+                             "transport 'loopback_udp' must be UDPv4 with an interfaceWhiteList"),
+    'the built-in transports': ('<useBuiltinTransports>false', '<useBuiltinTransports>true',
+                                'must set <useBuiltinTransports>false'),
+    'another initial peer': ('<initialPeersList>\n            <locator><udpv4><address>127.0.0.1',
+                             '<initialPeersList>\n            <locator><udpv4><address>10.0.0.7',
+                             "names address '10.0.0.7', not loopback"),
+    'a multicast locator': ('</builtin>', '<metatrafficMulticastLocatorList><locator><udpv4>'
+                            '<address>239.255.0.1</address></udpv4></locator>'
+                            '</metatrafficMulticastLocatorList></builtin>',
+                            'has a multicast locator (metatrafficMulticastLocatorList)'),
+}
+
+
+def _stream_child(proc, timeout=60.0):
+    """Return the pid of the stream process a controller_node process started."""
+    from ros_harness import wait_for
+    found = []
+
+    def child():
+        for stat in os.listdir('/proc'):
+            if stat.isdigit():
+                try:
+                    cmd = open(f'/proc/{stat}/cmdline', 'rb').read()
+                    parent = open(f'/proc/{stat}/stat').read().rsplit(')', 1)[1].split()[1]
+                except OSError:
+                    continue
+                if b'stream_process' in cmd and int(parent) == proc.pid:
+                    found.append(int(stat))
+                    return True
+        return False
+
+    wait_for(child, timeout, 'no stream process')
+    return found[0]
+
+
+def test_the_package_profile_passes_and_each_widening_is_refused_before_start(tmp_path):
+    """The static check: the installed profile passes; each way out of loopback is named."""
+    profile = loopback.config_file(loopback.PROFILE)
+    assert loopback.profile_refusal(profile) == ''
+    text = profile.read_text()
+    for what, (old, new, reason) in BAD_PROFILES.items():
+        assert old in text, what
+        bad = tmp_path / f'{what.replace(" ", "_")}.xml'
+        bad.write_text(text.replace(old, new, 1))
+        assert reason in loopback.profile_refusal(bad), (what, loopback.profile_refusal(bad))
+    assert 'cannot be read' in loopback.profile_refusal(tmp_path / 'missing.xml')
+
+
+def test_the_stream_process_of_a_controller_binds_loopback_only():
+    """A real controller_node: its stream process has the profile and every socket on 127/8."""
+    from ros_harness import start_process, wait_for
+    proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/loop{os.getpid()}',
+                         env=UDP)
+    try:
+        pid = _stream_child(proc)
+        env = dict(item.split('=', 1) for item in
+                   open(f'/proc/{pid}/environ').read().split('\0') if '=' in item)
+        assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
+        assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(
+            loopback.config_file(loopback.PROFILE))
+        wait_for(lambda: len(loopback.bound_sockets(pid)) >= 2, 60, 'no socket')
+        sockets = loopback.bound_sockets(pid)
+        assert loopback.non_loopback(sockets) == [], sockets
+    finally:
+        proc.send_signal(2)
+        proc.communicate(timeout=30)
+
+
+def test_a_profile_that_could_reach_further_is_refused_and_nothing_starts(tmp_path):
+    """PRIMARY_CONTROLLER_STREAM_FASTDDS_PROFILE of a wildcard whitelist: one line, exit 1."""
+    text = loopback.config_file(loopback.PROFILE).read_text()
+    bad = tmp_path / 'wide.xml'
+    bad.write_text(text.replace('<address>127.0.0.1</address>', '<address>0.0.0.0</address>', 1))
+    from ros_harness import start_process
+    proc = start_process('controller_node', env={**UDP, loopback.PROFILE_VARIABLE: str(bad)})
+    out, err = proc.communicate(timeout=60)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert proc.returncode == 1, err
+    assert lines[-1] == ('[primary_controller] cannot start the stream: refusing to stream: '
+                         f"Fast DDS profile {bad}: transport 'loopback_udp' must be UDPv4 with "
+                         'an interfaceWhiteList of loopback addresses only'), err
+    assert 'Traceback' not in err
+
+
+@pytest.mark.skipif(shutil.which('unshare') is None or os.geteuid() != 0,
+                    reason='needs unshare and root for a network namespace of its own')
+def test_the_stream_proves_its_sockets_when_a_profile_slips_through(tmp_path):
+    """
+    The proof after binding: the built-in transports let through (the check patched out).
+
+    Fast DDS then binds the wildcard address: the stream refuses before its first sample. In a
+    network namespace whose only interface is loopback (nothing can leave it).
+    """
+    text = loopback.config_file(loopback.PROFILE).read_text()
+    bad = tmp_path / 'builtin.xml'
+    bad.write_text(text.replace('<useBuiltinTransports>false', '<useBuiltinTransports>true', 1))
+    shim = tmp_path / 'shim'
+    shim.mkdir()
+    (shim / 'sitecustomize.py').write_text(
+        'from primary_controller.control import loopback\n'
+        'loopback.profile_refusal = lambda path: ""\n')
+    rest = [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(shim)] + rest))
+    env.update(UDP)
+    env[loopback.PROFILE_VARIABLE] = str(bad)
+    from ros_harness import BIN
+    result = subprocess.run(
+        ['unshare', '-n', 'bash', '-c',
+         f'ip link set lo up && exec timeout -s INT 40 {BIN / "controller_node"}'],
+        env=env, capture_output=True, text=True, timeout=90)
+    assert result.returncode == 1, result.stderr[-2000:]
+    last = [line for line in result.stderr.splitlines() if line.strip()][-1]
+    assert last.startswith('[primary_controller] cannot start the stream: refusing to stream: '
+                           'the stream process bound udp 0.0.0.0:'), result.stderr[-2000:]

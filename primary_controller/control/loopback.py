@@ -1,14 +1,20 @@
 """
 DDS on loopback only: the stream process's middleware settings, and the proof of its sockets.
 
-The stream process does not take rmw_fastrtps' LOCALHOST set-up (which always adds Fast DDS's
+Opt-in for now (PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback in the controller's
+environment): the default stays rmw_fastrtps' own LOCALHOST set-up until the stress benchmark
+(scripts/bench_stress.py) has measured both side by side. With it, the stream process does not
+take rmw_fastrtps' LOCALHOST set-up (which always adds Fast DDS's
 shared-memory transport, whose port open can hold the stream writer ~333 ms when a reader joins:
 config/fastdds_stream_loopback.xml says why). It starts with discovery range SYSTEM_DEFAULT and
 a Fast DDS profile whose only transport is UDPv4 on 127.0.0.1 (`stream_environment`), and then
 proves what it bound: every socket of the process on a loopback address (`non_loopback`, read
 from /proc), else it refuses to stream. The project's rule (DDS never leaves the machine) holds
-whatever the caller's environment says: the profile is the package's, the variables that could
-widen it are removed.
+whatever the caller's environment says: the profile is the package's (or one given by
+PRIMARY_CONTROLLER_STREAM_FASTDDS_PROFILE), the variables that could widen it are removed, and
+the profile is read before the process starts (`profile_refusal`): Fast DDS falls back to its
+defaults (every interface, multicast) on a profile it cannot read, so the proof after binding
+alone would come after the first announcements.
 
 Under another middleware (RMW_IMPLEMENTATION other than rmw_fastrtps_cpp) or when the caller did
 not ask for LOCALHOST, the environment is left as it is (the caller chose its range). Reading
@@ -17,11 +23,14 @@ not ask for LOCALHOST, the environment is left as it is (the caller chose its ra
 import ipaddress
 import os
 from pathlib import Path
+import xml.etree.ElementTree as ElementTree
 
 from ..paths import config_file
 
 PROFILE = 'fastdds_stream_loopback.xml'
 PROFILE_VARIABLE = 'PRIMARY_CONTROLLER_STREAM_FASTDDS_PROFILE'   # another profile (checked too)
+PROVE_VARIABLE = 'PRIMARY_CONTROLLER_STREAM_LOOPBACK'   # set for the stream process: prove it
+TRANSPORT_VARIABLE = 'PRIMARY_CONTROLLER_STREAM_TRANSPORT'   # 'udp_loopback': take the profile
 FASTDDS = ('', 'rmw_fastrtps_cpp')
 # Variables that would change what the stream's participant binds or whom it contacts.
 WIDENING = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'FASTDDS_DEFAULT_PROFILES_FILE',
@@ -32,7 +41,8 @@ SOCKET_TABLES = ('udp', 'udp6', 'tcp', 'tcp6')
 
 def uses_loopback_profile(env):
     """Return whether the stream process of a caller with environment env takes the profile."""
-    return (env.get('RMW_IMPLEMENTATION', '') in FASTDDS
+    return (env.get(TRANSPORT_VARIABLE, '') == 'udp_loopback'
+            and env.get('RMW_IMPLEMENTATION', '') in FASTDDS
             and env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '') == 'LOCALHOST')
 
 
@@ -43,7 +53,69 @@ def stream_environment(env):
     out = {k: v for k, v in env.items() if k not in WIDENING}
     out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
     out['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(env.get(PROFILE_VARIABLE) or config_file(PROFILE))
+    out[PROVE_VARIABLE] = '1'
     return out
+
+
+def _loopback_text(text):
+    try:
+        return ipaddress.ip_address((text or '').strip()).is_loopback
+    except ValueError:
+        return False
+
+
+def _tag(element):
+    return element.tag.rsplit('}', 1)[-1]
+
+
+def _find(element, path):
+    """Return the children along path ('a/b') of element, namespace-blind."""
+    found = [element]
+    for name in path.split('/'):
+        found = [child for parent in found for child in parent if _tag(child) == name]
+    return found
+
+
+def profile_refusal(path):
+    """
+    Return one line saying why a Fast DDS profile may reach beyond loopback ('' when it cannot).
+
+    It must have one default participant profile without the built-in transports, whose user
+    transports are UDPv4 with an interface whitelist of loopback addresses only, every address
+    it names a loopback one, and no multicast locator.
+    """
+    where = f'Fast DDS profile {path}'
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (OSError, ElementTree.ParseError) as exc:
+        return f'{where}: cannot be read ({exc})'
+    participants = [p for p in root.iter() if _tag(p) == 'participant'
+                    and p.get('is_default_profile') == 'true']
+    if len(participants) != 1:
+        return f'{where}: expected one participant profile with is_default_profile="true"'
+    rtps = participants[0]
+    builtin = _find(rtps, 'rtps/useBuiltinTransports')
+    if [b.text.strip().lower() for b in builtin] != ['false']:
+        return f'{where}: the participant must set <useBuiltinTransports>false'
+    descriptors = {(d.findtext('{*}transport_id') or '').strip(): d
+                   for d in root.iter() if _tag(d) == 'transport_descriptor'}
+    used = [t.text.strip() for t in _find(rtps, 'rtps/userTransports/transport_id')]
+    if not used:
+        return f'{where}: the participant names no user transport'
+    for name in used:
+        descriptor = descriptors.get(name)
+        kind = '' if descriptor is None else (descriptor.findtext('{*}type') or '').strip()
+        listed = [] if descriptor is None else [
+            a.text for a in descriptor.iter() if _tag(a) == 'address']
+        if kind != 'UDPv4' or not listed or not all(map(_loopback_text, listed)):
+            return (f'{where}: transport {name!r} must be UDPv4 with an interfaceWhiteList of '
+                    'loopback addresses only')
+    for element in rtps.iter():
+        if 'Multicast' in _tag(element) and len(element):
+            return f'{where}: the participant has a multicast locator ({_tag(element)})'
+        if _tag(element) == 'address' and not _loopback_text(element.text):
+            return f'{where}: the participant names address {element.text!r}, not loopback'
+    return ''
 
 
 def _address(hex_address):

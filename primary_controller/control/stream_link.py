@@ -37,6 +37,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..core.errors import PlanRejected
+from .loopback import profile_refusal, PROVE_VARIABLE, stream_environment
 from .stream import StreamStatus
 from .stream_protocol import (decode, encode, EVENTS, Plan, PlanReply, ProtocolError, Ready,
                               Refused, Reset, Stop, Stopping, Withdraw)
@@ -135,6 +136,14 @@ class StreamLink:
         self._gone = None
         self._stop_answered = False
         self.closed = False        # the stream's end of the socket closed: it ended or died
+        # DDS on loopback only (control.loopback): a profile that could reach further is refused
+        # before the process starts; cwd '/': no DEFAULT_FASTRTPS_PROFILES.xml of a working
+        # directory is loaded beside it.
+        env = stream_environment(os.environ)
+        refusal = (profile_refusal(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
+                   if env.get(PROVE_VARIABLE) else '')
+        if refusal:
+            raise StreamLost(f'refusing to stream: {refusal}')
         self.sock, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         status_fd = os.memfd_create('primary_controller_status', os.MFD_CLOEXEC)
         os.ftruncate(status_fd, StreamStatus.size())
@@ -142,7 +151,8 @@ class StreamLink:
         try:
             self.process = subprocess.Popen(
                 [sys.executable, '-m', 'primary_controller.ros.stream_process',
-                 '--socket-fd', str(child.fileno())], pass_fds=[child.fileno()])
+                 '--socket-fd', str(child.fileno())], pass_fds=[child.fileno()],
+                env=env, cwd='/')
         finally:
             child.close()
         try:
@@ -152,6 +162,9 @@ class StreamLink:
         self.sock.settimeout(READY_TIMEOUT_S)
         try:
             ready, _ = receive(self.sock)
+            if isinstance(ready, Refused):       # it would not stream (DDS not on loopback)
+                self.process.wait(READY_TIMEOUT_S)
+                raise StreamLost(ready.reason)
             if not isinstance(ready, Ready):
                 raise ProtocolError(f'{type(ready).__name__} instead of Ready')
         except (EOFError, OSError, ProtocolError) as exc:

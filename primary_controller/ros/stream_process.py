@@ -15,6 +15,13 @@ the socket closes (the controller died).
 Everything it receives and sends is a message of `control.stream_protocol` (the start-up
 `StreamConfig`, the commands, their answers and its events), checked on either side.
 
+With PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback (opt-in until measured side by side;
+Fast DDS, discovery on localhost as the project's rule asks) it runs with the package's Fast
+DDS profile, UDPv4 on 127.0.0.1 without the shared-memory transport whose port open held the
+stream when a reader joined (`control.loopback`, config/fastdds_stream_loopback.xml), and
+proves it before its first sample: a socket of the process on any other address, and it
+refuses to stream (one ERROR line; the controller says it and exits 1).
+
 When it stops, it first answers the stop (`Stopping`: the controller that gets no answer in
 time resumes a frozen stream with SIGCONT, then kills one that does not exit), then publishes
 one last command on the effort command topic (the stream topic of type
@@ -33,6 +40,7 @@ import socket
 import sys
 import time
 
+from ..control.loopback import loopback_refusal, PROVE_VARIABLE
 from ..control.stream import Stream, StreamScheduler, StreamStatus
 from ..control.stream_link import receive, send
 from ..control.stream_protocol import (Held, Plan, PlanReply, ProtocolError, Ready,
@@ -249,6 +257,12 @@ def run(sock, config, status_buffer):
                              history=HistoryPolicy.KEEP_LAST)
             publishers.append(node.create_publisher(message_class(topic.type_name), topic.name,
                                                     qos))
+        if os.environ.get(PROVE_VARIABLE) == '1':     # the loopback profile: prove what it bound
+            refusal = loopback_refusal()
+            if refusal:
+                logger.error(refusal)
+                send(sock, Refused(None, refusal, expired=False))
+                return
         stop_topic = config.stop_topic()
         sizes = config.row_sizes
         period_ns = config.period_ns
