@@ -189,7 +189,7 @@ def plan(client, rows, model, duration):
     return stamp(poses[0]), stamp(poses[-1])
 
 
-def main(argv=None):
+def _arguments(argv):
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--freezes', type=int, default=100)
     p.add_argument('--freeze-at', type=float, default=0.3, help='s after the motion starts')
@@ -197,10 +197,90 @@ def main(argv=None):
     p.add_argument('--duration', type=float, default=1.2, help='s, of each motion')
     p.add_argument('--namespace', default=NS, help='of the controller it starts')
     p.add_argument('--out', help='also write every row (stamp, source timestamp) to this .npz')
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+class Tally:
+    """What the freezes let out late: per freeze, and the worst row written and received."""
+
+    def __init__(self, keys, limit_ns):
+        self.limit_ns = limit_ns
+        self.seen = {key: 0 for key in keys}
+        self.late_freezes = self.planned = self.refused = 0
+        self.worst = {'written': (0, '', 0), 'received': (0, '', 0)}
+        self.late_by = {'written': 0, 'received': 0}
+
+    def judge(self, rows, t_start, t_end):
+        """Return what the rows taken since the last freeze say: [] when none was late."""
+        said, counted = [], set()
+        for key, (stamps, written, received) in rows.lateness().items():
+            new, new_stamps = written[self.seen[key]:], stamps[self.seen[key]:]
+            arrived = received[self.seen[key]:]
+            self.seen[key] = len(written)
+            for what, late in (('written', new), ('received', arrived)):
+                over = np.flatnonzero(late > self.limit_ns)
+                if len(over):
+                    said.append(f'{key}: {len(over)} rows {what} late, the latest '
+                                f'{late.max() * 1e-6:.1f} ms (stamp '
+                                f'{new_stamps[int(np.argmax(late))] / 1e9:.6f} s, the motion '
+                                f'{t_start / 1e9:.6f} to {t_end / 1e9:.6f} s)')
+                    self.late_by[what] += 1 if what not in counted else 0
+                    counted.add(what)
+                if len(late) and late.max() > self.worst[what][0]:
+                    self.worst[what] = (int(late.max()), key,
+                                        int(new_stamps[int(np.argmax(late))]))
+        self.late_freezes += bool(said)
+        return said
+
+    def report(self, args):
+        print(f'{self.late_freezes} of {self.planned} freezes ({args.freeze_for:g} s, '
+              f'{args.freeze_at:g} s into a {args.duration:g} s motion) let a row out later than '
+              f'the skip limit ({self.limit_ns * 1e-6:g} ms): {self.late_by["written"]} written '
+              f'late (source timestamp), {self.late_by["received"]} received late (receive '
+              'timestamp)')
+        for what in ('written', 'received'):
+            late, topic, stamp = self.worst[what]
+            print(f'the worst lateness of a published row, {what}: {late * 1e-6:.1f} ms '
+                  f'({topic}, stamp {stamp / 1e9:.6f} s)')
+
+
+def _planned(client, rows, model, args, tally):
+    """Return (t_start, t_end) of the next motion, planned again while refused or late."""
+    times = plan(client, rows, model, args.duration)
+    while times is None:       # refused or late (a stall of the loaded machine): again
+        tally.refused += 1
+        if tally.refused > max(10, args.freezes // 5):
+            raise SystemExit(f'bench_freeze: {tally.refused} plans refused or not answered')
+        newest = rows.newest_stamp()
+        wait_until(lambda: rows.newest_stamp() > newest, 120.0, 'no stream')
+        times = plan(client, rows, model, args.duration)
+    tally.planned += 1
+    return times
+
+
+def _freezes(args, controller, client, rows, model, tally):
+    """Freeze the stream once per motion and say, per freeze, what came out late."""
+    pid = stream_pid(controller.pid)
+    wait_until(lambda: client.service_is_ready(), 120.0, 'no plan service')
+    wait_until(lambda: len(rows.rows['effort']) > 1000 and rows.newest is not None, 120.0,
+               'no stream')
+    for k in range(args.freezes):
+        t_start, t_end = _planned(client, rows, model, args, tally)
+        wait_until(lambda: time.time_ns() >= t_start + args.freeze_at * 1e9, 30.0, 'never')
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(args.freeze_for)
+        os.kill(pid, signal.SIGCONT)
+        wait_until(lambda: rows.newest_stamp() > t_end + 50_000_000, 60.0,
+                   'the motion did not end')
+        said = tally.judge(rows, t_start, t_end)
+        print(f'freeze {k + 1}/{args.freezes}: '
+              f'{"late: " + "; ".join(said) if said else "no late row"}', flush=True)
+
+
+def main(argv=None):
+    args = _arguments(argv)
     defaults = default_parameters()
     model = config_from_file().model
-    limit_ns = int(defaults['max_late_periods'] * 1e9 / defaults['rate_hz'])
     controller = subprocess.Popen(
         [str(VENV_BIN / 'controller_node'), '--ros-args', '-r', f'__ns:={args.namespace}',
          '-p', f'effort_command_topic:={args.namespace}/effort'],
@@ -214,54 +294,9 @@ def main(argv=None):
     rows = Rows(taker, args.namespace)
     client = caller.create_client(GetPlan,
                                   f'{args.namespace}/primary_controller/plan_trajectory')
-    late_freezes, planned = 0, 0
-    worst = {'written': (0, '', 0), 'received': (0, '', 0)}
-    late_by, counted = {'written': 0, 'received': 0}, set()
+    tally = Tally(rows.subs, int(defaults['max_late_periods'] * 1e9 / defaults['rate_hz']))
     try:
-        pid = stream_pid(controller.pid)
-        wait_until(lambda: client.service_is_ready(), 120.0, 'no plan service')
-        wait_until(lambda: len(rows.rows['effort']) > 1000 and rows.newest is not None, 120.0,
-                   'no stream')
-        seen = {key: 0 for key in rows.subs}
-        refused = 0
-        for k in range(args.freezes):
-            times = plan(client, rows, model, args.duration)
-            while times is None:       # refused or late (a stall of the loaded machine): again
-                refused += 1
-                if refused > max(10, args.freezes // 5):
-                    raise SystemExit(f'bench_freeze: {refused} plans refused or not answered')
-                newest = rows.newest_stamp()
-                wait_until(lambda: rows.newest_stamp() > newest, 120.0, 'no stream')
-                times = plan(client, rows, model, args.duration)
-            planned += 1
-            t_start, t_end = times
-            wait_until(lambda: time.time_ns() >= t_start + args.freeze_at * 1e9, 30.0, 'never')
-            os.kill(pid, signal.SIGSTOP)
-            time.sleep(args.freeze_for)
-            os.kill(pid, signal.SIGCONT)
-            wait_until(lambda: rows.newest_stamp() > t_end + 50_000_000, 60.0,
-                       'the motion did not end')
-            said = []
-            for key, (stamps, written, received) in rows.lateness().items():
-                new, new_stamps = written[seen[key]:], stamps[seen[key]:]
-                arrived = received[seen[key]:]
-                seen[key] = len(written)
-                for what, late in (('written', new), ('received', arrived)):
-                    over = np.flatnonzero(late > limit_ns)
-                    if len(over):
-                        said.append(f'{key}: {len(over)} rows {what} late, the latest '
-                                    f'{late.max() * 1e-6:.1f} ms (stamp '
-                                    f'{new_stamps[int(np.argmax(late))] / 1e9:.6f} s, the motion '
-                                    f'{t_start / 1e9:.6f} to {t_end / 1e9:.6f} s)')
-                        late_by[what] += 1 if what not in counted else 0
-                        counted.add(what)
-                    if len(late) and late.max() > worst[what][0]:
-                        worst[what] = (int(late.max()), key,
-                                       int(new_stamps[int(np.argmax(late))]))
-            late_freezes += bool(said)
-            counted.clear()
-            print(f'freeze {k + 1}/{args.freezes}: '
-                  f'{"late: " + "; ".join(said) if said else "no late row"}', flush=True)
+        _freezes(args, controller, client, rows, model, tally)
     except KeyboardInterrupt:        # Ctrl-C: the figures of the freezes done
         pass
     finally:
@@ -278,14 +313,7 @@ def main(argv=None):
             np.savez(args.out, **{key: np.array([[-1 if v is None else v for v in row]
                                                  for row in value], dtype=np.int64)
                                   for key, value in rows.rows.items()})
-    print(f'{late_freezes} of {planned} freezes ({args.freeze_for:g} s, {args.freeze_at:g} s '
-          f'into a {args.duration:g} s motion) let a row out later than the skip limit '
-          f'({limit_ns * 1e-6:g} ms): {late_by["written"]} written late (source timestamp), '
-          f'{late_by["received"]} received late (receive timestamp)')
-    for what in ('written', 'received'):
-        late, topic, stamp = worst[what]
-        print(f'the worst lateness of a published row, {what}: {late * 1e-6:.1f} ms ({topic}, '
-              f'stamp {stamp / 1e9:.6f} s)')
+    tally.report(args)
     return 0
 
 
