@@ -24,6 +24,7 @@ import argparse
 import json
 import os
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -42,7 +43,7 @@ from bench_report import markdown  # noqa: E402
 from bench_stream import (bench_long_check, bench_plain_timer, bench_publish_floor,  # noqa: E402
                           bench_stream_and_latency)
 PARTS = ('throughput', 'sim', 'arms', 'stream', 'wait', 'fast', 'long', 'floor', 'timer',
-         'puma')
+         'puma', 'stress', 'freeze')
 
 
 def parse_args(argv):
@@ -122,6 +123,26 @@ def run_parts(want, args, out, res):
     if 'puma' in want:
         print(f'2/5 PUMA 560 check latency, {args.check_calls} calls ...', flush=True)
         res['puma_check_ms'] = bench_check_latency_puma(out, args.check_calls)
+    if 'stress' in want:
+        print('readers joining and leaving a 20 s motion, per middleware, with and without two '
+              'CPU hogs ...', flush=True)
+        import bench_stress
+        res['stress'] = bench_stress.run(out)
+    if 'freeze' in want:
+        print('100 freezes of the stream mid-motion: rows out later than the skip limit ...',
+              flush=True)
+        res['freeze'] = _freeze_lines(out)
+
+
+def _freeze_lines(out):
+    """Run scripts/bench_freeze.py (100 freezes); return its closing lines."""
+    done = subprocess.run([sys.executable, str(REPO / 'scripts' / 'bench_freeze.py'),
+                           '--freezes', '100', '--out', str(Path(out) / 'bench_freeze.npz')],
+                          capture_output=True, text=True, timeout=3600)
+    lines = done.stdout.strip().splitlines()[-3:] or [f'bench_freeze failed: {done.stderr[-300:]}']
+    for line in lines:
+        print(line, flush=True)
+    return lines
 
 
 def main(argv=None):

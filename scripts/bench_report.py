@@ -307,4 +307,17 @@ def markdown(res):
     if res.get('publish_floor'):
         rows.extend(floor_rows(res['publish_floor']))
     rows.extend(recorder_rows(s))
-    return '\n'.join(rows) + '\n'
+    return '\n'.join(rows) + '\n' + _stress_and_freeze(res)
+
+
+def _stress_and_freeze(res):
+    """Return the stress table (bench_stress) and the freeze lines, when they were run."""
+    out = []
+    if res.get('stress'):
+        import bench_stress
+        out += ['', 'Readers joining and leaving a motion (scripts/bench_stress.py):', '',
+                bench_stress.table(res['stress'])]
+    if res.get('freeze'):
+        out += ['', 'Freezes of the stream (scripts/bench_freeze.py):', '']
+        out += [f'- {line}' for line in res['freeze']]
+    return '\n'.join(out) + ('\n' if out else '')

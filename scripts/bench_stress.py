@@ -164,8 +164,16 @@ def _me(*args):
 
 
 def case_env(middleware_name):
-    """Return the environment of a case's processes (localhost DDS, our domain)."""
+    """
+    Return the environment of a case's processes (localhost DDS, our domain).
+
+    fastdds_udp: Fast DDS with the stream process on the loopback UDP profile
+    (PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback, `control.loopback`), the readers as ever.
+    """
+    from primary_controller.control.loopback import TRANSPORT_VARIABLE
     from primary_controller.review import middleware
+    if middleware_name == 'fastdds_udp':
+        return {**middleware.environment('fastdds'), TRANSPORT_VARIABLE: 'udp_loopback'}
     return middleware.environment(middleware_name)
 
 
@@ -412,8 +420,8 @@ def table(rows):
     return '\n'.join(lines)
 
 
-def run(out, middlewares=('fastdds', 'cyclonedds'), hogs=(0, 2), seconds=20.0, every_s=1.0,
-        life_s=0.6):
+def run(out, middlewares=('fastdds', 'fastdds_udp', 'cyclonedds'), hogs=(0, 2), seconds=20.0,
+        every_s=1.0, life_s=0.6):
     """Run every (middleware, hogs) case; return the rows (an unavailable middleware: a note)."""
     from primary_controller.review import middleware
     from primary_controller.review.demo_run import localhost_dds
@@ -443,7 +451,9 @@ def main(argv=None):
     """Parse the command line; run the cases (or a child role); print the table."""
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--out', default=str(HERE.parent / 'out'))
-    p.add_argument('--middleware', default='fastdds,cyclonedds', type=_list)
+    p.add_argument('--middleware', default='fastdds,fastdds_udp,cyclonedds', type=_list,
+                   help='fastdds, fastdds_udp (the stream on the loopback UDP profile) or '
+                   'cyclonedds')
     p.add_argument('--hogs', default='0,2', type=lambda t: _list(t, int))
     p.add_argument('--seconds', type=float, default=20.0, help='the motion, s (default 20)')
     p.add_argument('--every', type=float, default=1.0, help='a reader joins every EVERY s')
