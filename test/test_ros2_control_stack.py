@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The real ros2_control in the loop: controller_manager, mock hardware and the stock controllers.
 
@@ -53,6 +55,7 @@ from primary_controller.control.controller_config import config_from_file  # noq
 from primary_controller.core.dynamics import gravity_vector_G  # noqa: E402
 from primary_controller.core.planner import plan_line, PlannerSettings, tip_pose  # noqa: E402
 from primary_controller.ros.messages import RawTopics  # noqa: E402
+from primary_controller.ros.plan_client import build_request  # noqa: E402
 
 TRAJECTORY = 'joint_trajectory_controller' in re.search(
     r'^targets: (.*)$', (WS / '.built').read_text(), re.MULTILINE).group(1).split()
@@ -61,6 +64,14 @@ PUMA_PARAMS = REPO / 'config' / 'puma560.yaml'
 PUMA_URDF = REPO / 'config' / 'puma560.urdf'
 BROADCAST_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 MATCH_TOL = 1e-9   # N m: an effort row "is" a computed one (the plan's Q, G(q)) within this
+PLAN_TIMEOUT = 90.0   # s for a plan's answer (a 6-joint plan took 20 s on the loaded machine)
+START_AHEAD_S = 30.0   # s from a scheduled plan's request to its start
+
+
+def ask_plan(listener, start, goal, duration):
+    """Return the answer to plan_trajectory start -> goal in duration s."""
+    return listener.call(listener.plan_client, build_request(start, goal, duration),
+                         timeout=PLAN_TIMEOUT)
 
 
 class Stack:
@@ -194,7 +205,7 @@ def trajectory_args():
 
 
 # -- the paper arm: the stream through the effort controller, then the trajectory controller ----
-@pytest.fixture(scope='module')
+@pytest.fixture(scope='class')
 def paper(tmp_path_factory):
     """Bring up the paper arm, command_joints reversed (joint2, joint1) to check the order."""
     folder = tmp_path_factory.mktemp('paper_stack')
@@ -206,7 +217,7 @@ def paper(tmp_path_factory):
                                            trajectory_args())
     listener = Listener(harness)
     try:
-        listener.wait_for_stream()
+        listener.wait_for_stream(timeout=60.0)
         hardware.wait_until(lambda m: True, 30, 'no /joint_states from the broadcaster')
         yield stack, listener, hardware
     finally:
@@ -219,84 +230,86 @@ def paper_plan():
                      (0.5, 0.5, 0.0), 1.15)
 
 
-@pytest.mark.timeout(240)
-def test_every_effort_of_the_stream_reaches_the_hardware(paper):
-    """
-    The paper request through the real stack: the hardware's efforts are the plan's Q.
+class TestPaperArm:
+    """The paper arm's stack, one for both tests (torn down before the next stack starts)."""
 
-    Every effort on the broadcaster's /joint_states from before the start to after the end is
-    the hold (G = 0 for the paper arm) or a sample of the plan, bit for bit, joint by joint
-    (command_joints is joint2, joint1: a swapped order would be foreign rows), in the plan's
-    order. The controller planned from the broadcaster's /joint_states as its measured state
-    (measured_joint_states_topic; a plan without a fresh measured state is refused).
-    """
-    stack, listener, hardware = paper
-    before = len(hardware.states())
-    response = listener.plan((0.5, 0.3), (0.5, 0.5), 1.15)
-    assert response.plan.poses, listener.rejection_reasons()
-    t_start = stamp_ns(response.plan.poses[0].header.stamp)
-    t_end = stamp_ns(response.plan.poses[-1].header.stamp)
-    hardware.wait_past(t_end + 200_000_000)
-    plan = paper_plan()
-    Q = plan.terms.Q
-    joints = ['joint1', 'joint2']
-    exact = {Q[k].tobytes(): k for k in range(len(Q) - 1, -1, -1)}   # the first k of a row
-    seen = []   # (stamp ns, sample index; -1: the hold, Q = G = 0)
-    for msg in hardware.states(before):
-        t = stamp_ns(msg.header.stamp)
-        if not t_start - 100_000_000 <= t <= t_end + 200_000_000:
-            continue
-        row = efforts_of(msg, joints)
-        k = -1 if not row.any() else exact.get(row.tobytes())
-        assert k is not None, f'foreign effort {row.tolist()} at {t} (no Q row is equal)'
-        seen.append((t, k))
-    moving = [k for _, k in seen if k >= 0]
-    assert len(moving) > 0.25 * len(Q), (len(moving), len(seen))
-    assert moving == sorted(moving), 'the hardware got the samples out of order'
-    # Of pairs of broadcaster ticks 1 ms apart, the sample step (1: none lost or repeated).
-    steps = [k2 - k1 for (t1, k1), (t2, k2) in zip(seen, seen[1:])
-             if k1 >= 0 and k2 >= 0 and abs(t2 - t1 - 1_000_000) < 300_000]
-    counts = {step: steps.count(step) for step in sorted(set(steps))}
-    print(f'\nros2_control stack, paper request: {len(set(moving))} of {len(Q)} samples seen '
-          f'on /joint_states by this reader; sample step between ticks 1 ms apart: {counts}')
-    # The stream's last sample and the hold after it reach the hardware and stay there.
-    assert seen[-1][1] == -1
+    @pytest.mark.timeout(240)
+    def test_every_effort_of_the_stream_reaches_the_hardware(self, paper):
+        """
+        The paper request through the real stack: the hardware's efforts are the plan's Q.
 
+        Every effort on the broadcaster's /joint_states from before the start to after the end is
+        the hold (G = 0 for the paper arm) or a sample of the plan, bit for bit, joint by joint
+        (command_joints is joint2, joint1: a swapped order would be foreign rows), in the plan's
+        order. The controller planned from the broadcaster's /joint_states as its measured state
+        (measured_joint_states_topic; a plan without a fresh measured state is refused).
+        """
+        stack, listener, hardware = paper
+        before = len(hardware.states())
+        response = ask_plan(listener, (0.5, 0.3), (0.5, 0.5), 1.15)
+        assert response.plan.poses, listener.rejection_reasons()
+        t_start = stamp_ns(response.plan.poses[0].header.stamp)
+        t_end = stamp_ns(response.plan.poses[-1].header.stamp)
+        hardware.wait_past(t_end + 200_000_000)
+        plan = paper_plan()
+        Q = plan.terms.Q
+        joints = ['joint1', 'joint2']
+        exact = {Q[k].tobytes(): k for k in range(len(Q) - 1, -1, -1)}   # the first k of a row
+        seen = []   # (stamp ns, sample index; -1: the hold, Q = G = 0)
+        for msg in hardware.states(before):
+            t = stamp_ns(msg.header.stamp)
+            if not t_start - 100_000_000 <= t <= t_end + 200_000_000:
+                continue
+            row = efforts_of(msg, joints)
+            k = -1 if not row.any() else exact.get(row.tobytes())
+            assert k is not None, f'foreign effort {row.tolist()} at {t} (no Q row is equal)'
+            seen.append((t, k))
+        moving = [k for _, k in seen if k >= 0]
+        assert len(moving) > 0.25 * len(Q), (len(moving), len(seen))
+        assert moving == sorted(moving), 'the hardware got the samples out of order'
+        # Of pairs of broadcaster ticks 1 ms apart, the sample step (1: none lost or repeated).
+        steps = [k2 - k1 for (t1, k1), (t2, k2) in zip(seen, seen[1:])
+                 if k1 >= 0 and k2 >= 0 and abs(t2 - t1 - 1_000_000) < 300_000]
+        counts = {step: steps.count(step) for step in sorted(set(steps))}
+        print(f'\nros2_control stack, paper request: {len(set(moving))} of {len(Q)} samples seen '
+              f'on /joint_states by this reader; sample step between ticks 1 ms apart: {counts}')
+        # The stream's last sample and the hold after it reach the hardware and stay there.
+        assert seen[-1][1] == -1
 
-@pytest.mark.timeout(240)
-def test_the_trajectory_controller_executes_our_trajectory(paper):
-    """
-    Switch effort_controller -> joint_trajectory_controller; our joint_trajectory_topic runs.
+    @pytest.mark.timeout(240)
+    def test_the_trajectory_controller_executes_our_trajectory(self, paper):
+        """
+        Switch effort_controller -> joint_trajectory_controller; our joint_trajectory_topic runs.
 
-    The trajectory controller commands the position interfaces (GenericSystem mirrors them to
-    the position states): the hardware's positions follow the plan's q to its goal.
-    """
-    if not TRAJECTORY:
-        pytest.skip('joint_trajectory_controller is not in the workspace (ROS2_CONTROL_JTC=0)')
-    stack, listener, hardware = paper
-    assert listener.reset().success     # hold the measured state (the mock did not move)
-    switch = subprocess.run(
-        ['bash', '-c', f'. {WS}/setup.bash && exec ros2 service call '
-         '/controller_manager/switch_controller controller_manager_msgs/srv/SwitchController '
-         '"{activate_controllers: [joint_trajectory_controller], deactivate_controllers: '
-         '[effort_controller], strictness: 2, timeout: {sec: 5}}"'],
-        capture_output=True, text=True, timeout=120)
-    assert 'ok=True' in switch.stdout, switch.stdout + switch.stderr
-    before = len(hardware.states())
-    response = listener.plan((0.5, 0.3), (0.5, 0.5), 1.15)
-    assert response.plan.poses, listener.rejection_reasons()
-    t_end = stamp_ns(response.plan.poses[-1].header.stamp)
-    plan = paper_plan()
-    joints = ['joint1', 'joint2']
-    last = hardware.wait_until(
-        lambda m: np.allclose(positions_of(m, joints), plan.q[-1], atol=1e-9), 30,
-        'the hardware did not reach the plan goal')
-    assert stamp_ns(last.header.stamp) >= t_end - 50_000_000
-    # On the way: every position is on the planned path (within one sample's step).
-    step = np.max(np.abs(np.diff(plan.q, axis=0)))
-    for msg in hardware.states(before):
-        q = positions_of(msg, joints)
-        assert np.min(np.max(np.abs(plan.q - q), axis=1)) <= step + 1e-9, q
+        The trajectory controller commands the position interfaces (GenericSystem mirrors them to
+        the position states): the hardware's positions follow the plan's q to its goal.
+        """
+        if not TRAJECTORY:
+            pytest.skip('joint_trajectory_controller is not in the workspace (ROS2_CONTROL_JTC=0)')
+        stack, listener, hardware = paper
+        assert listener.reset().success     # hold the measured state (the mock did not move)
+        switch = subprocess.run(
+            ['bash', '-c', f'. {WS}/setup.bash && exec ros2 service call '
+             '/controller_manager/switch_controller controller_manager_msgs/srv/SwitchController '
+             '"{activate_controllers: [joint_trajectory_controller], deactivate_controllers: '
+             '[effort_controller], strictness: 2, timeout: {sec: 5}}"'],
+            capture_output=True, text=True, timeout=120)
+        assert 'ok=True' in switch.stdout, switch.stdout + switch.stderr
+        before = len(hardware.states())
+        response = ask_plan(listener, (0.5, 0.3), (0.5, 0.5), 1.15)
+        assert response.plan.poses, listener.rejection_reasons()
+        t_end = stamp_ns(response.plan.poses[-1].header.stamp)
+        plan = paper_plan()
+        joints = ['joint1', 'joint2']
+        last = hardware.wait_until(
+            lambda m: np.allclose(positions_of(m, joints), plan.q[-1], atol=1e-9), 30,
+            'the hardware did not reach the plan goal')
+        assert stamp_ns(last.header.stamp) >= t_end - 50_000_000
+        # On the way: every position is on the planned path (within one sample's step).
+        step = np.max(np.abs(np.diff(plan.q, axis=0)))
+        for msg in hardware.states(before):
+            q = positions_of(msg, joints)
+            assert np.min(np.max(np.abs(plan.q - q), axis=1)) <= step + 1e-9, q
 
 
 # -- a second robot: PUMA 560, 6 joints with gravity -------------------------------------------
@@ -316,20 +329,20 @@ def test_a_six_joint_arm_with_gravity_through_the_same_launch(tmp_path):
         'trajectory_controller:=false')
     try:
         listener = Listener(harness)
-        listener.wait_for_stream()
+        listener.wait_for_stream(timeout=60.0)
         joints = list(config.model.joint_names)
-        G0 = gravity_vector_G(config.model, config.initial_positions)
+        G0 = gravity_vector_G(config.model, config.initial_positions).reshape(-1)
         assert np.linalg.norm(G0) > 1.0
         hardware.wait_until(lambda m: np.allclose(efforts_of(m, joints), G0, atol=MATCH_TOL),
                             30, 'the hardware does not hold G(q0)')
         x0, x1, plan = puma_plan(config)
         before = len(hardware.states())
-        response = listener.plan(x0, x1, 0.5)
+        response = ask_plan(listener, x0, x1, 0.5)
         assert response.plan.poses, listener.rejection_reasons()
         t_start = stamp_ns(response.plan.poses[0].header.stamp)
         t_end = stamp_ns(response.plan.poses[-1].header.stamp)
         hardware.wait_past(t_end + 200_000_000)
-        G1 = gravity_vector_G(config.model, plan.q[-1])
+        G1 = gravity_vector_G(config.model, plan.q[-1]).reshape(-1)
         ks = []
         for msg in hardware.states(before):
             t = stamp_ns(msg.header.stamp)
@@ -395,17 +408,26 @@ def test_effort_stop_command_at_the_hardware(tmp_path):
             proc, log = running[stop]
             try:
                 listener = Listener(harness)
-                listener.wait_for_stream()
-                x0, x1, plan = puma_plan(config, (0.1, 0.1, -0.1), 3.0)
-                response = listener.plan(x0, x1, 3.0)
-                assert response.plan.poses, listener.rejection_reasons()
-                Q = plan.terms.Q
+                listener.wait_for_stream(timeout=60.0)
+                x0, x1, motion = puma_plan(config, (0.1, 0.1, -0.1), 1.0)
+                Q = motion.terms.Q
                 mid = len(Q) // 3
+                # A scheduled start: the plan is answered before it (a start-now plan answered
+                # late on a loaded machine is skipped up to its end). The answer is awaited
+                # while the hardware is watched: the stop comes mid-motion.
+                request = build_request(x0, x1, 1.0,
+                                        start_ns=time.time_ns() + int(START_AHEAD_S * 1e9))
+                answer = []
+                asking = threading.Thread(target=lambda: answer.append(listener.call(
+                    listener.plan_client, request, timeout=PLAN_TIMEOUT)), daemon=True)
+                asking.start()
                 hardware.wait_until(
-                    lambda m: (sample_index(efforts_of(m, joints), Q) or 0) > mid, 30,
-                    'the motion did not reach the hardware')
+                    lambda m: (sample_index(efforts_of(m, joints), Q[:-100]) or 0) > mid,
+                    START_AHEAD_S + PLAN_TIMEOUT, 'the motion did not reach the hardware')
             finally:
                 code = stop_logged(proc, log)
+            asking.join(PLAN_TIMEOUT)
+            assert answer and answer[0].plan.poses, listener.rejection_reasons()
             assert code == 0, (tmp_path / f'controller_{stop}.log').read_text()[-3000:]
             if stop == 'zero':
                 hardware.wait_until(lambda m: not efforts_of(m, joints).any(), 10,
@@ -418,13 +440,13 @@ def test_effort_stop_command_at_the_hardware(tmp_path):
             if stop == 'zero':
                 assert not last.any(), last
             elif stop == 'nan':   # the NaN command left the last sample's effort in place
-                assert k is not None and k > mid, last
+                assert k is not None and mid < k < len(Q) - 1, (k, last)
                 sent = hardware.topics.last('commands')
                 assert sent is not None and all(math.isnan(v) for v in sent.data), sent
             else:                 # G(q) of a sample after mid, not that sample's Q
-                G = np.array([gravity_vector_G(model, q) for q in plan.q])
-                error = np.max(np.abs(G - last), axis=1)
-                assert k is None and np.argmin(error) > mid and error.min() <= MATCH_TOL, last
+                error = np.max(np.abs(motion.terms.gravity - last), axis=1)   # G(q_k), (N, n)
+                assert k is None and mid < np.argmin(error) < len(Q) - 1, last
+                assert error.min() <= MATCH_TOL, last
             print(f'\neffort_stop_command {stop}: the hardware holds {last.round(4).tolist()}')
     finally:
         harness.close()
