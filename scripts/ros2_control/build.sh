@@ -312,8 +312,8 @@ stamp() {  # stamp HASH TARGET...: the workspace is built up to these targets
     echo "packages: $PACKAGES"
   } > "$STAMP.new"
   mv "$STAMP.new" "$STAMP"
-  say "built $(echo "$PACKAGES" | wc -w) packages up to $* in $((ELAPSED / 60)) min" \
-      "$((ELAPSED % 60)) s into $ROS2_CONTROL_WS: $PACKAGES"
+  say "built $(echo "$PACKAGES" | wc -w) packages up to $* (this run: $((ELAPSED / 60)) min" \
+      "$((ELAPSED % 60)) s; a resumed build counts only itself) into $ROS2_CONTROL_WS: $PACKAGES"
 }
 colcon_build "${TARGETS[@]}"
 stamp "$BASE_HASH" "${TARGETS[@]}"
