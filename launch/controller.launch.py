@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Launch the primary controller: ros2 launch primary_controller controller.launch.py.
 

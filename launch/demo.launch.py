@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Launch the paper's case: ros2 launch primary_controller demo.launch.py.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 r"""
 A real ros2_control with the controller: ros2 launch primary_controller ros2_control.launch.py.
 

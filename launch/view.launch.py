@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Watch the arm live: ros2 launch primary_controller view.launch.py.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 primary_controller: primary-controller torques of serial robot arms (Badoiu's method).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Where the package's installed files are (ament share directory, or the source tree)."""
 from pathlib import Path
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 ROS time stamps as integer nanoseconds: the one conversion to and from (sec, nanosec).
 

@@ -1,4 +1,6 @@
 #!/usr/bin/env python3
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Benchmark of the math core: torque throughput against Pinocchio, and plan latency.
 

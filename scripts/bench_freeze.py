@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Freezes of the stream process in a motion: how often a row long due is still published after one.
 

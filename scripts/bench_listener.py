@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Independent subscriber for the benchmarks: stamps and receive times of a JointState topic.
 

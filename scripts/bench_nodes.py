@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 make bench processes: the nodes each part starts and stops, its rclpy client, its two listeners.
 

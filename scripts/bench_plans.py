@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 make bench plan figures: what computing a plan costs, in the engine and through the node.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 What the benchmarks read from /proc: a process's CPU time and status lines, the machine's steal.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The floor of the stream's per-tick cost: one rclpy publish of a serialized JointState row.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The recorder's CPU share at the controller's 1 kHz stream, and the messages it loses.
 

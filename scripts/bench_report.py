@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 make bench table: the Markdown rows of out/bench.md (the table the README carries) from results.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 make bench rows: how closely the MuJoCo plant follows the plan open loop (issue 14's bounds).
 

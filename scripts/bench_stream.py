@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 make bench stream runs: the torque stream at its rate, with the recorder, and its rivals.
 

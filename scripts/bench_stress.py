@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Stress benchmark (issue 26, item 3): the torque stream while readers join and leave.
 

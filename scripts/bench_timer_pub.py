@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The rival of the stream benchmark: a plain rclpy create_timer publisher of the same message.
 

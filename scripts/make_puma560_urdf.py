@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Write config/puma560.urdf and config/puma560.yaml from the published PUMA 560 data.
 

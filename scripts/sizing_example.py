@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The paper's duty cycle, recorded and sized: the line there and back, dwells, a payload change.
 

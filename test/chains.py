@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Test chains as URDF strings: the paper's arm and random (seeded) chains with physical inertias.
 

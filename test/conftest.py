@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Test-session set-up: DDS stays on this machine, in a domain of its own, before rclpy starts."""
 import os
 import sys

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Helpers of the launch-file tests: the files' syntax trees, and `ros2` from the Jazzy wheels.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Test helper: a node's config/*.yaml mirrors its declared parameters (ParamSpecs)."""
 import yaml
 

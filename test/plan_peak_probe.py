@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The planner's peak memory per model, traced in a process of its own (`python plan_peak_probe.py`).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The recorder's core without DDS or rclpy: a fake clock, fake queues, CDR bytes made by hand.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Test helpers: an rclpy context with an executor thread, a stream listener and a plan client.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Source stamps of a topic, taken in a process of their own (`python stamp_probe.py TOPIC`).
 

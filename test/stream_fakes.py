@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Test helper: fake streams, a fake clock and world, for the stream scheduler's tests.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 make bench's scripts stay readable: every one imports, no function over 60 lines, no file over 600.
 

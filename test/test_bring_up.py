@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The controller in a real ROS 2 bring-up: names, the measured state, JTC, parameters, stopping.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Pre-serialized messages (cdr_stream) decode to exactly the messages rclpy would build."""
 import numpy as np
 import pytest

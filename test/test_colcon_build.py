@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The README's "In a ROS 2 Jazzy workspace" recipe, as far as this machine allows.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 compare_run on doctored copies of the demo run: holes (a stall, a DDS loss), position jumps.
 

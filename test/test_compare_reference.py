@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 compare_run's reference is independent of the engine that streamed the run (issue 19, item 6).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """compare_run on a recorded paper run (made by the demo's own code path) and doctored copies."""
 import json
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 What compare_run tells of the file it reads (issue 28, item 7), as the user reads it.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 compare_run's motor sizing and --csv export on the recorded paper run (issue 13, item 4).
 

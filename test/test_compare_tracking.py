@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Tracking in the review (issue 14, item 2): a recorded run with the plant, judged by compare_run.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The controller node: paper request, stream contract, every rejection reason, reset, start-up.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The Cyclone DDS route (issue 26, item 2): the package unchanged under rmw_cyclonedds_cpp.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The Lagrangian model A q'' + B P + C R + G = Q, eq. (7)-(13), and the paper's case (20)-(24).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Forward kinematics eq. (1)-(3), the link velocity recursion eq. (4)-(6), Jacobians and J'.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The launch files (launch/*.launch.py) from their syntax tree, and the live-view files.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 A 300 s check (robustness item 3): the stream is not held up, the memory comes back.
 

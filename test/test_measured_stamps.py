@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The measured state's header.stamp and shape, through the controller node as a bring-up meets it.
 

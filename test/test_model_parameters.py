@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """~/model_parameters: the controller's writer and the one reader give back the same model."""
 import numpy as np
 import pytest

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 One controller per name in a ROS domain: this host's lock file, and the ROS graph beyond it.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """paper_demo: the paper's case from the engine alone, at the default and at any other rate."""
 import pytest
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The parameter documentation is what the PARAMETERS specs write (`control.parameter_docs`).
 

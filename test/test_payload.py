@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 A payload at run time (core.payload): the paper's load made a parameter, on every route.
 

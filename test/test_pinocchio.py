@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Our Lagrangian engine against Pinocchio on URDF chains built in `chains.py`.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 planner.plan_line (pure): the paper request, and every rejection reason with its details.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The plant's parameters and restart rule without ROS: `control.plant_config`.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The plant node over DDS: the real controller drives it, fake streams pin its data path.
 

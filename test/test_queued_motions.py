@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Queued motions through the controller_node process: the stream at the seams, the bound, the CLI.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The recorder's run checks on its core without DDS: holes skipped after a stall or lost, jumps.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The recorder's core without DDS or rclpy: its runs (the `Rig` of recorder_rig.py).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The recorder's core without DDS (recorder_rig.Rig): backlogs in order, the stop drain."""
 from recorder_rig import JOINT_STATE, joint_state, MS, PREFIX, read_bag, Rig, STRING, string, T0
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The recorder's core without DDS (recorder_rig.Rig): losses counted and said, a failing disk."""
 from recorder_rig import grid, MS, plan, PREFIX, read_bag, Rig, robot, stamps_of, string, T0
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Nothing lost silently (issue 11, items 2 and 8), with `recorder_node` as a subprocess.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The recorder node's runs end to end: a fake 1 kHz controller, `recorder_node` as a subprocess.
 

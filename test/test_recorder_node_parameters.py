@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The recorder node's parameters and command line: bad values give one line and exit 2 (or 1).
 

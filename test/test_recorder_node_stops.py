@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The recorder node stopped: SIGINT mid-run, SIGKILL then `recover`, a full disk, two SIGINTs.
 

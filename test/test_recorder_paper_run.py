@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 A recorded paper run opens with mcap, mcap_ros2 and rosbags, bit for bit the samples.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Helpers of the recorder tests: a fake controller publishing at 1 kHz, a recorder subprocess."""
 import math
 import os

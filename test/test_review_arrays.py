@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """review.arrays: messages -> arrays, and the one tracking input of compare_run and sim_demo."""
 import numpy as np
 import pytest

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The review tools' numeric options as a user types them (issue 28, item 6): one line, exit 2.
 

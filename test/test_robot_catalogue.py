@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Real robot files as shipped (example-robot-data) against Pinocchio's model of the whole file.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The launch files run: the real `ros2 launch` / `ros2 run` / `ros2 pkg` of the Jazzy wheels.
 

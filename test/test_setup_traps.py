@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 No silent configuration traps: a slip in a robot's set-up is refused or named at start-up.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """/dev/shm hygiene (ros.fastdds_shm): only the Fast DDS files nobody maps, not just made."""
 import mmap
 import os

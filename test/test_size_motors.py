@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 size_motors (issue 21, point 3): a duty cycle's motor figures by hand, exit codes, bad input.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Motor sizing figures (core.sizing) against hand computations on the paper case."""
 import math
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 core.stopping: a stop from any state of a motion to rest, its torques, limits and seams.
 

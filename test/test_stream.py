@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The stream scheduler on a fake clock (`stream_fakes`): deadlines, hand-over, resets, the status.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The watchdog's rules on a fake clock (`control/stream_health.py`) and the name claim."""
 import threading
 

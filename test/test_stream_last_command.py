@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The last effort command on a fake clock: the G row of the last sample out, or a fixed row."""
 import pytest
 from stream_fakes import (last, LIMIT, PERIOD, stop_plan, stop_scheduler)

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The stream process: its name in the graph, death on either side, SIGINT, refused real time.
 

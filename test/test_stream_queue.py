@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Queued motions on a fake clock: FIFO up to max_queued_motions, no stamp twice at a seam."""
 import pytest
 from stream_fakes import (assert_grid, generation_plan, hold, LIMIT, PERIOD, plan,

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The skip rule on a fake clock: after a stall no late sample is replayed, and none goes out late.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Ctrl-C with the stream process frozen: the configured stop command still reaches the effort topic.
 

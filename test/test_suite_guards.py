@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The suite's own guards: a hung test fails alone with its stacks; a hang holding the GIL ends it.
 

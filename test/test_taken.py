@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The shared take thread (ros/taken.py) without DDS: its steps, its event polling, its failures.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """review.tracking: plan vs plant figures on hand-made samples whose answers are known."""
 import numpy as np
 import pytest

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The straight line of eq. (14) with the quintic law g(t) of eq. (15)."""
 import numpy as np
 import pytest

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Two robots on one graph, one recorder (issue 13, item 3): both runs recorded and compared.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 DDS on loopback only: the stream process's middleware settings, and the proof of its sockets.
 

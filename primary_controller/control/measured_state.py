@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The robot's measured state: the JointState a bring-up publishes (joint_state_broadcaster).
 

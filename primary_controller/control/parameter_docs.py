@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The parameter documentation written from the `PARAMETERS` tables: config/*.yaml and the tables.
 

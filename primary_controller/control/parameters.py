@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Parameters of the nodes as data: a `ParamSpec` each, defaults from the config YAML, the checks.
 

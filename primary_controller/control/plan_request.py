@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 `nav_msgs/srv/GetPlan` to a line request and back: what ~/plan_trajectory reads and answers.
 

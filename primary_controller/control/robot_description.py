@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Where a robot description comes from: URDF text or file, package:// paths, xacro, limits files.
 

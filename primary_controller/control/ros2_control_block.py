@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 A mock ros2_control bring-up of the controller's own robot: its `<ros2_control>` block and YAML.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The controller's parameters set at run time (`ros2 param set`): checked before they are taken.
 

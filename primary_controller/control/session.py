@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 What the controller decides: the hold it plans from, when a plan is taken, what it logs.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The fixed-rate stream: one pre-serialized sample per topic and tick, against absolute deadlines.
 

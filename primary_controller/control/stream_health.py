@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 What the controller knows of its stream process: stalls, skipped samples, what it holds.
 

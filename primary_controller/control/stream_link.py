@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The controller's side of the stream process: start it, hand it plans, notice when it is gone.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The paper's method, numpy only: one function per equation, a frozen model, pure functions.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The drive of each joint over a duty cycle: joint-side samples at the motor, against its ratings.
 

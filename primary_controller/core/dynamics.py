@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The Lagrangian dynamic model A(q) q'' + B(q) P + C(q) R + G(q) = Q, eq. (7)-(13).
 

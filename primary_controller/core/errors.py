@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The errors of the core, each carrying what it is about (names and values in the message)."""
 
 

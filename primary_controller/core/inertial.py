@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 A rigid body's mass properties in a frame: moved to another frame, and composed.
 

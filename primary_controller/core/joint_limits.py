@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Joint limits that override the URDF's, in the shape of MoveIt's and ros2_control's YAML.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Joint motion along the line: q, q', q'' (N, n) from the Cartesian path, never by differencing.
 

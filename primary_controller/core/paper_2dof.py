@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The paper's 2-DOF planar arm in closed form, eq. (14)-(24): a reference apart from the engine.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 A payload at run time: a rigid body held by the tip link, combined into the chain's last link.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Plan a straight-line motion: eq. (14)-(15) -> inverse geometry -> Q of eq. (7), with checks.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 What a motion asks of each joint's motor: peak and RMS torque, peak speed and power, energy.
 

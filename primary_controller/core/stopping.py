@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Stopping a motion: a planned deceleration to rest from the state of one tick, and its bounds.
 

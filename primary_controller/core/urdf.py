@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Build a `ChainModel` from URDF: the chain base_link -> tip_link and every body moving with it.
 

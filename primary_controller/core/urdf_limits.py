@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The limits of a URDF joint: its <limit>, with the joint_limits overrides applied.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Read a URDF: the XML, the link tree, the chain's path and one reader per element.
 

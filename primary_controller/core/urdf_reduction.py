@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 What moves with a chain: the joints off it locked, and the bodies they carry folded into it.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 rosbag2 bags with MCAP storage, without rclpy: the format, the recorder's core, recovery.
 

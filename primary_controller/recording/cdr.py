@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Reading serialized CDR bytes only as far as needed: a header stamp, a plan's span, a String.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 What the recorder records and where: its options, the lanes (robots), the topics, bag names.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 `~/model_parameters`: what the URDF cannot carry, so that a recording rebuilds the model.
 

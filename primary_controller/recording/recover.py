@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 `recover IN.mcap [-o OUT.mcap]`: rewrite a truncated MCAP file as a complete, indexed one.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 r"""
 The rosbag2 layer of a bag with MCAP storage: schemas, QoS, BagMetadata, the bag directory.
 

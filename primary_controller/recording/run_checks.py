@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The checks of a run's samples that the recorder and compare_run share: holes and jumps.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 When the recorder's runs start and end: a plan starts a run, its tail ends it; the pre-roll.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 An MCAP file whose data on disk is never older than a bound: `mcap.writer.Writer` + fsync.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Offline review of recorded runs and the paper's case: comparison, figures, the demo.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Recorded ROS messages -> numpy arrays: stamps, poses, joint columns, and the tracking input.
 

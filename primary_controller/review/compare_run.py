@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 compare_run RUN.mcap: check a recorded run against an independent reference.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The duty cycle of `size_motors`: recorded runs read into one cycle of joint-state samples.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The middleware a process of ours runs on: the default (Fast DDS) or the Cyclone DDS kit.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 motors.yaml of `size_motors`: each joint's drive read, checked and matched to the runs' joints.
 

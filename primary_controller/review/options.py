@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The numeric command-line options of the review tools (size_motors, compare_run), checked.
 

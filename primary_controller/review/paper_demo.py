@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 paper_demo: compute the paper's case with the general engine and print a summary.
 

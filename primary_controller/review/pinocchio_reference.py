@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Pinocchio's RNEA of a recorded robot: the reference of `compare_run --reference pinocchio`.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """PNG figures of a compared run (matplotlib, Agg): the paper's figures 3 and 4, and more."""
 from pathlib import Path
 

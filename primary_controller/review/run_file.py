@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 A recorded run file read into a `RecordedRun`, and the plant's samples into `Tracking`.
 

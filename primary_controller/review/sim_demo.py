@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The paper's case end to end through the MuJoCo plant: controller + plant + request, tracked.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 size_motors: the drive of each joint over a duty cycle against its data sheet (issue 21).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Tracking of a plan by the plant (pure numpy; the figure with matplotlib, Agg).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The ROS 2 shell, the only rclpy users besides `review`: the nodes and what they share.
 

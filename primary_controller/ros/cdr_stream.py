@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Pre-serialized fixed-rate messages: a whole plan's CDR bytes built at once with numpy.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The primary_controller node: ~/plan_trajectory service and the fixed-rate effort stream.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Fast DDS shared memory that no process uses any more, removed (as `fastdds shm clean` does).
 

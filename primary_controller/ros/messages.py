@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """Message classes by type name; builtin_interfaces/Time <-> integer nanoseconds (`stamps`)."""
 import importlib
 import threading

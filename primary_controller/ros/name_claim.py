@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 One node per name: a second controller_node with the same name in the same ROS domain is refused.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """The answer of ~/plan_trajectory and ~/check_trajectory: the plan as a `nav_msgs/Path`."""
 import numpy as np
 from geometry_msgs.msg import PoseStamped

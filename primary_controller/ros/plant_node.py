@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The plant node `plant`: a MuJoCo simulation of the robot that the torque stream drives.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Real-time scheduling of the calling thread, as ros2_control's controller_manager asks for it.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 MCAP recorder node `mcap_recorder`: the controller's topics as rosbag2-compatible bags.
 

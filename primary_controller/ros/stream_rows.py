@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The stream's serialized samples: a plan's rows per topic, and the row that holds a configuration.
 

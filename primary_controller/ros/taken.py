@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Subscriptions that a thread of the node takes from, not an executor: the group and the loop.
 

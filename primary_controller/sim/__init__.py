@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The plant: the mechanism simulated by MuJoCo from the controller's URDF (no rclpy).
 

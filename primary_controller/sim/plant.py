@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 The controller's URDF as a MuJoCo plant: the same mechanism, another engine's dynamics.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Drive a `Plant` with a torque stream: simulation time follows the samples' stamps.
 

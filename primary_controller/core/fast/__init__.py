@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Compiled kernels of the core's algorithms: speed only, each tested against `core`.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Chain arithmetic shared by the fast kernels, and the per-model cache of what they build.
 

@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Fast kernels of the dynamics: Q and its four terms, and Q alone, as traced Newton-Euler sums.
 

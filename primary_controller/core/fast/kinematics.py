@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Fast kernels of the kinematics: the tip pose, Jacobian, J' q' and J'^T y, one DLS iteration.
 

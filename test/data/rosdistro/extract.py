@@ -1,3 +1,5 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
 """
 Cut the copies in this directory out of a ros/rosdistro checkout (run by hand, not by the tests).
 
