@@ -467,7 +467,7 @@ def main(argv=None):
         return reader(args.reader, TOPIC, args.life)
     if args.steady:
         return steady(TOPIC, args.steady)
-    bad = [m for m in args.middleware if m not in ('fastdds', 'cyclonedds')]
+    bad = [m for m in args.middleware if m not in ('fastdds', 'fastdds_udp', 'cyclonedds')]
     if bad or args.seconds < 2.0 or args.every <= 0 or args.life <= 0:
         print(f'bench_stress: bad --middleware {",".join(bad)}' if bad else
               'bench_stress: --seconds >= 2, --every and --life > 0', file=sys.stderr)
