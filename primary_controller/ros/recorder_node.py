@@ -28,8 +28,6 @@ take_message, ~6 us to write it, ~2.5 us to close chunks: message index, zstd); 
 more: alone it woke ~30 000 times a second here (88 %); with a 5 ms pause after each wake-up it
 was ~1 point above the periodic one.
 """
-import os
-import re
 import signal
 import sys
 import threading
@@ -41,8 +39,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.logging import get_logger_level, LoggingSeverity, set_logger_level
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -56,7 +52,7 @@ from ..recording import rosbag2
 from ..recording.lanes import flush_tick_s, OutputError, prepare_output_dir
 from ..recording.recorder import DRAIN_TIMEOUT_S, Failure, Recorder
 from .messages import message_class
-from .node_main import unknown_arguments, warn_unmatched_params_files
+from .node_main import init_ros, unknown_arguments, warn_unmatched_params_files
 from .parameters import declare, unknown_parameters
 from .taken import poll_events, take_queued, TakeLoop, TakenGroup
 
@@ -294,43 +290,6 @@ class RecorderNode(Node):
         self.core.close_all('the recorder was stopped')
 
 
-def _clean_rcl_error(text):
-    """Return rcl's error text without its source locations and empty parts."""
-    text = re.sub(r',? at \S+\.(?:c|cpp):\d+', '', str(text))
-    text = text.replace('. Error: error not set', '').replace('failed to initialize rcl: ', '')
-    return text.strip()
-
-
-def command_line_problem(args, error):
-    """
-    Return one line naming what is wrong with the command line rclpy.init refused.
-
-    args: the arguments given (sys.argv by default); error: the RCLError.
-    """
-    args = list(sys.argv if args is None else args)
-    for flag, value in zip(args, args[1:] + ['']):
-        if flag == '--params-file' and value and not os.path.isfile(value):
-            return f'bad command line: --params-file {value}: no such file'
-        if flag in ('-p', '--param') and value.endswith(':=') and ':=' not in value[:-2]:
-            return f'bad command line: {flag} {value} gives parameter {value[:-2]} no value'
-    return f'bad command line: {_clean_rcl_error(error)}'
-
-
-def init_ros(args):
-    """rclpy.init without our signal handlers; return None, or the line saying why it failed."""
-    # rcl logs its own "Failed to parse global arguments" line before raising: silence it.
-    level = get_logger_level('rcl')
-    set_logger_level('rcl', LoggingSeverity.FATAL)
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.RCLError as err:
-        return command_line_problem(args, err)
-    finally:
-        if get_logger_level('rcl') == LoggingSeverity.FATAL:
-            set_logger_level('rcl', level)
-    return None
-
-
 def main(args=None, core_class=Recorder):
     """
     Run the recorder until SIGINT/SIGTERM; return the exit code (see docs/recorder.md).
@@ -351,7 +310,8 @@ def main(args=None, core_class=Recorder):
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    problem = init_ros(args) or unknown_arguments('recorder_node', args)
+    problem = (init_ros(args, SignalHandlerOptions.NO)
+               or unknown_arguments('recorder_node', args))
     if problem:
         print(f'[ERROR] [{NODE_NAME}]: {problem}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
