@@ -324,4 +324,4 @@ fi
 say ". $ROS2_CONTROL_WS/setup.bash, then ros2 launch primary_controller ros2_control.launch.py"
 }
 
-main "$@"
+main "$@"; exit  # on the same line: nothing after it is read, even if the file changed meanwhile
