@@ -107,9 +107,11 @@ class FakeRows:
     def plan_rows(self, plan, rel, shared=True):
         return [plan.q.copy(), plan.terms.Q.copy()]
 
-    def hold_rows(self, q):
-        return [np.asarray(q, dtype=float).tobytes(),
-                holding_torque(self.model, np.asarray(q, dtype=float)).tobytes()]
+    def hold_rows(self, q, G=None):
+        self.given_G = G
+        if G is None:
+            G = holding_torque(self.model, np.asarray(q, dtype=float))
+        return [np.asarray(q, dtype=float).tobytes(), np.asarray(G, dtype=float).tobytes()]
 
     def bytes_per_sample(self):
         return 100
@@ -180,6 +182,8 @@ def test_an_idle_plan_starts_from_the_stream_and_hands_over_its_goal_as_the_next
     assert outcome.t_start == offer['t_start'] and outcome.command == 1
     np.testing.assert_array_equal(offer['q_end'], plan.q[-1])
     assert offer['hold'] == FakeRows(CONFIG.model).hold_rows(plan.q[-1])
+    # The hold's torque is the plan's own G(q_end) (core.planner.plan_motion), not computed again.
+    np.testing.assert_array_equal(w.session.rows.given_G, outcome.motion.holding_torque)
     np.testing.assert_array_equal(outcome.stamps, offer['t_start'] + np.arange(301) * 10 ** 6)
     # The held state and the command whose hold the stream will report.
     np.testing.assert_array_equal(w.session.held_q, plan.q[-1])

@@ -275,7 +275,9 @@ class ControllerSession:
             return Outcome(motion, rel, line.start_ns or self.clock_ns(), 0, (t0, t1, t1))
         lead_ns = int(self.parameter('start_delay') * 1e9)
         t_start, command = self.stream.offer(self.rows.plan_rows(plan, rel), line.start_ns,
-                                             lead_ns, self.rows.hold_rows(motion.goal_q),
+                                             lead_ns,
+                                             self.rows.hold_rows(motion.goal_q,
+                                                                 motion.holding_torque),
                                              motion.goal_q)
         with self.lock:
             self.held_q = motion.goal_q.copy()

@@ -127,11 +127,16 @@ class StreamRows:
             values.append(Q[:, self.command_order])
         return values
 
-    def hold_rows(self, q):
-        """Return the bytes, per topic, of the sample that holds q: q' = 0, torque G(q)."""
+    def hold_rows(self, q, G=None):
+        """
+        Return the bytes, per topic, of the sample that holds q: q' = 0, torque G(q).
+
+        G (n,): the holding torque when it is known (a plan's `Motion.holding_torque`), else
+        computed here.
+        """
         n = self.model.n
         q = np.array(q, dtype=float)
-        G = holding_torque(self.model, q)[None]
+        G = (holding_torque(self.model, q) if G is None else np.asarray(G, dtype=float))[None]
         values = self.topic_values(q[None], np.zeros((1, n)), np.zeros((1, n)), G, G * 0,
                                    G * 0, G * 0, G)
         zero = np.zeros((1, 2), dtype=np.int64)
