@@ -412,6 +412,10 @@ def test_effort_stop_command_at_the_hardware(tmp_path):
                 x0, x1, motion = puma_plan(config, (0.1, 0.1, -0.1), 1.0)
                 Q = motion.terms.Q
                 mid = len(Q) // 3
+                # This controller's hold of q0 has replaced what the last run left there.
+                hardware.wait_until(
+                    lambda m: np.allclose(efforts_of(m, joints), motion.terms.gravity[0],
+                                          atol=MATCH_TOL), 60, 'the hardware does not hold G(q0)')
                 # A scheduled start: the plan is answered before it (a start-now plan answered
                 # late on a loaded machine is skipped up to its end). The answer is awaited
                 # while the hardware is watched: the stop comes mid-motion.
