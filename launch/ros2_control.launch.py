@@ -25,6 +25,10 @@ trajectory controller, publishes each plan on joint_trajectory_controller/joint_
 GenericSystem mirrors each command to the state of the same name, so joint_states carries the
 efforts the hardware was commanded; a NaN command leaves the last effort state.
 
+It needs ros2_control, which package.xml leaves out (rosdep would install the C++ stack for
+every user): on a Jazzy install `sudo apt install ros-jazzy-ros2-control
+ros-jazzy-ros2-controllers`, here `make ros2-control` (README, "ros2_control in the loop").
+
 Launch arguments:
   params_file       parameters file of the controller (default: the installed
                     share/primary_controller/config/paper_2dof.yaml, the paper's 2-DOF arm).

@@ -96,6 +96,15 @@ def _exec_depends():
     return {e.text.strip() for e in root.iter('exec_depend')}
 
 
+# The packages of ros2_control.launch.py, left out of package.xml on purpose: the bring-up is
+# for those who have ros2_control (a Jazzy install: ros-jazzy-ros2-control and
+# ros-jazzy-ros2-controllers; here: make ros2-control), and rosdep should not install the C++
+# stack for everyone else. The launch file's docstring says so.
+OPTIONAL_EXEC = {'ros2_control.launch.py': {'controller_manager'}}
+# Files a launch file writes at launch time (not in config/): the bring-up's generated YAML.
+WRITTEN = {'ros2_control.launch.py': {'primary_controller.yaml', 'controller_manager.yaml'}}
+
+
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
 def test_named_executables_and_files_exist(path):
     """
@@ -118,7 +127,8 @@ def test_named_executables_and_files_exist(path):
             if package == PACKAGE:
                 assert executable in scripts, f'{path.name}: {executable} is not in setup.py'
             else:
-                assert package in _exec_depends(), f'{path.name}: {package} not in package.xml'
+                assert package in _exec_depends() | OPTIONAL_EXEC.get(path.name, set()), (
+                    f'{path.name}: {package} not in package.xml')
     assert named, f'{path.name} starts no executable'
     # PathJoinSubstitution([FindPackageShare(PACKAGE), 'config', 'x.yaml']): the share
     # directory mirrors the source tree (setup.py data_files), so 'config/x.yaml' must exist.
@@ -129,7 +139,8 @@ def test_named_executables_and_files_exist(path):
         assert (REPO.joinpath(*rel)).is_file(), f'{path.name}: {"/".join(rel)} missing'
     for node in ast.walk(tree):
         text = _text(node, constants)
-        if text and re.fullmatch(r'[\w.-]+\.(yaml|urdf|xacro|rviz)', text):
+        if (text and re.fullmatch(r'[\w.-]+\.(yaml|urdf|xacro|rviz)', text)
+                and text not in WRITTEN.get(path.name, ())):
             assert (REPO / 'config' / text).is_file(), f'{path.name}: config/{text} missing'
         if text and text.endswith('.launch.py'):
             assert (LAUNCH_DIR / text).is_file(), f'{path.name}: launch/{text} missing'
