@@ -112,7 +112,7 @@ def _stop(procs):
     return codes
 
 
-@pytest.mark.timeout(400)
+@pytest.mark.timeout(300)
 def test_the_paper_run_under_cyclonedds(cyclone_env, tmp_path):
     """Stream, plan service, recorder, plant and compare_run, all under rmw_cyclonedds_cpp."""
     runs = tmp_path / 'runs'

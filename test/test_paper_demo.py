@@ -16,7 +16,7 @@ def test_the_engine_meets_the_closed_forms_at_any_rate(capsys, rate, samples):
 
 
 def test_a_rate_out_of_range_is_one_line_and_exit_2(capsys):
-    with pytest.raises(SystemExit) as info:
-        paper_demo.main(['--rate', '0'])
-    assert info.value.code == 2
-    assert '--rate 0: expected a rate in [1, 10000] Hz' in capsys.readouterr().err
+    assert paper_demo.main(['--rate', '0']) == 2
+    captured = capsys.readouterr()
+    assert captured.out == '' and captured.err == (
+        'paper_demo: --rate 0: expected a sample rate in Hz, a finite number >= 1 and <= 10000\n')
