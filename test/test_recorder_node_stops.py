@@ -146,6 +146,10 @@ def test_a_second_sigint_stops_at_once_with_one_line_and_exit_130(node, tmp_path
         fc.wait_published(500)            # the run under way: messages are being taken
         rec.proc.send_signal(signal.SIGINT)
         rec.wait_for_line('SIGINT: stopping')   # the drain waits for the second signal
+        # The subject: the stream goes on while the drain waits, so that messages received
+        # before the first signal queue up unwritten (as before the split; without the pause a
+        # fresh-clone run once saw the recorder not stop within 15 s of the second signal).
+        time.sleep(0.2)
         code = rec.stop(signal.SIGINT)
         fc.stop()
     finally:
