@@ -27,7 +27,6 @@ sample this subscriber lost are left out (counted).
 import argparse
 import os
 import signal
-import struct
 import subprocess
 import sys
 import threading
@@ -50,7 +49,9 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from primary_controller.control.controller_config import (config_from_file,  # noqa: E402
                                                           default_parameters)
 from primary_controller.core.planner import tip_pose  # noqa: E402
+from primary_controller.recording.cdr import header_stamp_ns  # noqa: E402
 from primary_controller.ros.plan_client import build_request  # noqa: E402
+from primary_controller.ros.taken import take_queued  # noqa: E402
 
 NS = '/bench_freeze'      # the controller's namespace (--namespace)
 
@@ -64,6 +65,7 @@ def topics(ns):
 
 ENDS = ((0.5, 0.3), (0.5, 0.5))   # m: each line goes to the farther one from the tip
 VENV_BIN = Path(sys.executable).parent
+TAKE_ALL = 1_000_000            # messages taken per topic and wake-up: all that are queued
 
 
 class Rows:
@@ -82,20 +84,11 @@ class Rows:
         self.thread.start()
 
     def _run(self):
-        unpack = struct.unpack_from
         while not self.done.wait(0.005):
             for key, sub in self.subs.items():
                 taken = []
-                while True:
-                    with sub.handle:
-                        item = sub.handle.take_message(sub.msg_type, True)
-                    if item is None:
-                        break
-                    data, info = item
-                    stamp = None
-                    if key != 'effort':       # CDR: 4-byte header, then header.stamp
-                        sec, nanosec = unpack('<iI', data, 4)
-                        stamp = sec * 1_000_000_000 + nanosec
+                for data, info in take_queued(sub, TAKE_ALL, raw=True) or []:
+                    stamp = None if key == 'effort' else header_stamp_ns(data)
                     taken.append((stamp, info['source_timestamp'],
                                   info['publication_sequence_number'],
                                   info['received_timestamp']))
