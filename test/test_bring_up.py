@@ -392,7 +392,7 @@ def test_ctrl_c_at_any_moment_of_start_up_exits_0_without_a_traceback(after_s):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0 and 'Traceback' not in out, (proc.returncode, out)
+    assert proc.returncode == 0 and 'Traceback' not in out, f'exit {proc.returncode}:\n{out}'
 
 
 if __name__ == '__main__':

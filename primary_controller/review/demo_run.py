@@ -144,13 +144,14 @@ def _wait_ready(node, timeout, procs, out):
 def _wait_connected(procs, timeout, out):
     """Wait (timeout s) until both nodes are connected (`_wait_ready`) and still running."""
     import rclpy
+    from ..ros.node_main import try_shutdown
     rclpy.init()
     probe = rclpy.create_node('demo_probe')
     try:
         _wait_ready(probe, timeout, procs, out)
     finally:
         probe.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     _check_running(procs, out)
 
 
@@ -159,6 +160,8 @@ def _wait_closed_file(timeout):
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
+
+    from ..ros.node_main import try_shutdown
     rclpy.init()
     node = rclpy.create_node('demo_waiter')
     got = []
@@ -172,7 +175,7 @@ def _wait_closed_file(timeout):
             rclpy.spin_once(node, timeout_sec=0.1)
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     if not got:
         raise StepFailed(f'wait for the run file: none closed within {timeout:g} s')
     return Path(got[-1])

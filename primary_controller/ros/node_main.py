@@ -57,6 +57,22 @@ def command_line_problem(args, error):
     return f'bad command line: {text}'
 
 
+def try_shutdown(context=None):
+    """
+    rclpy.try_shutdown(context), quiet when a signal shut the context down at the same moment.
+
+    Jazzy's rclpy (7.1) shuts every context down from its signal thread on SIGINT/SIGTERM; a
+    try_shutdown that finds the context still valid a moment before raises "rcl_shutdown already
+    called" (ros2/rclpy#1352, fixed on rolling by #1353): that is the shutdown asked, not an
+    error. Re-raised while the context is still up (any other failure to shut down).
+    """
+    try:
+        rclpy.try_shutdown(context=context)
+    except _rclpy.RCLError:
+        if rclpy.ok(context=context):
+            raise
+
+
 def init_ros(args, signal_handler_options=None):
     """
     rclpy.init(args); return None, or the one line saying why rcl refused it.
@@ -160,7 +176,7 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=()):
     problem = init_ros(args) or unknown_arguments(node_name, args)
     if problem:
         print(f'[{node_name}] {problem}', file=sys.stderr)
-        rclpy.try_shutdown()
+        try_shutdown()
         return 2, None
     node = None
     try:
@@ -182,5 +198,5 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=()):
         if node is not None:
             node.stop()
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return None, node

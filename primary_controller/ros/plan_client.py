@@ -450,8 +450,7 @@ def send(caller, args, motions, out=print):
 
 def main(argv=None):
     """Send the motion(s) and report the outcome; see the module docstring for exit codes."""
-    import rclpy
-    from .node_main import init_ros, non_ros_arguments
+    from .node_main import init_ros, non_ros_arguments, try_shutdown
     argv = sys.argv[1:] if argv is None else argv
     own, problem = non_ros_arguments(['plan_trajectory'] + argv)
     if problem:
@@ -479,7 +478,7 @@ def main(argv=None):
     finally:
         if caller is not None:
             caller.node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
 
 
 if __name__ == '__main__':

@@ -54,7 +54,7 @@ from ..sim.simulate import Simulator
 from ..stamps import join_ns
 from .cdr_stream import FixedLayout
 from .messages import stamp_ns, time_msg
-from .node_main import spin_node
+from .node_main import spin_node, try_shutdown
 from .parameters import declare, declare_prefixed, unknown_parameters
 from .taken import QueueLag, take_queued, TakeLoop, TakenGroup
 
@@ -201,7 +201,7 @@ class PlantNode(Node):
         """Stop the node with a reason (main prints it on one line and exits 2)."""
         if self.failure is None:
             self.failure = reason
-            self.context.try_shutdown()
+            try_shutdown(self.context)
 
     # ---------------------------------------------------------------- the stream
     def _detect_type(self):

@@ -52,7 +52,7 @@ from ..recording import rosbag2
 from ..recording.lanes import flush_tick_s, OutputError, prepare_output_dir
 from ..recording.recorder import DRAIN_TIMEOUT_S, Failure, Recorder
 from .messages import message_class
-from .node_main import init_ros, unknown_arguments, warn_unmatched_params_files
+from .node_main import init_ros, try_shutdown, unknown_arguments, warn_unmatched_params_files
 from .parameters import declare, unknown_parameters
 from .taken import poll_events, take_queued, TakeLoop, TakenGroup
 
@@ -314,13 +314,13 @@ def main(args=None, core_class=Recorder):
                or unknown_arguments('recorder_node', args))
     if problem:
         print(f'[ERROR] [{NODE_NAME}]: {problem}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
+        try_shutdown()
         return 2
     try:
         node = RecorderNode(core_class)
     except (ConfigError, OutputError) as err:
         print(f'[ERROR] [{NODE_NAME}]: {err}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
+        try_shutdown()
         return 2 if isinstance(err, ConfigError) else 1
     nodes.append(node)
     warn_unmatched_params_files(node, args)
@@ -348,7 +348,7 @@ def main(args=None, core_class=Recorder):
                 f'for the queues; {lost} messages received before the first signal were not '
                 'written')
         node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     if failed:
         return 1
     return 128 + signals[1] if len(signals) > 1 else 0

@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..control.stream_protocol import Held, Skipped
 from ..stamps import format_ns
+from .node_main import try_shutdown
 
 WATCH_PERIOD_S = 0.01           # the watchdog reads the stream's last tick this often
 STALL_REPEAT_S = 1.0            # while a stall lasts, its ERROR is repeated this often
@@ -38,7 +39,7 @@ class StreamWatch:
                 self.pub_diag.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
             except Exception:  # noqa: B902 -- the context is shutting down already
                 pass
-        self.context.try_shutdown()
+        try_shutdown(self.context)
 
     def _publish_diag(self, *statuses):
         """
