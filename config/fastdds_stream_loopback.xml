@@ -7,10 +7,10 @@
   shared-memory transport, and the first send to a new reader opens that reader's port under the
   writer's lock; the port's health check sleeps (up to ~1 s) until the reader process answers,
   which held the 1 kHz stream ~333 ms when a reader joined on a loaded machine; over UDP a send
-  does not wait for the reader's process. With PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback
-  in the controller's environment (opt-in), the stream process starts with this profile and
-  discovery range
-  SYSTEM_DEFAULT (so that rmw_fastrtps applies the profile as it is), then proves that every
+  does not wait for the reader's process. By default (PRIMARY_CONTROLLER_STREAM_TRANSPORT unset
+  or udp_loopback in the controller's environment; shm: rmw_fastrtps' own set-up instead), the
+  stream process starts with this profile and discovery range SYSTEM_DEFAULT (so that
+  rmw_fastrtps applies the profile as it is), then proves that every
   socket it bound is on the loopback interface, or refuses to stream (control/loopback.py).
   Readers in LOCALHOST mode announce UDP locators on 127.0.0.1 too: they match over UDP.
 -->

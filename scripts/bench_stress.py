@@ -169,14 +169,17 @@ def case_env(middleware_name):
     """
     Return the environment of a case's processes (localhost DDS, our domain).
 
-    fastdds_udp: Fast DDS with the stream process on the loopback UDP profile
-    (PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback, `control.loopback`), the readers as ever.
+    fastdds: Fast DDS with the stream process on the loopback UDP profile (the default,
+    PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback, `control.loopback`); fastdds_shm: the
+    stream on rmw_fastrtps' own LOCALHOST set-up with shared memory (=shm, the default before);
+    the readers as ever.
     """
     from primary_controller.control.loopback import TRANSPORT_VARIABLE
     from primary_controller.review import middleware
-    if middleware_name == 'fastdds_udp':
-        return {**middleware.environment('fastdds'), TRANSPORT_VARIABLE: 'udp_loopback'}
-    return middleware.environment(middleware_name)
+    if middleware_name == 'fastdds_shm':
+        return {**middleware.environment('fastdds'), TRANSPORT_VARIABLE: 'shm'}
+    env = middleware.environment(middleware_name)
+    return {**env, TRANSPORT_VARIABLE: 'udp_loopback'} if middleware_name == 'fastdds' else env
 
 
 def _plan(env, seconds):
@@ -422,7 +425,7 @@ def table(rows):
     return '\n'.join(lines)
 
 
-def run(out, middlewares=('fastdds', 'fastdds_udp', 'cyclonedds'), hogs=(0, 2), seconds=20.0,
+def run(out, middlewares=('fastdds', 'fastdds_shm', 'cyclonedds'), hogs=(0, 2), seconds=20.0,
         every_s=1.0, life_s=0.6):
     """Run every (middleware, hogs) case; return the rows (an unavailable middleware: a note)."""
     from primary_controller.review import middleware
@@ -453,9 +456,9 @@ def main(argv=None):
     """Parse the command line; run the cases (or a child role); print the table."""
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--out', default=str(HERE.parent / 'out'))
-    p.add_argument('--middleware', default='fastdds,fastdds_udp,cyclonedds', type=_list,
-                   help='fastdds, fastdds_udp (the stream on the loopback UDP profile) or '
-                   'cyclonedds')
+    p.add_argument('--middleware', default='fastdds,fastdds_shm,cyclonedds', type=_list,
+                   help='fastdds (the stream on the loopback UDP profile, the default), '
+                   'fastdds_shm (on shared memory, the default before) or cyclonedds')
     p.add_argument('--hogs', default='0,2', type=lambda t: _list(t, int))
     p.add_argument('--seconds', type=float, default=20.0, help='the motion, s (default 20)')
     p.add_argument('--every', type=float, default=1.0, help='a reader joins every EVERY s')
@@ -467,7 +470,7 @@ def main(argv=None):
         return reader(args.reader, TOPIC, args.life)
     if args.steady:
         return steady(TOPIC, args.steady)
-    bad = [m for m in args.middleware if m not in ('fastdds', 'fastdds_udp', 'cyclonedds')]
+    bad = [m for m in args.middleware if m not in ('fastdds', 'fastdds_shm', 'cyclonedds')]
     if bad or args.seconds < 2.0 or args.every <= 0 or args.life <= 0:
         print(f'bench_stress: bad --middleware {",".join(bad)}' if bad else
               'bench_stress: --seconds >= 2, --every and --life > 0', file=sys.stderr)

@@ -102,10 +102,27 @@ def test_the_stream_environment_takes_the_profile_only_in_localhost_mode_with_fa
                    'FASTRTPS_DEFAULT_PROFILES_FILE': str(loopback.config_file(loopback.PROFILE)),
                    loopback.PROVE_VARIABLE: '1'}
     assert os.path.exists(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    unset = {k: v for k, v in env.items() if k != loopback.TRANSPORT_VARIABLE}
+    for default in ({k: v for k, v in caller.items() if k != loopback.TRANSPORT_VARIABLE},
+                    {**caller, loopback.TRANSPORT_VARIABLE: ''}):     # unset or empty: the same
+        expected = {**unset, **{k: v for k, v in default.items()
+                                if k == loopback.TRANSPORT_VARIABLE}}
+        assert loopback.stream_environment(default) == expected
     for other in ({**caller, 'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'},
-                  {**caller, loopback.TRANSPORT_VARIABLE: ''},
+                  {**caller, loopback.TRANSPORT_VARIABLE: 'shm'},
                   {**caller, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}):
         assert loopback.stream_environment(other) == other
+
+
+def test_an_unknown_stream_transport_is_one_line_naming_the_variable_and_the_value():
+    """Only udp_loopback (also unset or empty) and shm; anything else is refused, not guessed."""
+    for value in ('', 'udp_loopback', 'shm'):
+        known = {loopback.TRANSPORT_VARIABLE: value}
+        assert loopback.transport_refusal(known) == ''
+    assert loopback.transport_refusal({}) == ''
+    assert loopback.transport_refusal({loopback.TRANSPORT_VARIABLE: 'udp'}) == (
+        "PRIMARY_CONTROLLER_STREAM_TRANSPORT='udp': expected one of udp_loopback, shm "
+        '(unset: udp_loopback)')
 
 
 def _run(code, args, env, timeout=60, prefix=()):
@@ -202,10 +219,10 @@ def test_the_package_profile_passes_and_each_widening_is_refused_before_start(tm
 
 
 def test_the_stream_process_of_a_controller_binds_loopback_only():
-    """A real controller_node: its stream process has the profile and every socket on 127/8."""
+    """A real controller_node by default: its stream process has the profile, sockets on 127/8."""
     from ros_harness import start_process, wait_for
     proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/loop{os.getpid()}',
-                         env=UDP)
+                         env={loopback.TRANSPORT_VARIABLE: ''})
     try:
         pid = _stream_child(proc)
         env = dict(item.split('=', 1) for item in
@@ -219,6 +236,19 @@ def test_the_stream_process_of_a_controller_binds_loopback_only():
     finally:
         proc.send_signal(2)
         proc.communicate(timeout=30)
+
+
+def test_a_controller_asked_for_an_unknown_stream_transport_says_it_and_exits_1():
+    """PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp (not a value): one line naming it, no stream."""
+    from ros_harness import start_process
+    proc = start_process('controller_node', env={loopback.TRANSPORT_VARIABLE: 'udp'})
+    out, err = proc.communicate(timeout=60)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert proc.returncode == 1, err
+    assert lines[-1] == ('[primary_controller] cannot start the stream: refusing to stream: '
+                         "PRIMARY_CONTROLLER_STREAM_TRANSPORT='udp': expected one of "
+                         'udp_loopback, shm (unset: udp_loopback)'), err
+    assert 'Traceback' not in err
 
 
 def test_a_profile_that_could_reach_further_is_refused_and_nothing_starts(tmp_path):

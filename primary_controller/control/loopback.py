@@ -3,20 +3,20 @@
 """
 DDS on loopback only: the stream process's middleware settings, and the proof of its sockets.
 
-Opt-in for now (PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback in the controller's
-environment): the default stays rmw_fastrtps' own LOCALHOST set-up until the stress benchmark
-(scripts/bench_stress.py) has measured both side by side. With it, the stream process does not
-take rmw_fastrtps' LOCALHOST set-up (which always adds Fast DDS's
-shared-memory transport, whose port open can hold the stream writer ~333 ms when a reader joins:
-config/fastdds_stream_loopback.xml says why). It starts with discovery range SYSTEM_DEFAULT and
-a Fast DDS profile whose only transport is UDPv4 on 127.0.0.1 (`stream_environment`), and then
-proves what it bound: every socket of the process on a loopback address (`non_loopback`, read
-from /proc), else it refuses to stream. The project's rule (DDS never leaves the machine) holds
-whatever the caller's environment says: the profile is the package's (or one given by
-PRIMARY_CONTROLLER_STREAM_FASTDDS_PROFILE), the variables that could widen it are removed, and
-the profile is read before the process starts (`profile_refusal`): Fast DDS falls back to its
-defaults (every interface, multicast) on a profile it cannot read, so the proof after binding
-alone would come after the first announcements.
+The default since the stress benchmark (scripts/bench_stress.py) measured both side by side (README
+"Middleware"); PRIMARY_CONTROLLER_STREAM_TRANSPORT=shm in the controller's environment takes
+rmw_fastrtps' own LOCALHOST set-up instead, any other value is refused in one line
+(`transport_refusal`). With udp_loopback, the stream process does not take rmw_fastrtps' LOCALHOST
+set-up (which always adds Fast DDS's shared-memory transport, whose port open can hold the stream
+writer ~333 ms when a reader joins: config/fastdds_stream_loopback.xml says why). It starts with
+discovery range SYSTEM_DEFAULT and a Fast DDS profile whose only transport is UDPv4 on 127.0.0.1
+(`stream_environment`), and then proves what it bound: every socket of the process on a loopback
+address (`non_loopback`, read from /proc), else it refuses to stream. The project's rule (DDS never
+leaves the machine) holds whatever the caller's environment says: the profile is the package's (or
+one given by PRIMARY_CONTROLLER_STREAM_FASTDDS_PROFILE), the variables that could widen it are
+removed, and the profile is read before the process starts (`profile_refusal`): Fast DDS falls back
+to its defaults (every interface, multicast) on a profile it cannot read, so the proof after
+binding alone would come after the first announcements.
 
 Under another middleware (RMW_IMPLEMENTATION other than rmw_fastrtps_cpp) or when the caller did
 not ask for LOCALHOST, the environment is left as it is (the caller chose its range). Reading
@@ -32,7 +32,8 @@ from ..paths import config_file
 PROFILE = 'fastdds_stream_loopback.xml'
 PROFILE_VARIABLE = 'PRIMARY_CONTROLLER_STREAM_FASTDDS_PROFILE'   # another profile (checked too)
 PROVE_VARIABLE = 'PRIMARY_CONTROLLER_STREAM_LOOPBACK'   # set for the stream process: prove it
-TRANSPORT_VARIABLE = 'PRIMARY_CONTROLLER_STREAM_TRANSPORT'   # 'udp_loopback': take the profile
+TRANSPORT_VARIABLE = 'PRIMARY_CONTROLLER_STREAM_TRANSPORT'   # udp_loopback (default) or shm
+TRANSPORTS = ('udp_loopback', 'shm')
 FASTDDS = ('', 'rmw_fastrtps_cpp')
 # Variables that would change what the stream's participant binds or whom it contacts.
 WIDENING = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'FASTDDS_DEFAULT_PROFILES_FILE',
@@ -41,9 +42,22 @@ WIDENING = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'FASTDDS_DEFAULT_PROFILES_
 SOCKET_TABLES = ('udp', 'udp6', 'tcp', 'tcp6')
 
 
+def transport(env):
+    """Return the stream transport environment env asks for (udp_loopback when unset or empty)."""
+    return env.get(TRANSPORT_VARIABLE) or TRANSPORTS[0]
+
+
+def transport_refusal(env):
+    """Return one line naming an unknown PRIMARY_CONTROLLER_STREAM_TRANSPORT of env, else ''."""
+    if transport(env) in TRANSPORTS:
+        return ''
+    return (f'{TRANSPORT_VARIABLE}={env[TRANSPORT_VARIABLE]!r}: expected one of '
+            f'{", ".join(TRANSPORTS)} (unset: {TRANSPORTS[0]})')
+
+
 def uses_loopback_profile(env):
     """Return whether the stream process of a caller with environment env takes the profile."""
-    return (env.get(TRANSPORT_VARIABLE, '') == 'udp_loopback'
+    return (transport(env) == 'udp_loopback'
             and env.get('RMW_IMPLEMENTATION', '') in FASTDDS
             and env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '') == 'LOCALHOST')
 

@@ -17,12 +17,12 @@ the socket closes (the controller died).
 Everything it receives and sends is a message of `control.stream_protocol` (the start-up
 `StreamConfig`, the commands, their answers and its events), checked on either side.
 
-With PRIMARY_CONTROLLER_STREAM_TRANSPORT=udp_loopback (opt-in until measured side by side;
-Fast DDS, discovery on localhost as the project's rule asks) it runs with the package's Fast
-DDS profile, UDPv4 on 127.0.0.1 without the shared-memory transport whose port open held the
-stream when a reader joined (`control.loopback`, config/fastdds_stream_loopback.xml), and
-proves it before its first sample: a socket of the process on any other address, and it
-refuses to stream (one ERROR line; the controller says it and exits 1).
+By default (PRIMARY_CONTROLLER_STREAM_TRANSPORT unset or udp_loopback; Fast DDS, discovery on
+localhost as the project's rule asks; `shm` keeps rmw_fastrtps' own set-up) it runs with the
+package's Fast DDS profile, UDPv4 on 127.0.0.1 without the shared-memory transport whose port open
+held the stream when a reader joined (`control.loopback`, config/fastdds_stream_loopback.xml), and
+proves it before its first sample: a socket of the process on any other address, and it refuses to
+stream (one ERROR line; the controller says it and exits 1).
 
 When it stops, it first answers the stop (`Stopping`: the controller that gets no answer in
 time resumes a frozen stream with SIGCONT, then kills one that does not exit), then publishes
