@@ -112,6 +112,12 @@
     # stamped further ahead, or older by its stamp than measured_state_max_age_s plus this, refuses
     # the plan (so does stamp 0). In [0, 60]; settable at run time (ros2 param set).
     measured_stamp_tolerance_s: 0.1
+    # How long ~/stop takes to bring a running motion to rest, s: from the state of the first
+    # sample not out when the stop takes effect, a deceleration whose velocity is a cubic (q, its
+    # velocity and acceleration continuous), torques from the same model, shortened when it would
+    # leave the position limits; then the hold of the rest state. In [0.001, 60]; settable at run
+    # time (ros2 param set).
+    stop_time: 0.5
     # Accepted motions not finished, the running one included, at most: a plan_trajectory whose
     # start stamp is at or after the end of the last accepted motion, starting at its goal, is
     # queued and runs back to back; one more is refused naming the bound. In [1, 1000]; read-only.

@@ -13,11 +13,11 @@ import pickle
 import pytest
 
 from primary_controller.control import stream_protocol as protocol
-from primary_controller.control.stream_protocol import (decode, encode, Held, Plan, PlanReply,
-                                                        ProtocolError, Ready, Realtime, Refused,
-                                                        Reset, ResetReply, Skipped, Stop,
-                                                        Stopping, StreamConfig, Topic, Withdraw,
-                                                        WithdrawReply)
+from primary_controller.control.stream_protocol import (Cut, CutReply, decode, encode, Held,
+                                                        Plan, PlanReply, ProtocolError, Ready,
+                                                        Realtime, Refused, Reset, ResetReply,
+                                                        Skipped, Stop, Stopping, StreamConfig,
+                                                        Topic, Withdraw, WithdrawReply)
 
 JOINT, DYNAMICS, EFFORT = (protocol.TOPIC_TYPES[0], protocol.TOPIC_TYPES[1],
                            protocol.EFFORT_TYPE)
@@ -53,6 +53,11 @@ VALID = [
     Ready(1234, 'SCHED_FIFO priority 50', ''),
     Held((0.5, 0.25), 3, 1_700_000_000_001_000_000),
     Skipped(600, 620_000_000, 1_700_000_000_000_000_000, 1_700_000_000_599_000_000),
+    Cut(7, 123_456_789, 501, 1_700_000_000_012_000_000, 1_700_000_000_000_000_000,
+        (b'j' * 40,), (0.5, 0.25)),
+    CutReply(7, 1_700_000_000_012_000_000, 2),
+    Cut(8, 123_456_789, 0, 0, 0, (), ()),
+    CutReply(8, reason='too late: the sample at 1.0 s is out already'),
 ]
 
 
@@ -116,6 +121,11 @@ BAD = [
     (lambda **c: dataclasses.replace(VALID[13], **c), 'generation', -1, 'a command id >= 0'),
     (lambda **c: dataclasses.replace(VALID[14], **c), 'samples', 0, 'samples >= 1'),
     (lambda **c: dataclasses.replace(VALID[14], **c), 'last_ns', 1, 'at or after first_ns'),
+    (lambda **c: dataclasses.replace(VALID[15], **c), 'count', -1, 'samples >= 0'),
+    (lambda **c: dataclasses.replace(VALID[15], **c), 'at_ns', 0, 'a stamp (ns) > 0 with a stop'),
+    (lambda **c: dataclasses.replace(VALID[17], **c), 'target_start', 5, 'else 0'),
+    (lambda **c: dataclasses.replace(VALID[16], **c), 'reason', 'busy', 'why it was refused'),
+    (lambda **c: dataclasses.replace(VALID[16], **c), 'withdrawn', -1, 'plans >= 0'),
 ]
 
 

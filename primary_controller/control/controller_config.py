@@ -154,6 +154,13 @@ PARAMETERS = (
               'clock, s: a state stamped further ahead, or older by its stamp than '
               'measured_state_max_age_s plus this, refuses the plan (so does stamp 0)',
               read_only=False, low=0.0, high=60.0),
+    ParamSpec('stop_time',
+              'how long ~/stop takes to bring a running motion to rest, s: from the state of the '
+              'first sample not out when the stop takes effect, a deceleration whose velocity '
+              'is a cubic (q, its velocity and acceleration continuous), torques from the same '
+              'model, shortened when it would leave the position limits; then the hold of the '
+              'rest state',
+              read_only=False, low=0.001, high=60.0),
     ParamSpec('max_queued_motions',
               'accepted motions not finished, the running one included, at most: a '
               'plan_trajectory whose start stamp is at or after the end of the last accepted '
@@ -304,7 +311,7 @@ def load_config(get, prefixed=lambda prefix: {}):
         raise ConfigError(f'parameter {exc.parameter}={value!r}: {exc.reason}') from None
     for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay',
                 'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb', 'stream_stall_s',
-                'measured_stamp_tolerance_s', 'name_check_wait_s'):
+                'measured_stamp_tolerance_s', 'name_check_wait_s', 'stop_time'):
         finite_number(key, get(key))
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')),
                   command_order(model, string_list('command_joints', get('command_joints'))),

@@ -40,6 +40,7 @@ from .measured_state import check_start
 from .parameters import ConfigError
 from .plan_request import clip, numbers_text, orientations, parse_request
 from .run_time_parameters import payload_values
+from .stop import Accepted, cut_point, live, stop_samples
 from .stream import busy_message, queue_refusal
 from .stream_health import StreamHealth
 
@@ -47,6 +48,7 @@ BIG_PLAN = 100_000    # samples: after a request this long, memory is handed bac
 RESPONSE_BYTES_PER_POSE = 500   # a PoseStamped of the response, in Python and converted
 HOLD_REPORT_WAIT_S = 0.5        # a plan's hold is reported a period after its last sample
 STALL_GRACE_S = 0.25            # a request that finds the stream stalled waits this long
+STOP_LEAD_S = (0.02, 0.05, 0.2)  # a stop takes effect this long after it is asked (retries)
 QUEUED_START = 'the goal of the motion it is queued behind'
 NOT_QUEUED_WITH_JTC = ('motions are not queued with joint_trajectory_topic set '
                        '(joint_trajectory_controller replaces the trajectory it runs with each '
@@ -123,6 +125,7 @@ class ControllerSession:
         self.expected_generation = 0   # the command whose hold the stream should report
         self.health = StreamHealth(int(parameter('stream_stall_s') * 1e9), self.held_q.copy())
         self.counts = {'accepted': 0, 'rejected': 0}
+        self.accepted = []             # `stop.Accepted` motions not finished (for ~/stop)
         self.request_samples = 0       # of the request being answered (one at a time)
         self.memory_to_release = False
 
@@ -280,10 +283,67 @@ class ControllerSession:
                                                                  motion.holding_torque),
                                              motion.goal_q)
         with self.lock:
+            before = (self.expected_generation, self.held_q.copy())
+            self.accepted = live(self.accepted, self.clock_ns(), self.period_ns) + [
+                Accepted(t_start, command, plan.q, plan.dq, plan.ddq, before)]
             self.held_q = motion.goal_q.copy()
             self.expected_generation = command
             self.counts['accepted'] += 1
         return Outcome(motion, rel, t_start, command, (t0, t1, self.perf_counter()))
+
+    def stop(self):
+        """
+        Stop the running motion, withdraw every queued one: (at rest ns or 0, the answer text).
+
+        From the state of the first sample not out STOP_LEAD_S from now, a deceleration to rest
+        within stop_time (`stop.stop_samples`, eq. S1-S2), then the hold of the rest state;
+        idle, the queued motions are withdrawn and the answer says "already at rest".
+        PlanRejected when the stream refuses it (stalled, gone), after the retries.
+        """
+        reason = ''
+        for lead_s in STOP_LEAD_S:
+            with self.lock:
+                accepted = live(self.accepted, self.clock_ns(), self.period_ns)
+            at_ns = self.clock_ns() + int(lead_s * 1e9)
+            try:
+                return self._stop_at(accepted, at_ns)
+            except PlanRejected as exc:
+                reason = str(exc)
+                if not reason.startswith(('too late', 'a motion started meanwhile')):
+                    break
+        raise PlanRejected(f'stop refused: {reason}')
+
+    def _stop_at(self, accepted, at_ns):
+        """Send the stop that takes effect at at_ns (see `stop`); return (rest ns, text)."""
+        point = cut_point(accepted, at_ns, self.period_ns)
+        if point is None:
+            queued = [a for a in accepted if a.t_start > at_ns]
+            _, withdrawn, _ = self.stream.cut(None, 0, 0, (), ())
+            with self.lock:
+                if queued:     # the stream holds what it held before the first of them
+                    self.expected_generation, self.held_q = queued[0].before
+                self.accepted = []
+            return 0, 'already at rest' + (f'; {withdrawn} queued motion'
+                                           f'{"s" if withdrawn != 1 else ""} withdrawn'
+                                           if withdrawn else '')
+        motion, k = point
+        stop = stop_samples(self.model, motion.q[k], motion.dq[k], motion.ddq[k],
+                            self.parameter('stop_time'), self.rate_hz)
+        q_rest, at = stop.q[-1], motion.tick_ns(k, self.period_ns)
+        rows = self.rows.plan_rows(stop, self.rows.offsets_ns(len(stop.t)))
+        _, withdrawn, command = self.stream.cut(
+            rows, at, motion.t_start, self.rows.hold_rows(q_rest, stop.terms.gravity[-1]),
+            q_rest)
+        rest_ns = at + int(round((len(stop.t) - 1) * self.period_ns))
+        with self.lock:
+            self.held_q, self.expected_generation = q_rest.copy(), command
+            self.accepted = [Accepted(at, command, stop.q, stop.dq, stop.ddq,
+                                      (motion.command, motion.q[k]))]
+        notes = ''.join(f'; {note}' for note in stop.notes)
+        queued = f'; {withdrawn} queued motion{"s" if withdrawn != 1 else ""} withdrawn'
+        return rest_ns, (f'stopping from {format_ns(at)} s: at rest at {format_ns(rest_ns)} s '
+                         f'at q = {numbers_text(q_rest)}' + (queued if withdrawn else '')
+                         + notes)
 
     def refusal(self, exc):
         """Return the reason a request failed with exc (PlanRejected, MemoryError, a bug)."""

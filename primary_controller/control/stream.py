@@ -343,6 +343,63 @@ class StreamScheduler:
         self.released(plan)
         return True
 
+    def cut(self, plan, at_ns, target_start_ns):
+        """
+        Stop: a motion ends at its sample stamped at_ns and plan (a stop) runs from there.
+
+        target_start_ns: the start stamp of the motion to cut (running or queued); plan's first
+        sample is that motion's sample at at_ns (the same state: the seam rule), which must not
+        be out yet. Every plan queued after the target is withdrawn. Return (at_ns, the number
+        withdrawn), or raise PlanRejected. plan None: nothing runs, every queued plan is
+        withdrawn (refused when a motion runs after all); return (0, the number withdrawn).
+        """
+        if plan is None:
+            if not self.stream.is_hold:
+                raise PlanRejected('a motion started meanwhile: try again')
+            return 0, self._withdraw_after(None)
+        if at_ns < self.next_deadline():
+            raise PlanRejected(f'too late: the sample at {format_ns(at_ns)} s is out already')
+        chain = [self.stream, *self.queue]
+        target = next((p for p in chain if not p.is_hold and p.anchor_ns == target_start_ns),
+                      None)
+        if target is None:
+            raise PlanRejected(f'the motion that started at {format_ns(target_start_ns)} s is '
+                               'neither running nor queued (it ended)')
+        m = (at_ns - target.anchor_ns) / self.period_ns
+        k = int(round(m))
+        if abs(m - k) > 1e-6 or not 0 <= k < target.count or self.tick_ns(target, k) != at_ns:
+            raise PlanRejected(f'{format_ns(at_ns)} s is not a sample of the motion that '
+                               f'started at {format_ns(target_start_ns)} s')
+        withdrawn = self._withdraw_after(target)
+        if k == 0 and target is not self.stream:   # not started: the stop takes its place
+            self.queue.remove(target)
+            self.released(target)
+            withdrawn += 1
+        else:
+            target.count = k + 1
+            target.hold.anchor_ns = self.end_ns(target) + int(round(self.period_ns))
+        plan.anchor_ns = at_ns
+        plan.hold.anchor_ns = self.end_ns(plan) + int(round(self.period_ns))
+        self.queue.append(plan)
+        self._set_status()
+        return at_ns, withdrawn
+
+    def _withdraw_after(self, target):
+        """Withdraw every queued plan after target (None: every one); return how many."""
+        keep = []
+        for plan in list(self.queue):
+            keep.append(plan)
+            if plan is target:
+                break
+        if target is None or target is self.stream:
+            keep = []
+        dropped = [plan for plan in self.queue if plan not in keep]
+        self.queue = deque(keep)
+        for plan in dropped:
+            self.released(plan)
+        self._set_status()
+        return len(dropped)
+
     def reset(self, hold):
         """Hold a new stream from the next tick on (return ''), or return why not (busy)."""
         busy = self.busy_reason()

@@ -41,8 +41,8 @@ import numpy as np
 from ..core.errors import PlanRejected
 from .loopback import profile_refusal, PROVE_VARIABLE, stream_environment, transport_refusal
 from .stream import StreamStatus
-from .stream_protocol import (decode, encode, EVENTS, Plan, PlanReply, ProtocolError, Ready,
-                              Refused, Reset, Stop, Stopping, Withdraw)
+from .stream_protocol import (Cut, CutReply, decode, encode, EVENTS, Plan, PlanReply,
+                              ProtocolError, Ready, Refused, Reset, Stop, Stopping, Withdraw)
 
 MAX_MESSAGE = 1 << 20
 MAX_FDS = 8
@@ -292,6 +292,30 @@ class StreamLink:
         if not reply.accepted:
             raise PlanRejected(reply.reason)
         return reply.t_start, reply.id
+
+    def cut(self, rows, at_ns, target_start, hold, q_rest):
+        """
+        Stop (`StreamScheduler.cut`); return (at ns or 0, plans withdrawn, command id).
+
+        rows: the stop's `StreamRows.plan_rows` (all closed here), or None to withdraw every
+        queued plan when nothing runs; hold[t] the sample holding q_rest after it. PlanRejected
+        with the stream's reason.
+        """
+        rows = rows or []
+        try:
+            reply = self.request(Cut, [r.fd for r in rows], count=rows[0].count if rows else 0,
+                                 at_ns=int(at_ns), target_start=int(target_start),
+                                 hold=tuple(hold), q=tuple(float(v) for v in q_rest))
+        except StreamLost as exc:
+            raise PlanRejected(f'no stream: {exc}') from None
+        finally:
+            for r in rows:
+                r.close()
+        if not isinstance(reply, CutReply):
+            raise PlanRejected(f'internal error: the stream answered a stop with {reply}')
+        if reply.reason:
+            raise PlanRejected(reply.reason)
+        return reply.at, reply.withdrawn, reply.id
 
     def reset(self, hold, q):
         """Hold q (its sample's bytes hold[t]) from the next tick; return ('' or why not, id)."""

@@ -257,6 +257,35 @@ class Reset:
 
 
 @dataclass(frozen=True)
+class Cut:
+    """
+    Stop: the motion that started at target_start ends at its sample at_ns, where a stop runs.
+
+    The stop's `count` samples ride beside as a plan's rows (its first sample: that motion's
+    state at at_ns); every plan queued after it is withdrawn. count 0 (no rows, at_ns and
+    target_start 0): nothing runs, withdraw every queued plan. hold[t]: the hold at rest, q.
+    """
+
+    id: int
+    deadline_ns: int
+    count: int
+    at_ns: int
+    target_start: int
+    hold: tuple
+    q: tuple
+
+    def __post_init__(self):
+        _command(self)
+        _need(self, 'count', _is_int(self.count) and self.count >= 0, 'samples >= 0')
+        for name in ('at_ns', 'target_start'):
+            value = getattr(self, name)
+            _need(self, name, _is_int(value) and (value > 0 if self.count else value == 0),
+                  'a stamp (ns) > 0 with a stop, else 0')
+        _rows(self, 'hold')
+        _floats(self, 'q')
+
+
+@dataclass(frozen=True)
 class Withdraw:
     """Withdraw command `target` (the controller got no answer in time)."""
 
@@ -312,6 +341,25 @@ class ResetReply:
     def __post_init__(self):
         _need(self, 'id', _is_int(self.id), 'a command id')
         _need(self, 'reason', isinstance(self.reason, str), 'a string')
+        _need(self, 'late', isinstance(self.late, str), 'a string')
+
+
+@dataclass(frozen=True)
+class CutReply:
+    """A stop taken (at: its first sample's stamp, 0 when nothing ran) or refused (reason)."""
+
+    id: int
+    at: int = 0
+    withdrawn: int = 0    # the queued plans withdrawn
+    reason: str = ''
+    late: str = ''
+
+    def __post_init__(self):
+        _need(self, 'id', _is_int(self.id), 'a command id')
+        _need(self, 'at', _is_int(self.at) and self.at >= 0, 'a stamp (ns), or 0')
+        _need(self, 'withdrawn', _is_int(self.withdrawn) and self.withdrawn >= 0, 'plans >= 0')
+        _need(self, 'reason', isinstance(self.reason, str)
+              and not (self.reason and (self.at or self.withdrawn)), 'why it was refused, only')
         _need(self, 'late', isinstance(self.late, str), 'a string')
 
 
@@ -402,10 +450,10 @@ class Skipped:
 
 
 MESSAGES = {cls.__name__: cls for cls in (
-    StreamConfig, Plan, Reset, Withdraw, Stop, PlanReply, ResetReply, WithdrawReply, Refused,
-    Stopping, Ready, Held, Skipped)}
-COMMANDS = (Plan, Reset, Withdraw, Stop)
-REPLIES = (PlanReply, ResetReply, WithdrawReply, Refused, Stopping)
+    StreamConfig, Plan, Reset, Cut, Withdraw, Stop, PlanReply, ResetReply, CutReply,
+    WithdrawReply, Refused, Stopping, Ready, Held, Skipped)}
+COMMANDS = (Plan, Reset, Cut, Withdraw, Stop)
+REPLIES = (PlanReply, ResetReply, CutReply, WithdrawReply, Refused, Stopping)
 EVENTS = (Ready, Held, Skipped)
 
 

@@ -41,6 +41,7 @@ from .plan_response import PathResponse
 from .stream_rows import StreamRows
 from .stream_watch import StreamWatch
 
+STOP_WAIT_MAX_NS = 61 * 10**9   # a stop's rest is waited for at most this long (stop_time <= 60)
 STREAM_DEPTH = 1000   # history of the stream publishers (reliable, volatile)
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
@@ -69,6 +70,7 @@ class PrimaryController(StreamWatch, Node):
         self.create_service(GetPlan, '~/check_trajectory', self.on_check,
                             qos_profile=SERVICE_QOS)
         self.create_service(Trigger, '~/reset', self.on_reset, qos_profile=SERVICE_QOS)
+        self.create_service(Trigger, '~/stop', self.on_stop, qos_profile=SERVICE_QOS)
         self.create_timer(1.0, self.publish_status)
         self._watchdog = threading.Thread(target=self._watch, name='stream_watchdog',
                                           daemon=True)
@@ -247,6 +249,17 @@ class PrimaryController(StreamWatch, Node):
             self.get_logger().info(f'reset: {response.message}')
         return response
 
+    def on_stop(self, request, response):
+        """Handle ~/stop (std_srvs/srv/Trigger): a running motion to rest, the queue withdrawn."""
+        try:
+            _, response.message = self.session.stop()
+            response.success = True
+            self.get_logger().info(f'stop: {response.message}')
+        except PlanRejected as exc:
+            response.success, response.message = False, str(exc)
+            self.get_logger().error(response.message)
+        return response
+
     def publish_status(self):
         """Publish the 1 Hz controller status on /diagnostics (and free a long plan's memory)."""
         message, values = self.session.status()
@@ -270,12 +283,28 @@ class PrimaryController(StreamWatch, Node):
         if getattr(self, 'stopping', None) is not None:
             self.stopping.set()
         if getattr(self, 'stream', None) is not None:
+            self._stop_motion()
             self.stream.stop()
             if self.stream.stop_note:
                 self.get_logger().warning(self.stream.stop_note)
         if getattr(self, '_name_lock', None) is not None:
             self._name_lock.close()       # the name is free again (flock ends with the file)
             self._name_lock = None
+
+    def _stop_motion(self):
+        """Before the stream ends mid-motion: ~/stop's deceleration, waited for (stop_time)."""
+        session = getattr(self, 'session', None)
+        now = time.time_ns()
+        if (session is None or self.stream.closed or self.stall_reason()
+                or self.stream.status.active_end_ns() <= now):
+            return          # idle, or a stream that would not take it: it ends as it is
+        try:
+            rest_ns, text = session.stop()
+        except PlanRejected as exc:
+            self.get_logger().error(f'stopping mid-motion: {exc}')
+            return
+        self.get_logger().info(f'stopping mid-motion: {text}')
+        time.sleep(max(0.0, min(rest_ns - time.time_ns(), STOP_WAIT_MAX_NS) * 1e-9))
 
 
 class StreamStartError(RuntimeError):

@@ -45,9 +45,9 @@ import time
 from ..control.loopback import loopback_refusal, PROVE_VARIABLE
 from ..control.stream import Stream, StreamScheduler, StreamStatus
 from ..control.stream_link import receive, send
-from ..control.stream_protocol import (Held, Plan, PlanReply, ProtocolError, Ready,
-                                       Refused, Reset, ResetReply, Skipped, Stop, StreamConfig,
-                                       Stopping, Withdraw, WithdrawReply)
+from ..control.stream_protocol import (Cut, CutReply, Held, Plan, PlanReply, ProtocolError,
+                                       Ready, Refused, Reset, ResetReply, Skipped, Stop,
+                                       StreamConfig, Stopping, Withdraw, WithdrawReply)
 from ..core.errors import PlanRejected
 from ..stamps import format_ns
 from .realtime import configure_realtime
@@ -147,7 +147,7 @@ class Commands:
             send(self.sock, Stopping())
             self.scheduler.stop()
             return
-        if not isinstance(command, (Plan, Reset, Withdraw)):
+        if not isinstance(command, (Plan, Reset, Cut, Withdraw)):
             for fd in fds:
                 os.close(fd)
             send(self.sock, Refused(getattr(command, 'id', None), 'internal error: '
@@ -162,6 +162,8 @@ class Commands:
                                         'deadline: not taken')
         elif isinstance(command, Plan):
             reply = self._plan(command, fds)
+        elif isinstance(command, Cut):
+            reply = self._cut(command, fds)
         elif isinstance(command, Reset):
             hold = _hold_stream(command.hold, command.q, command.id, self.sizes, self.stop_topic)
             reply = ResetReply(command.id, self.scheduler.reset(hold))
@@ -190,11 +192,31 @@ class Commands:
         self.taken = {command.id: plan}
         return PlanReply(command.id, True, t_start)
 
+    def _cut(self, command, fds):
+        """Take a `Cut` (a stop); return its `CutReply`. A stop is not withdrawn once taken."""
+        expected = (len(self.sizes) + (self.stop_topic is not None)) if command.count else 0
+        if len(fds) != expected:      # the controller's bug: say it, take nothing
+            for fd in fds:
+                os.close(fd)
+            return CutReply(command.id, reason=f'internal error: the stop came with {len(fds)} '
+                                               f'row buffers, not {expected}')
+        plan = _plan_stream(command, fds, self.sizes, self.stop_topic) if command.count else None
+        try:
+            at, withdrawn = self.scheduler.cut(plan, command.at_ns, command.target_start)
+        except PlanRejected as exc:
+            if plan is not None:
+                _release(plan)
+            return CutReply(command.id, reason=str(exc))
+        self.taken = {command.id: 'cut'}
+        return CutReply(command.id, at, withdrawn)
+
     def _withdraw(self, target):
         """Withdraw command target; return (True if it will have no effect, what it is now)."""
         taken = self.taken.pop(target, None)
         if taken is None:
             return True, 'not taken'
+        if taken == 'cut':
+            return False, 'in effect'
         if taken.is_hold:
             return (True, 'withdrawn') if self.scheduler.withdraw_reset(taken) else (
                 False, 'in effect')

@@ -1,0 +1,89 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+The controller's stop (~/stop): which motion it cuts, at which sample, and the stop it runs.
+
+Pure, as `stream.StreamScheduler`: the session keeps the accepted motions (`Accepted`) and
+hands them in with the stamp the stop should take effect at; `cut_point` picks the motion the
+stream runs then and the first sample of it not out by then, on its own grid; `stop_samples`
+gives the stop from that sample's state (q, q', q'') to rest, eq. (S1)-(S2) of
+`core.stopping`, with that state itself as its first sample (the seam rule of the stream: a
+plan's first sample takes the place of the sample it starts at), and the torques of eq.
+(7)-(13) from the same model.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.dynamics import TorqueTerms
+from ..core.fast.dynamics import generalized_forces
+from ..core.stopping import stop_plan
+
+
+@dataclass(frozen=True)
+class Accepted:
+    """A motion handed to the stream: its grid, samples and what the stream held before it."""
+
+    t_start: int           # ns, the stamp of sample 0
+    command: int           # the stream command that queued it
+    q: np.ndarray          # (N, n)
+    dq: np.ndarray         # (N, n)
+    ddq: np.ndarray        # (N, n)
+    before: tuple          # (generation, q) of the hold it starts from
+
+    def tick_ns(self, k, period_ns):
+        """Return the stamp of sample k (the stream's grid: t_start + round(k period))."""
+        return self.t_start + int(round(k * period_ns))
+
+    def t_end(self, period_ns):
+        """Return the stamp of the last sample, ns."""
+        return self.tick_ns(len(self.q) - 1, period_ns)
+
+
+@dataclass(frozen=True)
+class StopSamples:
+    """A stop as the rows factory takes a plan: samples k = 0..K, the first the cut state."""
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    terms: TorqueTerms
+    duration: float
+    notes: tuple
+
+
+def live(accepted, now_ns, period_ns):
+    """Return the accepted motions not finished at now_ns (ns), in start order."""
+    return [a for a in accepted if a.t_end(period_ns) >= now_ns]
+
+
+def cut_point(accepted, at_ns, period_ns):
+    """
+    Return (motion, k): the motion the stream runs at at_ns and its first sample at or after.
+
+    A motion's first sample takes the place of the last of the one before it (a seam), so at a
+    seam the later motion is the one cut. None when no motion runs at at_ns (idle, or only
+    motions that start later).
+    """
+    found = None
+    for motion in sorted(accepted, key=lambda a: a.t_start):
+        if motion.t_start <= at_ns <= motion.t_end(period_ns):
+            found = motion
+    if found is None:
+        return None
+    k = max(0, int(np.ceil((at_ns - found.t_start) / period_ns - 1e-9)))
+    while found.tick_ns(k, period_ns) < at_ns:
+        k += 1
+    return found, min(k, len(found.q) - 1)
+
+
+def stop_samples(model, q0, dq0, ddq0, stop_time, rate_hz):
+    """Return the `StopSamples` from (q0, q'0, q''0) (n,) to rest within stop_time s (S1-S2)."""
+    stop = stop_plan(model, q0, dq0, ddq0, stop_time, rate_hz)
+    q = np.vstack([q0, stop.q])
+    dq = np.vstack([dq0, stop.dq])
+    ddq = np.vstack([ddq0, stop.ddq])
+    terms = generalized_forces(model, q, dq, ddq)
+    return StopSamples(np.concatenate([[0.0], stop.t]), q, dq, ddq, terms, stop.duration,
+                       stop.notes)

@@ -1,0 +1,112 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+~/stop through a real controller_node: a running motion to rest, the queued one never runs.
+
+Read back on ~/joint_states: the motion's samples up to the cut, then a deceleration whose
+velocities reach 0 within stop_time, without a position or velocity jump; the motion queued
+behind it never starts; a plan from the rest state is accepted; idle, a stop is "already at
+rest".
+"""
+import os
+import time
+
+import numpy as np
+import pytest
+from ros_harness import Harness, Listener, stamp_ns, start_process, wait_past
+from std_srvs.srv import Trigger
+
+from primary_controller.core.planner import tip_pose
+from primary_controller.control.controller_config import config_from_file
+
+START, GOAL = (0.5, 0.3), (0.5, 0.5)
+PERIOD_NS = 1_000_000
+STOP_TIME_S = 0.4
+
+
+@pytest.fixture
+def harness():
+    h = Harness()
+    yield h
+    h.close()
+
+
+@pytest.mark.timeout(120)
+def test_a_stop_mid_motion_comes_to_rest_and_the_queued_motion_never_runs(harness):
+    ns = f'stopper{os.getpid()}'
+    proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
+                         '-p', f'stop_time:={STOP_TIME_S}')
+    try:
+        listener = Listener(harness, ns=f'/{ns}')
+        stop = listener.node.create_client(Trigger, f'/{ns}/primary_controller/stop')
+        listener.wait_for_stream(timeout=30.0)
+        idle = listener.call(stop, Trigger.Request())
+        assert idle.success and idle.message == 'already at rest', idle.message
+        first = listener.plan(START, GOAL, 4.0)
+        assert first.plan.poses, listener.rejection_reasons()
+        t_start = stamp_ns(first.plan.poses[0].header.stamp)
+        t_end = stamp_ns(first.plan.poses[-1].header.stamp)
+        queued = listener.plan(GOAL, START, 1.0, start_ns=t_end)
+        assert queued.plan.poses, listener.rejection_reasons()
+        wait_past(t_start + 1_500_000_000, 30.0, 'the motion did not run 1.5 s')
+        answer = listener.call(stop, Trigger.Request())
+        assert answer.success and '1 queued motion withdrawn' in answer.message, answer.message
+        wait_past(t_end + 1_500_000_000, 30.0, 'the time of both motions did not pass')
+        messages = listener.joint_states()
+        stamps = np.array([stamp_ns(m.header.stamp) for m in messages])
+        q = np.array([m.position for m in messages])
+        dq = np.array([m.velocity for m in messages])
+        during = (stamps >= t_start) & (stamps <= t_end + 1_000_000_000)
+        assert np.all(np.diff(stamps[during]) == PERIOD_NS)     # no hole, no repeat
+        moving = np.nonzero(np.abs(dq[during]).max(axis=1) > 0)[0]
+        last_moving = stamps[during][moving[-1]]
+        assert last_moving - t_start < 1.5e9 + 0.1e9 + STOP_TIME_S * 1e9, last_moving - t_start
+        rest = q[during][-1]
+        np.testing.assert_array_equal(dq[during][-1], 0.0)
+        assert np.abs(np.diff(q[during], axis=0)).max() < 2e-3        # no position jump
+        assert np.abs(np.diff(dq[during], axis=0)).max() < 0.05        # no velocity jump
+        np.testing.assert_allclose(q[during][stamps[during] > last_moving], [rest] * int(
+            np.sum(stamps[during] > last_moving)), rtol=0, atol=0)   # held, the queue gone
+        model = config_from_file().model
+        x_rest = tip_pose(model, rest)[0]
+        assert 0.3 < x_rest[1] < 0.5           # stopped on the way, not at the goal
+        after = listener.plan(tuple(x_rest[:2]), START, 0.5)
+        assert after.plan.poses, listener.rejection_reasons()
+    finally:
+        proc.send_signal(2)
+        out, err = proc.communicate(timeout=30)
+    assert 'stop: stopping from ' in err, err[-3000:]
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_mid_motion_stops_it_first_then_ends_the_stream_at_rest(harness):
+    """SIGINT 1 s into a 4 s motion: the stop's deceleration is streamed, then exit 0."""
+    ns = f'sigint_stop{os.getpid()}'
+    proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
+                         '-p', f'stop_time:={STOP_TIME_S}')
+    try:
+        listener = Listener(harness, ns=f'/{ns}')
+        listener.wait_for_stream(timeout=30.0)
+        answer = listener.plan(START, GOAL, 4.0)
+        assert answer.plan.poses, listener.rejection_reasons()
+        t_start = stamp_ns(answer.plan.poses[0].header.stamp)
+        wait_past(t_start + 1_000_000_000, 30.0, 'the motion did not run 1 s')
+        asked = time.monotonic()
+        proc.send_signal(2)
+        out, err = proc.communicate(timeout=30)
+        took = time.monotonic() - asked
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0 and 'Traceback' not in err, err[-3000:]
+    assert 'stopping mid-motion: stopping from ' in err, err[-3000:]
+    assert took < 2.0 + STOP_TIME_S, took
+    time.sleep(0.3)                        # the listener's last samples
+    messages = [m for m in listener.joint_states() if stamp_ns(m.header.stamp) >= t_start]
+    dq = np.array([m.velocity for m in messages])
+    stamps = np.array([stamp_ns(m.header.stamp) for m in messages])
+    assert np.all(np.diff(stamps) == PERIOD_NS)
+    np.testing.assert_array_equal(dq[-1], 0.0)              # the stream ended at rest
+    assert np.abs(np.diff(dq, axis=0)).max() < 0.05          # decelerated, no jump
+    assert stamps[-1] - t_start < 1.0e9 + 0.5e9 + STOP_TIME_S * 1e9
