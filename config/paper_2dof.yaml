@@ -118,6 +118,13 @@
     # leave the position limits; then the hold of the rest state. In [0.001, 60]; settable at run
     # time (ros2 param set).
     stop_time: 0.5
+    # The most a commanded torque may change, N m/s (N/s for a prismatic joint), one per joint in
+    # command_joints order (the chain order when command_joints is empty); [] = no bound. Every
+    # plan is checked over its samples and at its seam (from the torque held before it: a payload
+    # change since shows there) and refused naming the joint, the time and the rate; a ~/reset that
+    # would step the held torque beyond it is refused; a stop over it is said in its answer.
+    # Read-only.
+    max_effort_rate: []
     # Accepted motions not finished, the running one included, at most: a plan_trajectory whose
     # start stamp is at or after the end of the last accepted motion, starting at its goal, is
     # queued and runs back to back; one more is refused naming the bound. In [1, 1000]; read-only.

@@ -12,7 +12,7 @@ ALREADY = ('failed to shutdown: rcl_shutdown already called on the given context
 
 
 def _racing_try_shutdown(shut_first):
-    """A stand-in for rclpy.try_shutdown that loses the race against the signal thread."""
+    """Return a stand-in for rclpy.try_shutdown that loses the race against the signal thread."""
     def try_shutdown(context=None):
         if shut_first:      # the signal thread's rcl_shutdown came in between ok() and ours
             context.shutdown()

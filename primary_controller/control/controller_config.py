@@ -161,6 +161,14 @@ PARAMETERS = (
               'model, shortened when it would leave the position limits; then the hold of the '
               'rest state',
               read_only=False, low=0.001, high=60.0),
+    ParamSpec('max_effort_rate',
+              'the most a commanded torque may change, N m/s (N/s for a prismatic joint), one '
+              'per joint in command_joints order (the chain order when command_joints is '
+              'empty); [] = no bound. Every plan is checked over its samples and at its seam '
+              '(from the torque held before it: a payload change since shows there) and refused '
+              'naming the joint, the time and the rate; a ~/reset that would step the held '
+              'torque beyond it is refused; a stop over it is said in its answer',
+              array='double'),
     ParamSpec('max_queued_motions',
               'accepted motions not finished, the running one included, at most: a '
               'plan_trajectory whose start stamp is at or after the end of the last accepted '
@@ -238,6 +246,7 @@ class Config:
     gravity_note: str = 'given'   # how the gravity in use was chosen (the start-up log says it)
     trajectory_fields: tuple = ('positions', 'velocities', 'accelerations')
     stop_command: str = 'hold'
+    max_effort_rate: np.ndarray = None   # (n,) N m/s per chain joint (inf: unbounded); None
 
 
 def config_from_file(params_file=None):
@@ -313,10 +322,25 @@ def load_config(get, prefixed=lambda prefix: {}):
                 'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb', 'stream_stall_s',
                 'measured_stamp_tolerance_s', 'name_check_wait_s', 'stop_time'):
         finite_number(key, get(key))
-    return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')),
-                  command_order(model, string_list('command_joints', get('command_joints'))),
+    order = command_order(model, string_list('command_joints', get('command_joints')))
+    return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')), order,
                   gravity_note, trajectory_fields(get('joint_trajectory_fields')),
-                  stop_command(get('effort_stop_command')))
+                  stop_command(get('effort_stop_command')),
+                  effort_rate_bound(model, order, get('max_effort_rate')))
+
+
+def effort_rate_bound(model, order, value):
+    """Return max_effort_rate per chain joint (inf: unbounded), None for [], or ConfigError."""
+    rates = number_list('max_effort_rate', value or [])
+    if not rates.size:
+        return None
+    if rates.size != len(order) or not np.all(np.isfinite(rates) & (rates > 0)):
+        names = [model.joint_names[i] for i in order]
+        raise ConfigError(f'parameter max_effort_rate={rates.tolist()!r}: expected {len(order)} '
+                          f'rates > 0, N m/s, one per joint of {names} ([] = no bound)')
+    bound = np.full(model.n, np.inf)
+    bound[list(order)] = rates
+    return bound
 
 
 def stop_command(value):

@@ -32,7 +32,8 @@ import numpy as np
 from ..core.errors import ModelError, PlanRejected
 from ..core.inverse_geometry import structural_rank
 from ..core.payload import with_payload
-from ..core.planner import Motion, plan_motion, PlannerSettings, tip_pose
+from ..core.planner import holding_torque, Motion, plan_motion, PlannerSettings, tip_pose
+from ..core.stopping import first_rate_violation
 from ..core.trajectory import sample_count
 from ..core.urdf_reduction import describe_reduction
 from ..stamps import format_ns
@@ -122,6 +123,7 @@ class ControllerSession:
         self.hold_wait_s = HOLD_REPORT_WAIT_S
         self.lock = threading.Lock()   # the held configuration and the counters
         self.held_q = config.initial_positions.copy()   # what the controller believes
+        self.held_G = holding_torque(self.model, self.held_q)   # the torque it holds with
         self.expected_generation = 0   # the command whose hold the stream should report
         self.health = StreamHealth(int(parameter('stream_stall_s') * 1e9), self.held_q.copy())
         self.counts = {'accepted': 0, 'rejected': 0}
@@ -272,6 +274,9 @@ class ControllerSession:
                              self.settings(), R0, R1, self.rank, start_is)
         t1 = self.perf_counter()
         plan = motion.plan
+        with self.lock:
+            before_G = self.held_G.copy()
+        self.check_effort_rate(plan.terms.Q, before_G)
         rel = self.rows.offsets_ns(len(plan.t))
         if not execute:
             self.rows.plan_rows(plan, rel, shared=False)   # an accepted plan's work, dropped
@@ -283,10 +288,11 @@ class ControllerSession:
                                                                  motion.holding_torque),
                                              motion.goal_q)
         with self.lock:
-            before = (self.expected_generation, self.held_q.copy())
+            before = (self.expected_generation, self.held_q.copy(), self.held_G.copy())
             self.accepted = live(self.accepted, self.clock_ns(), self.period_ns) + [
                 Accepted(t_start, command, plan.q, plan.dq, plan.ddq, before)]
             self.held_q = motion.goal_q.copy()
+            self.held_G = np.asarray(motion.holding_torque, dtype=float).copy()
             self.expected_generation = command
             self.counts['accepted'] += 1
         return Outcome(motion, rel, t_start, command, (t0, t1, self.perf_counter()))
@@ -321,7 +327,7 @@ class ControllerSession:
             _, withdrawn, _ = self.stream.cut(None, 0, 0, (), ())
             with self.lock:
                 if queued:     # the stream holds what it held before the first of them
-                    self.expected_generation, self.held_q = queued[0].before
+                    self.expected_generation, self.held_q, self.held_G = queued[0].before
                 self.accepted = []
             return 0, 'already at rest' + (f'; {withdrawn} queued motion'
                                            f'{"s" if withdrawn != 1 else ""} withdrawn'
@@ -337,13 +343,38 @@ class ControllerSession:
         rest_ns = at + int(round((len(stop.t) - 1) * self.period_ns))
         with self.lock:
             self.held_q, self.expected_generation = q_rest.copy(), command
+            self.held_G = stop.terms.gravity[-1].copy()
             self.accepted = [Accepted(at, command, stop.q, stop.dq, stop.ddq,
-                                      (motion.command, motion.q[k]))]
+                                      (motion.command, motion.q[k],
+                                       holding_torque(self.model, motion.q[k])))]
         notes = ''.join(f'; {note}' for note in stop.notes)
+        try:
+            self.check_effort_rate(stop.terms.Q, None)
+        except PlanRejected as exc:   # a stop is never refused for it: it is said
+            notes += f'; {str(exc).replace("plan", "stop")}'
         queued = f'; {withdrawn} queued motion{"s" if withdrawn != 1 else ""} withdrawn'
         return rest_ns, (f'stopping from {format_ns(at)} s: at rest at {format_ns(rest_ns)} s '
                          f'at q = {numbers_text(q_rest)}' + (queued if withdrawn else '')
                          + notes)
+
+    def check_effort_rate(self, Q, before):
+        """
+        Refuse torques Q (N, n) whose change exceeds max_effort_rate (PlanRejected naming it).
+
+        before (n,): the torque commanded just before Q[0] (the seam), None: Q alone.
+        """
+        bound = self.config.max_effort_rate
+        if bound is None:
+            return
+        over = first_rate_violation(Q, self.rate_hz, bound, before)
+        if over is None:
+            return
+        k, j, rate = over
+        where = ('at its start, from the torque held before it' if k == 0 and before is not None
+                 else f'at t = {k / self.rate_hz:.6g} s (sample {k})')
+        raise PlanRejected(f'max_effort_rate: the plan would change the torque of joint '
+                           f'{self.model.joint_names[j]!r} at {rate:.6g} N m/s {where}, over '
+                           f'its bound {bound[j]:g} N m/s')
 
     def refusal(self, exc):
         """Return the reason a request failed with exc (PlanRejected, MemoryError, a bug)."""
@@ -375,11 +406,19 @@ class ControllerSession:
                     what = f'the state measured on {self.measured.topic}'
             except (PlanRejected, ModelError) as exc:
                 busy = str(exc)
-        if not busy:
-            busy, command = self.stream.reset(self.rows.hold_rows(q), q)
+        G = holding_torque(self.model, np.asarray(q, dtype=float))
         if not busy:
             with self.lock:
-                self.held_q = q.copy()
+                before_G = self.held_G.copy()
+            try:
+                self.check_effort_rate(G[None], before_G)
+            except PlanRejected as exc:
+                busy = str(exc).replace('the plan', 'the reset')
+        if not busy:
+            busy, command = self.stream.reset(self.rows.hold_rows(q, G), q)
+        if not busy:
+            with self.lock:
+                self.held_q, self.held_G = q.copy(), G
                 self.expected_generation = command
         return busy, busy or f'holding {what} {q.tolist()}'
 

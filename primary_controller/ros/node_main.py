@@ -59,7 +59,7 @@ def command_line_problem(args, error):
 
 def try_shutdown(context=None):
     """
-    rclpy.try_shutdown(context), quiet when a signal shut the context down at the same moment.
+    Shut the context down (rclpy's try_shutdown), quiet when a signal did it at the same moment.
 
     Jazzy's rclpy (7.1) shuts every context down from its signal thread on SIGINT/SIGTERM; a
     try_shutdown that finds the context still valid a moment before raises "rcl_shutdown already
