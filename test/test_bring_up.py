@@ -97,10 +97,14 @@ def test_a_measured_state_off_the_hold_is_refused_with_the_distance_and_reset_re
         jsb = JointStateBroadcaster(harness, '/measured/js')
         before = len(listener.rejection_reasons())
         assert list(listener.plan(START, GOAL, 0.3).plan.poses) == []
-        assert listener.wait_reason(before).startswith('no measured state on /measured/js')
-        measured = np.array(Q0) + [0.01, 0.0]
+        assert listener.wait_reason(before).startswith('inactive: no measured state on '
+                                                       '/measured/js held yet')
+        jsb.q = np.array(Q0)                 # the first measured state is held: active
+        wait_for(lambda: node.session.active, 5.0, 'not active on the first measured state')
+        measured = np.array(Q0) + [0.01, 0.0]  # then the robot is off the hold
         jsb.q = measured
-        wait_for(lambda: node.measured.q is not None, 5.0, 'no measured state taken')
+        wait_for(lambda: node.measured.q is not None and node.measured.q[0] == measured[0], 5.0,
+                 'no measured state taken')
         before = len(listener.rejection_reasons())
         assert list(listener.plan(START, GOAL, 0.3).plan.poses) == []
         reason = listener.wait_reason(before)

@@ -82,11 +82,12 @@ class FakeStream:
         self.status.motions += 1
         return t_start, self.command
 
-    def reset(self, hold, q):
+    def reset(self, hold, q, enable_effort=False):
         if self.refuse:
             return self.refuse, None
         self.command += 1
         self.resets.append((hold, np.array(q)))
+        self.enabled = getattr(self, 'enabled', []) + [enable_effort]
         return '', self.command
 
     def finish(self, health):
@@ -147,6 +148,8 @@ class World:
             replaces_trajectories=replaces_trajectories, monotonic=self.clock.monotonic,
             sleep=self.clock.sleep, perf_counter=self.clock.monotonic)
         self.session.hold_wait_s = 0.0
+        # As after the node held its first measured state (activation: test_activation.py).
+        self.session.active = True
 
     def line(self, start, goal, duration, start_ns=0):
         return LineRequest(np.array(start, dtype=float), np.array(goal, dtype=float), duration,
@@ -459,7 +462,7 @@ def test_the_status_counts_accepted_and_rejected_and_says_moving_or_holding():
     message, values = w.session.status()
     assert message == 'idle, holding 0, 1.5708'
     assert dict(values) == {'published': '7', 'late_max_us': '1.5', 'accepted': '0',
-                            'rejected': '0', 'rate_hz': '1000'}
+                            'rejected': '0', 'rate_hz': '1000', 'active': 'true'}
     w.plan(LOW, HIGH, 0.3)
     w.stream.refuse = 'the stream refused it'
     end = w.stream.status.end_ns

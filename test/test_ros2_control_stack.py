@@ -51,6 +51,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from chains import paper_model  # noqa: E402
 from primary_controller.control import ros2_control_block as block  # noqa: E402
+from primary_controller.core.planner import holding_torque  # noqa: E402
 from primary_controller.control.controller_config import config_from_file  # noqa: E402
 from primary_controller.core.dynamics import gravity_vector_G  # noqa: E402
 from primary_controller.core.planner import plan_line, PlannerSettings, tip_pose  # noqa: E402
@@ -375,11 +376,13 @@ def test_effort_stop_command_at_the_hardware(tmp_path):
     """
     Our node stopped (SIGINT) mid-motion: what the hardware is left with, per stop command.
 
-    The effort controller writes each message's values to the command interfaces and keeps
-    writing the last one; an all-NaN message it does not write at all (as before any command),
-    and GenericSystem would keep its effort state on a NaN command too. So nan: the last
-    published sample's Q stays at the hardware; zero: 0; hold: G(q) of the last published
-    sample (PUMA 560: gravity, so hold differs from zero and from the sample's Q).
+    SIGINT first brings the motion to rest (~/stop's deceleration: the log names the rest q),
+    then the stream ends. The effort controller writes each message's values to the command
+    interfaces and keeps writing the last one; an all-NaN message it does not write at all (as
+    before any command), and GenericSystem would keep its effort state on a NaN command too.
+    So nan: the last published sample's Q stays at the hardware, the stop's last, at rest:
+    G(q_rest); zero: 0; hold: G(q) of the last published sample, G(q_rest) too (PUMA 560:
+    gravity, so it differs from zero and from every Q of the motion).
     """
     from ros_harness import start_logged, stop_logged
     config = config_from_file(PUMA_PARAMS)
@@ -440,17 +443,20 @@ def test_effort_stop_command_at_the_hardware(tmp_path):
                 hardware.wait_until(lambda m: sample_index(efforts_of(m, joints), Q) is None,
                                     10, 'effort_stop_command hold: the hardware kept a Q row')
             last = efforts_of(hardware.wait_past(time.time_ns() + 50_000_000), joints)
-            k = sample_index(last, Q)
+            text = (tmp_path / f'controller_{stop}.log').read_text()
+            found = re.search(r'stopping mid-motion: stopping from .* at q = \(([^)]*)\)', text)
+            assert found, text[-3000:]
+            q_rest = np.array([float(v) for v in found.group(1).split(',')])
+            G_rest = holding_torque(model, q_rest)
             if stop == 'zero':
                 assert not last.any(), last
-            elif stop == 'nan':   # the NaN command left the last sample's effort in place
-                assert k is not None and mid < k < len(Q) - 1, (k, last)
-                sent = hardware.topics.last('commands')
-                assert sent is not None and all(math.isnan(v) for v in sent.data), sent
-            else:                 # G(q) of a sample after mid, not that sample's Q
-                error = np.max(np.abs(motion.terms.gravity - last), axis=1)   # G(q_k), (N, n)
-                assert k is None and mid < np.argmin(error) < len(Q) - 1, last
-                assert error.min() <= MATCH_TOL, last
+            else:        # nan left the stop's last Q in place; hold sent G of that sample
+                assert sample_index(last, Q) is None, last
+                # q_rest as the log line gives it (6 digits): G of it within 1e-3 N m.
+                np.testing.assert_allclose(last, G_rest, rtol=0, atol=1e-3)
+                if stop == 'nan':
+                    sent = hardware.topics.last('commands')
+                    assert sent is not None and all(math.isnan(v) for v in sent.data), sent
             print(f'\neffort_stop_command {stop}: the hardware holds {last.round(4).tolist()}')
     finally:
         harness.close()

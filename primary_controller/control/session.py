@@ -127,6 +127,7 @@ class ControllerSession:
         self.expected_generation = 0   # the command whose hold the stream should report
         self.health = StreamHealth(int(parameter('stream_stall_s') * 1e9), self.held_q.copy())
         self.counts = {'accepted': 0, 'rejected': 0}
+        self.active = measured is None   # with a measured topic: once a measured state is held
         self.accepted = []             # `stop.Accepted` motions not finished (for ~/stop)
         self.request_samples = 0       # of the request being answered (one at a time)
         self.memory_to_release = False
@@ -170,6 +171,8 @@ class ControllerSession:
         A stall; or a motion queued or running that it would overlap: a plan whose start stamp
         is at or after the end of the last accepted one is queued (the stream checks the bound).
         """
+        if not self.active:
+            return self.inactive_reason()
         stalled = self._stalled_after_grace()
         if stalled:
             return stalled
@@ -178,6 +181,12 @@ class ControllerSession:
         if start_ns and end_ns and self.replaces_trajectories:
             return f'{busy_message(end_ns)}; {NOT_QUEUED_WITH_JTC}'
         return queue_refusal(start_ns, end_ns, status.queued_motions(), self.max_queued_motions)
+
+    def inactive_reason(self):
+        """Return why nothing is planned before a measured state is held (measured topic set)."""
+        return (f'inactive: no measured state on {self.measured.topic} held yet '
+                '(measured_joint_states_topic): plans are refused and no effort command is '
+                'sent until one is (at once when one comes, or ~/reset)')
 
     def _stalled_after_grace(self):
         """
@@ -397,7 +406,8 @@ class ControllerSession:
         The stream switches to it at its next tick (no stamp twice).
         """
         q, what = self.config.initial_positions, 'initial_positions'
-        busy = self.busy_reason()
+        activating = not self.active
+        busy = '' if activating else self.busy_reason()
         if not busy:
             try:
                 self.take_payload()
@@ -407,7 +417,7 @@ class ControllerSession:
             except (PlanRejected, ModelError) as exc:
                 busy = str(exc)
         G = holding_torque(self.model, np.asarray(q, dtype=float))
-        if not busy:
+        if not busy and not activating:      # activating: no effort command before it
             with self.lock:
                 before_G = self.held_G.copy()
             try:
@@ -415,11 +425,16 @@ class ControllerSession:
             except PlanRejected as exc:
                 busy = str(exc).replace('the plan', 'the reset')
         if not busy:
-            busy, command = self.stream.reset(self.rows.hold_rows(q, G), q)
+            busy, command = self.stream.reset(self.rows.hold_rows(q, G), q,
+                                              enable_effort=activating)
         if not busy:
             with self.lock:
                 self.held_q, self.held_G = q.copy(), G
                 self.expected_generation = command
+                self.active = True
+        if activating and not busy:
+            return '', (f'active: holding {what} {q.tolist()}; the effort commands start with '
+                        'it')
         return busy, busy or f'holding {what} {q.tolist()}'
 
     # ------------------------------------------------------------ texts
@@ -487,12 +502,15 @@ class ControllerSession:
         with self.lock:
             stats.update(self.counts)
             q = self.held_q.copy()
-        if end_ns:
+        if not self.active:
+            message = f'inactive: waiting for a measured state on {self.measured.topic}'
+        elif end_ns:
             message = f'moving until {format_ns(end_ns)} s'
         else:
             message = 'idle, holding ' + ', '.join(f'{v:.6g}' for v in q)
         values = [(k, f'{v:.6g}' if isinstance(v, float) else str(v)) for k, v in stats.items()]
-        return message, values + [('rate_hz', f'{self.rate_hz:g}')]
+        return message, values + [('rate_hz', f'{self.rate_hz:g}'),
+                                  ('active', str(self.active).lower())]
 
     def warm_up(self):
         """

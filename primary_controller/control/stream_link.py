@@ -317,10 +317,15 @@ class StreamLink:
             raise PlanRejected(reply.reason)
         return reply.at, reply.withdrawn, reply.id
 
-    def reset(self, hold, q):
-        """Hold q (its sample's bytes hold[t]) from the next tick; return ('' or why not, id)."""
+    def reset(self, hold, q, enable_effort=False):
+        """
+        Hold q (its sample's bytes hold[t]) from the next tick; return ('' or why not, id).
+
+        enable_effort: the effort commands start with this hold (`StreamConfig.effort_enabled`).
+        """
         try:
-            reply = self.request(Reset, hold=tuple(hold), q=tuple(float(v) for v in q))
+            reply = self.request(Reset, hold=tuple(hold), q=tuple(float(v) for v in q),
+                                 enable_effort=bool(enable_effort))
         except StreamLost as exc:
             return f'no stream: {exc}', None
         return reply.reason, reply.id

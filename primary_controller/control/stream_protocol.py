@@ -137,7 +137,9 @@ class StreamConfig:
     bytes of one sample of topic t, stamp_offsets[t] where its stamp goes; hold[t] the sample
     that holds q (rad or m) at start; period_ns (ns, float); max_late_periods: a sample due
     longer ago than this many periods is skipped; stop_command: the last effort command
-    (`stream.STOP_COMMANDS`), stop_row its row for 'zero' and 'nan' (with an effort topic).
+    (`stream.STOP_COMMANDS`), stop_row its row for 'zero' and 'nan' (with an effort topic);
+    effort_enabled: False publishes no effort command (nor a last one) until a `Reset` with
+    enable_effort's hold goes out (a measured state held first).
     """
 
     node_name: str
@@ -155,8 +157,10 @@ class StreamConfig:
     stop_row: bytes = None
     realtime: Realtime = field(default_factory=Realtime)
     log_level: str = 'info'
+    effort_enabled: bool = True
 
     def __post_init__(self):
+        _need(self, 'effort_enabled', isinstance(self.effort_enabled, bool), 'true or false')
         _need(self, 'node_name', isinstance(self.node_name, str) and self.node_name != '',
               'a node name')
         _need(self, 'namespace', isinstance(self.namespace, str)
@@ -243,15 +247,22 @@ class Plan:
 
 @dataclass(frozen=True)
 class Reset:
-    """Hold q (its sample hold[t] per topic) from the next tick on, when idle."""
+    """
+    Hold q (its sample hold[t] per topic) from the next tick on, when idle.
+
+    enable_effort: the effort commands (off since start, `StreamConfig.effort_enabled`) start
+    with this hold's first sample.
+    """
 
     id: int
     deadline_ns: int
     hold: tuple
     q: tuple
+    enable_effort: bool = False
 
     def __post_init__(self):
         _command(self)
+        _need(self, 'enable_effort', isinstance(self.enable_effort, bool), 'true or false')
         _rows(self, 'hold')
         _floats(self, 'q')
 

@@ -41,6 +41,9 @@ from .plan_response import PathResponse
 from .stream_rows import StreamRows
 from .stream_watch import StreamWatch
 
+ACTIVATION_POLL_S = 0.05       # with a measured topic: how often a measured state is looked for
+MEASURED_WARN_S = 5.0          # no measured state held this long after start: one WARN
+STOP_SETTLE_NS = 50_000_000   # after a stop's rest, the rest is held this long before the end
 STOP_WAIT_MAX_NS = 61 * 10**9   # a stop's rest is waited for at most this long (stop_time <= 60)
 STREAM_DEPTH = 1000   # history of the stream publishers (reliable, volatile)
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -77,6 +80,9 @@ class PrimaryController(StreamWatch, Node):
         self._watchdog.start()
         self._warm_up()
         self._log_start()
+        if self.measured is not None:     # no effort command before a measured state is held
+            self._inactive_since = time.monotonic()
+            self._activation = self.create_timer(ACTIVATION_POLL_S, self._try_activate)
 
     def _configure(self):
         """Declare the parameters, build the model and the session; return the values."""
@@ -158,7 +164,7 @@ class PrimaryController(StreamWatch, Node):
                 spin_margin_ns=int(min(values['spin_margin_us'] * 1e3, self.period_ns / 4)),
                 realtime=Realtime(values['realtime_priority'], values['lock_memory'],
                                   tuple(self.config.cpu_affinity)),
-                log_level=_log_level(self.get_logger()))
+                log_level=_log_level(self.get_logger()), effort_enabled=self.measured is None)
             return StreamLink(config, self._on_stream_lost, self._on_stream_event)
         except (StreamLost, ProtocolError) as exc:
             raise StreamStartError(str(exc)) from None
@@ -249,6 +255,21 @@ class PrimaryController(StreamWatch, Node):
             self.get_logger().info(f'reset: {response.message}')
         return response
 
+    def _try_activate(self):
+        """Hold the first fresh measured state: the effort commands start with it (`reset`)."""
+        if self.session.active:
+            self._activation.cancel()
+            return
+        busy, text = self.session.reset()
+        if not busy:
+            self._activation.cancel()
+            self.get_logger().info(text)
+        elif (self._inactive_since is not None
+              and time.monotonic() - self._inactive_since > MEASURED_WARN_S):
+            self._inactive_since = None   # said once
+            self.get_logger().warning(f'{self.session.inactive_reason()}; still none after '
+                                      f'{MEASURED_WARN_S:g} s: {busy}')
+
     def on_stop(self, request, response):
         """Handle ~/stop (std_srvs/srv/Trigger): a running motion to rest, the queue withdrawn."""
         try:
@@ -304,7 +325,10 @@ class PrimaryController(StreamWatch, Node):
             self.get_logger().error(f'stopping mid-motion: {exc}')
             return
         self.get_logger().info(f'stopping mid-motion: {text}')
-        time.sleep(max(0.0, min(rest_ns - time.time_ns(), STOP_WAIT_MAX_NS) * 1e-9))
+        # The rest held STOP_SETTLE_NS too: a consumer reading the latest command (an effort
+        # controller) gets the rest torque many times, not one sample before the stream ends.
+        left = rest_ns + STOP_SETTLE_NS - time.time_ns()
+        time.sleep(max(0.0, min(left, STOP_WAIT_MAX_NS) * 1e-9))
 
 
 class StreamStartError(RuntimeError):

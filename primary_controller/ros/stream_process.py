@@ -96,6 +96,26 @@ def _release(stream):
         stream.stop_rows.close()
 
 
+class EffortGate:
+    """
+    Whether the effort commands are published (an effort topic's publish, wrapped).
+
+    On from the start (effort_enabled), or from the first sample of the hold a `Reset` with
+    enable_effort made (`enabling`), on for good then.
+    """
+
+    def __init__(self, on, publish):
+        self.on, self.enabling, self.publish, self.scheduler = on, None, publish, None
+
+    def __call__(self, row):
+        """Publish an effort row when on (or it is the enabling hold's); True otherwise."""
+        if not self.on:
+            if self.enabling is None or self.scheduler.stream is not self.enabling:
+                return True
+            self.on, self.enabling = True, None
+        return self.publish(row)
+
+
 class Commands:
     """
     Waits for a deadline or a command of the controller; handles the command.
@@ -107,7 +127,9 @@ class Commands:
     which comes before any later tick: commands are always handled before the next tick.
     """
 
-    def __init__(self, sock, scheduler, sizes, spin_margin_ns, logger, stop_topic=None):
+    def __init__(self, sock, scheduler, sizes, spin_margin_ns, logger, stop_topic=None,
+                 gate=None):
+        self.gate = gate                  # the effort commands' `EffortGate` (None: always on)
         self.sock = sock
         self.scheduler = scheduler
         self.sizes = sizes
@@ -169,6 +191,8 @@ class Commands:
             reply = ResetReply(command.id, self.scheduler.reset(hold))
             if not reply.reason:
                 self.taken = {command.id: hold}
+                if command.enable_effort and self.gate is not None and not self.gate.on:
+                    self.gate.enabling = hold
         else:
             reply = WithdrawReply(command.id, *self._withdraw(command.target))
         send(self.sock, reply)
@@ -292,8 +316,13 @@ def run(sock, config, status_buffer):
         period_ns = config.period_ns
         hold = _hold_stream(config.hold, config.q, 0, sizes, stop_topic)
         on_hold, on_skip = _events(sock, logger)
+        publish = [p.publish for p in publishers]
+        gate = None
+        if stop_topic is not None:
+            gate = EffortGate(config.effort_enabled, publish[stop_topic])
+            publish[stop_topic] = gate
         scheduler = StreamScheduler(
-            period_ns, hold, config.stamp_offsets, [p.publish for p in publishers],
+            period_ns, hold, config.stamp_offsets, publish,
             released=_release, status=StreamStatus(status_buffer),
             max_late_periods=config.max_late_periods, on_hold=on_hold, on_skip=on_skip,
             max_queued_motions=config.max_queued_motions, stop_topic=stop_topic,
@@ -303,7 +332,10 @@ def run(sock, config, status_buffer):
                                            list(realtime.cpu_affinity))
         if warning:
             logger.warning(warning)
-        commands = Commands(sock, scheduler, sizes, config.spin_margin_ns, logger, stop_topic)
+        if gate is not None:
+            gate.scheduler = scheduler
+        commands = Commands(sock, scheduler, sizes, config.spin_margin_ns, logger, stop_topic,
+                            gate)
         logger.info(f'streaming {", ".join(t.name for t in config.topics)} at '
                     f'{1e9 / period_ns:g} Hz ({held})')
         gc.collect()
@@ -314,7 +346,10 @@ def run(sock, config, status_buffer):
         try:
             scheduler.run(commands.wait_until)
         finally:       # stopped, or the controller went away (a reply's broken pipe)
-            if stop_topic is not None:
+            if gate is not None and not gate.on:
+                logger.info('stream stopped: no effort command was ever sent (no measured '
+                            'state held): no last command')
+            elif stop_topic is not None:
                 _publish_last_command(scheduler, publishers[stop_topic],
                                       config.topics[stop_topic].name, logger)
     finally:
