@@ -98,6 +98,17 @@ def main(argv=None):
         stdout=subprocess.DEVNULL)
     readers = [subprocess.Popen([sys.executable, '-c', READER])
                for _ in range(args.readers - 1)]
+    # The publisher on the stream process's own middleware set-up (the loopback UDP profile by
+    # default, control.loopback), its readers as ever: the floor of the transport the stream uses.
+    from primary_controller.control.loopback import (loopback_refusal, profile_refusal,
+                                                     PROVE_VARIABLE, stream_environment)
+    env = stream_environment(dict(os.environ))
+    if env.get(PROVE_VARIABLE):
+        refusal = profile_refusal(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
+        if refusal:
+            raise SystemExit(f'bench_publish_floor: {refusal}')
+    os.environ.clear()
+    os.environ.update(env)
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
@@ -108,6 +119,9 @@ def main(argv=None):
         node = rclpy.create_node('floor_publisher')
         pub = node.create_publisher(JointState, TOPIC,
                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        refusal = loopback_refusal() if env.get(PROVE_VARIABLE) else ''
+        if refusal:
+            raise SystemExit(f'bench_publish_floor: {refusal}')
         data = serialize_message(JointState(name=['joint1', 'joint2'], position=[0.0, 1.0],
                                             velocity=[0.0, 0.0], effort=[0.0, 0.0]))
         row = mmap.mmap(-1, len(data))       # as the stream's rows: a slice of it is bytes

@@ -133,9 +133,11 @@ class Listener:
         """
         Wait until n more samples of both stream topics came (both readers matched).
 
-        A reader that matches the stream's writer later holds that writer for ~330 ms (Fast DDS,
-        README "Benchmarks"): the stream stalls and skips; a test that planned meanwhile lost
-        samples it counts.
+        With the stream on Fast DDS's shared memory (PRIMARY_CONTROLLER_STREAM_TRANSPORT=shm),
+        a reader that matches the stream's writer later holds that writer for ~330 ms (README
+        "No reader holds it"): the stream stalls and skips; a test that planned meanwhile
+        would lose samples it counts. Waiting for both readers keeps such tests meaningful
+        under either transport.
         """
         deadline = time.monotonic() + timeout
         start = {key: self.stream.count(key) for key in ('joint', 'dyn')}

@@ -278,20 +278,25 @@ class StreamLink:
         plan to be queued behind it (`stream.StreamScheduler.offer`). Several plans may be
         queued at once: each one's shared memory is freed when it is over (or withdrawn).
         """
+        reply = self._rows_request(Plan, PlanReply, 'a plan', rows, count=rows[0].count,
+                                   requested_start=int(requested_start), lead_ns=int(lead_ns),
+                                   hold=tuple(hold), q=tuple(float(v) for v in q_end))
+        if not reply.accepted:
+            raise PlanRejected(reply.reason)
+        return reply.t_start, reply.id
+
+    def _rows_request(self, kind, answer, what, rows, **values):
+        """Send a command with rows (all closed here); its reply of class answer, PlanRejected."""
         try:
-            reply = self.request(Plan, [r.fd for r in rows], count=rows[0].count,
-                                 requested_start=int(requested_start), lead_ns=int(lead_ns),
-                                 hold=tuple(hold), q=tuple(float(v) for v in q_end))
+            reply = self.request(kind, [r.fd for r in rows], **values)
         except StreamLost as exc:
             raise PlanRejected(f'no stream: {exc}') from None
         finally:
             for r in rows:
                 r.close()
-        if not isinstance(reply, PlanReply):
-            raise PlanRejected(f'internal error: the stream answered a plan with {reply}')
-        if not reply.accepted:
-            raise PlanRejected(reply.reason)
-        return reply.t_start, reply.id
+        if not isinstance(reply, answer):
+            raise PlanRejected(f'internal error: the stream answered {what} with {reply}')
+        return reply
 
     def cut(self, rows, at_ns, target_start, hold, q_rest):
         """
@@ -302,17 +307,10 @@ class StreamLink:
         with the stream's reason.
         """
         rows = rows or []
-        try:
-            reply = self.request(Cut, [r.fd for r in rows], count=rows[0].count if rows else 0,
-                                 at_ns=int(at_ns), target_start=int(target_start),
-                                 hold=tuple(hold), q=tuple(float(v) for v in q_rest))
-        except StreamLost as exc:
-            raise PlanRejected(f'no stream: {exc}') from None
-        finally:
-            for r in rows:
-                r.close()
-        if not isinstance(reply, CutReply):
-            raise PlanRejected(f'internal error: the stream answered a stop with {reply}')
+        reply = self._rows_request(Cut, CutReply, 'a stop', rows,
+                                   count=rows[0].count if rows else 0, at_ns=int(at_ns),
+                                   target_start=int(target_start), hold=tuple(hold),
+                                   q=tuple(float(v) for v in q_rest))
         if reply.reason:
             raise PlanRejected(reply.reason)
         return reply.at, reply.withdrawn, reply.id
