@@ -112,6 +112,13 @@
     # stamped further ahead, or older by its stamp than measured_state_max_age_s plus this, refuses
     # the plan (so does stamp 0). In [0, 60]; settable at run time (ros2 param set).
     measured_stamp_tolerance_s: 0.1
+    # Configure and activate at start (a managed node: ros2 lifecycle set NODE configure, then
+    # activate, when false). Activation with measured_joint_states_topic holds the first fresh
+    # measured state; autostart keeps looking for one. Read-only.
+    autostart: true
+    # With measured_joint_states_topic, how long an activate waits for a fresh measured state
+    # before it is refused with the reason, s. In [0, 600]; read-only.
+    measured_state_wait_s: 5.0
     # How long ~/stop takes to bring a running motion to rest, s: from the state of the first
     # sample not out when the stop takes effect, a deceleration whose velocity is a cubic (q, its
     # velocity and acceleration continuous), torques from the same model, shortened when it would

@@ -18,6 +18,9 @@ Launch arguments:
                /left/primary_controller/plan_trajectory, ...).
   log_level    debug, info, warn, error or fatal (default info); the stream process logs at
                the same level.
+  autostart    true (default): configure and activate at start; false: a managed node left
+               unconfigured (ros2 lifecycle set /NAMESPACE/primary_controller configure, then
+               activate), as a hardware bring-up wants it.
 
 The node key of a parameters file must match the node's fully qualified name, or be a
 wildcard; the file is passed to the node as it is and the node keeps its name. A key
@@ -40,6 +43,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = 'primary_controller'
@@ -47,10 +51,11 @@ LOG_LEVELS = ['debug', 'info', 'warn', 'error', 'fatal']
 
 
 def generate_launch_description():
-    """Return the description: three arguments and the controller node."""
+    """Return the description: four arguments and the controller node."""
     params_file = LaunchConfiguration('params_file')
     namespace = LaunchConfiguration('namespace')
     log_level = LaunchConfiguration('log_level')
+    autostart = LaunchConfiguration('autostart')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -65,11 +70,16 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'log_level', default_value='info', choices=LOG_LEVELS,
             description='Log level of the controller and its stream process'),
+        DeclareLaunchArgument(
+            'autostart', default_value='true', choices=['true', 'false'],
+            description='Configure and activate at start (false: a managed node left '
+                        'unconfigured, for ros2 lifecycle set)'),
         Node(
             package=PACKAGE,
             executable='controller_node',
             namespace=namespace,
-            parameters=[params_file],
+            parameters=[params_file,
+                        {'autostart': ParameterValue(autostart, value_type=bool)}],
             ros_arguments=['--log-level', log_level],
             output='screen',
         ),

@@ -120,4 +120,4 @@ def test_a_node_stopped_before_any_measured_state_sends_no_effort_command_at_all
         out, err = proc.communicate(timeout=30)
     time.sleep(0.5)
     assert proc.returncode == 0, err[-3000:]
-    assert efforts == [] and 'no effort command was ever sent' in err, err[-3000:]
+    assert efforts == [] and 'the effort commands were off' in err, err[-3000:]

@@ -82,7 +82,7 @@ class FakeStream:
         self.status.motions += 1
         return t_start, self.command
 
-    def reset(self, hold, q, enable_effort=False):
+    def reset(self, hold, q, enable_effort=False, disable_effort=False):
         if self.refuse:
             return self.refuse, None
         self.command += 1

@@ -180,7 +180,8 @@ def test_launch_arguments_declared_and_used(path):
 
 def test_controller_arguments():
     tree = _tree(LAUNCH_DIR / 'controller.launch.py')
-    assert _declared(tree, _constants(tree)) == {'params_file', 'namespace', 'log_level'}
+    assert _declared(tree, _constants(tree)) == {'params_file', 'namespace', 'log_level',
+                                                 'autostart'}
     doc = ast.get_docstring(tree)
     for words in ('fully qualified name', '/**/primary_controller:', '/**:',
                   '/left/primary_controller:'):

@@ -154,6 +154,15 @@ PARAMETERS = (
               'clock, s: a state stamped further ahead, or older by its stamp than '
               'measured_state_max_age_s plus this, refuses the plan (so does stamp 0)',
               read_only=False, low=0.0, high=60.0),
+    ParamSpec('autostart',
+              'configure and activate at start (a managed node: ros2 lifecycle set NODE '
+              'configure, then activate, when false). Activation with '
+              'measured_joint_states_topic holds the first fresh measured state; autostart '
+              'keeps looking for one'),
+    ParamSpec('measured_state_wait_s',
+              'with measured_joint_states_topic, how long an activate waits for a fresh '
+              'measured state before it is refused with the reason, s',
+              low=0.0, high=600.0),
     ParamSpec('stop_time',
               'how long ~/stop takes to bring a running motion to rest, s: from the state of the '
               'first sample not out when the stop takes effect, a deceleration whose velocity '
@@ -320,7 +329,8 @@ def load_config(get, prefixed=lambda prefix: {}):
         raise ConfigError(f'parameter {exc.parameter}={value!r}: {exc.reason}') from None
     for key in ('start_tolerance', 'max_duration', 'singularity_threshold', 'start_delay',
                 'spin_margin_us', 'max_start_delay', 'max_plan_memory_mb', 'stream_stall_s',
-                'measured_stamp_tolerance_s', 'name_check_wait_s', 'stop_time'):
+                'measured_stamp_tolerance_s', 'name_check_wait_s', 'stop_time',
+                'measured_state_wait_s'):
         finite_number(key, get(key))
     order = command_order(model, string_list('command_joints', get('command_joints')))
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')), order,

@@ -127,7 +127,7 @@ class ControllerSession:
         self.expected_generation = 0   # the command whose hold the stream should report
         self.health = StreamHealth(int(parameter('stream_stall_s') * 1e9), self.held_q.copy())
         self.counts = {'accepted': 0, 'rejected': 0}
-        self.active = measured is None   # with a measured topic: once a measured state is held
+        self.active = False   # effort commands on (`activate`): lifecycle, measured state
         self.accepted = []             # `stop.Accepted` motions not finished (for ~/stop)
         self.request_samples = 0       # of the request being answered (one at a time)
         self.memory_to_release = False
@@ -164,14 +164,15 @@ class ControllerSession:
             extra_bytes_per_sample=self.bytes_per_sample(), cancelled=self.cancelled)
 
     # ------------------------------------------------------------ when a plan is taken
-    def busy_reason(self, start_ns=0):
+    def busy_reason(self, start_ns=0, execute=True):
         """
         Return why a plan starting at start_ns (0: now) cannot be taken ('' when it can).
 
-        A stall; or a motion queued or running that it would overlap: a plan whose start stamp
-        is at or after the end of the last accepted one is queued (the stream checks the bound).
+        Not active (execute only: a check is answered when configured); a stall; or a motion
+        queued or running that it would overlap: a plan whose start stamp is at or after the
+        end of the last accepted one is queued (the stream checks the bound).
         """
-        if not self.active:
+        if execute and not self.active:
             return self.inactive_reason()
         stalled = self._stalled_after_grace()
         if stalled:
@@ -183,10 +184,13 @@ class ControllerSession:
         return queue_refusal(start_ns, end_ns, status.queued_motions(), self.max_queued_motions)
 
     def inactive_reason(self):
-        """Return why nothing is planned before a measured state is held (measured topic set)."""
+        """Return why nothing is executed while inactive (lifecycle; a measured state wanted)."""
+        if self.measured is None:
+            return ('inactive: the controller is not active (lifecycle: activate it); plans '
+                    'are refused and no effort command is sent until it is')
         return (f'inactive: no measured state on {self.measured.topic} held yet '
                 '(measured_joint_states_topic): plans are refused and no effort command is '
-                'sent until one is (at once when one comes, or ~/reset)')
+                'sent until one is (activation holds the first fresh one)')
 
     def _stalled_after_grace(self):
         """
@@ -270,7 +274,7 @@ class ControllerSession:
         are built and dropped) and leaves the stream and the held state alone.
         """
         t0 = self.perf_counter()
-        busy = self.busy_reason(line.start_ns)
+        busy = self.busy_reason(line.start_ns, execute)
         if busy:
             raise PlanRejected(busy)
         self.request_samples = sample_count(line.duration, self.rate_hz)
@@ -406,8 +410,7 @@ class ControllerSession:
         The stream switches to it at its next tick (no stamp twice).
         """
         q, what = self.config.initial_positions, 'initial_positions'
-        activating = not self.active
-        busy = '' if activating else self.busy_reason()
+        busy = self.busy_reason()
         if not busy:
             try:
                 self.take_payload()
@@ -417,7 +420,7 @@ class ControllerSession:
             except (PlanRejected, ModelError) as exc:
                 busy = str(exc)
         G = holding_torque(self.model, np.asarray(q, dtype=float))
-        if not busy and not activating:      # activating: no effort command before it
+        if not busy:
             with self.lock:
                 before_G = self.held_G.copy()
             try:
@@ -425,17 +428,58 @@ class ControllerSession:
             except PlanRejected as exc:
                 busy = str(exc).replace('the plan', 'the reset')
         if not busy:
-            busy, command = self.stream.reset(self.rows.hold_rows(q, G), q,
-                                              enable_effort=activating)
+            busy, command = self.stream.reset(self.rows.hold_rows(q, G), q)
         if not busy:
             with self.lock:
                 self.held_q, self.held_G = q.copy(), G
                 self.expected_generation = command
-                self.active = True
-        if activating and not busy:
-            return '', (f'active: holding {what} {q.tolist()}; the effort commands start with '
-                        'it')
         return busy, busy or f'holding {what} {q.tolist()}'
+
+    def activate(self):
+        """
+        Start the effort commands: ('' or why not, text). With a measured topic, from it only.
+
+        The stream holds the measured state (fresh and well stamped) from its next tick and
+        its first effort command is that hold's, G(q_measured); without one, the state it holds.
+        """
+        if self.active:
+            return '', 'active already'
+        with self.lock:
+            q, what = self.held_q.copy(), 'the held state'
+        if self.measured is not None:
+            try:
+                q, what = self.measured_q(), f'the state measured on {self.measured.topic}'
+            except PlanRejected as exc:
+                return str(exc), str(exc)
+        G = holding_torque(self.model, q)
+        busy, command = self.stream.reset(self.rows.hold_rows(q, G), q, enable_effort=True)
+        if busy:
+            return busy, busy
+        with self.lock:
+            self.held_q, self.held_G, self.expected_generation = q.copy(), G, command
+            self.active = True
+        return '', f'active: holding {what} {q.tolist()}; the effort commands start with it'
+
+    def deactivate(self):
+        """
+        Stop the effort commands (the node stopped any motion first): ('' or why not, text).
+
+        The stream's next sample sends the last command (effort_stop_command) instead.
+        """
+        if not self.active:
+            return '', 'inactive already'
+        busy = self.busy_reason()
+        if busy:
+            return busy, busy
+        with self.lock:
+            q, G = self.held_q.copy(), self.held_G.copy()
+        busy, command = self.stream.reset(self.rows.hold_rows(q, G), q, disable_effort=True)
+        if busy:
+            return busy, busy
+        with self.lock:
+            self.expected_generation, self.active = command, False
+        return '', (f'inactive: holding {q.tolist()}; the effort commands stopped (last '
+                    f'command: {self.config.stop_command})')
 
     # ------------------------------------------------------------ texts
     def peaks(self, sizing):
@@ -503,7 +547,8 @@ class ControllerSession:
             stats.update(self.counts)
             q = self.held_q.copy()
         if not self.active:
-            message = f'inactive: waiting for a measured state on {self.measured.topic}'
+            message = ('inactive: waiting for a measured state on ' + self.measured.topic
+                       if self.measured is not None else 'inactive')
         elif end_ns:
             message = f'moving until {format_ns(end_ns)} s'
         else:

@@ -315,15 +315,17 @@ class StreamLink:
             raise PlanRejected(reply.reason)
         return reply.at, reply.withdrawn, reply.id
 
-    def reset(self, hold, q, enable_effort=False):
+    def reset(self, hold, q, enable_effort=False, disable_effort=False):
         """
         Hold q (its sample's bytes hold[t]) from the next tick; return ('' or why not, id).
 
-        enable_effort: the effort commands start with this hold (`StreamConfig.effort_enabled`).
+        enable_effort: the effort commands start with this hold (`StreamConfig.effort_enabled`);
+        disable_effort: its first sample sends the last command instead, and they stop.
         """
         try:
             reply = self.request(Reset, hold=tuple(hold), q=tuple(float(v) for v in q),
-                                 enable_effort=bool(enable_effort))
+                                 enable_effort=bool(enable_effort),
+                                 disable_effort=bool(disable_effort))
         except StreamLost as exc:
             return f'no stream: {exc}', None
         return reply.reason, reply.id

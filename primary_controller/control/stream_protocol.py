@@ -250,8 +250,9 @@ class Reset:
     """
     Hold q (its sample hold[t] per topic) from the next tick on, when idle.
 
-    enable_effort: the effort commands (off since start, `StreamConfig.effort_enabled`) start
-    with this hold's first sample.
+    enable_effort: the effort commands (off, `StreamConfig.effort_enabled`) start with this
+    hold's first sample; disable_effort: that sample sends the last command (stop_command) on
+    the effort topic instead, and the effort commands stop.
     """
 
     id: int
@@ -259,10 +260,14 @@ class Reset:
     hold: tuple
     q: tuple
     enable_effort: bool = False
+    disable_effort: bool = False
 
     def __post_init__(self):
         _command(self)
         _need(self, 'enable_effort', isinstance(self.enable_effort, bool), 'true or false')
+        _need(self, 'disable_effort', isinstance(self.disable_effort, bool)
+              and not (self.disable_effort and self.enable_effort),
+              'true or false, not with enable_effort')
         _rows(self, 'hold')
         _floats(self, 'q')
 

@@ -19,7 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.serialization import serialize_message
@@ -34,6 +34,7 @@ from ..control.session import ControllerSession
 from ..control.stream_link import StreamLink, StreamLost
 from ..core.errors import PlanRejected
 from . import name_claim
+from .controller_lifecycle import ControllerLifecycle
 from .node_main import spin_node
 from .parameters import declare, declare_prefixed, unknown_parameters
 from .controller_topics import ControllerTopics
@@ -41,8 +42,6 @@ from .plan_response import PathResponse
 from .stream_rows import StreamRows
 from .stream_watch import StreamWatch
 
-ACTIVATION_POLL_S = 0.05       # with a measured topic: how often a measured state is looked for
-MEASURED_WARN_S = 5.0          # no measured state held this long after start: one WARN
 STOP_SETTLE_NS = 50_000_000   # after a stop's rest, the rest is held this long before the end
 STOP_WAIT_MAX_NS = 61 * 10**9   # a stop's rest is waited for at most this long (stop_time <= 60)
 STREAM_DEPTH = 1000   # history of the stream publishers (reliable, volatile)
@@ -50,7 +49,7 @@ SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
 
-class PrimaryController(StreamWatch, Node):
+class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
     """ROS shell: parameters, the plan services, the stream process and its watchdog."""
 
     model = property(lambda self: self.session.model, doc='the model in use (payload too)')
@@ -64,6 +63,26 @@ class PrimaryController(StreamWatch, Node):
         super().__init__(NODE_NAME, **kwargs)
         self._created = time.monotonic()       # the name is looked for in the graph from here
         self.stopping = threading.Event()      # set by stop(): planning ends at its next step
+        self.session = self.stream = self.measured = self._name_lock = None
+        self.stream_failure = None
+        self._values, self._prefixed = self._declare()
+        if self._values['autostart']:
+            self._autostart()                  # configure + activate (controller_lifecycle)
+
+    def _declare(self):
+        """Declare the parameters (a managed node: before configure); (values, prefixed)."""
+        values = declare(self, PARAMETERS, default_parameters())
+        prefixed = {prefix: declare_prefixed(self, prefix, description)
+                    for prefix, description in PREFIXED_PARAMETERS.items()}
+        unknown = unknown_parameters(self, PARAMETERS, PREFIXED_PARAMETERS)
+        if unknown:
+            self.get_logger().warning(unknown)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        return values, prefixed
+
+    def _configure_now(self):
+        """Configure: the model, the name, publishers, stream, services, warm-up (see above)."""
+        self._created = min(self._created, time.monotonic())
         values = self._configure()
         self._name_lock = self._claim_name(values)
         self._make_publishers(values)
@@ -80,18 +99,10 @@ class PrimaryController(StreamWatch, Node):
         self._watchdog.start()
         self._warm_up()
         self._log_start()
-        if self.measured is not None:     # no effort command before a measured state is held
-            self._inactive_since = time.monotonic()
-            self._activation = self.create_timer(ACTIVATION_POLL_S, self._try_activate)
 
     def _configure(self):
-        """Declare the parameters, build the model and the session; return the values."""
-        values = declare(self, PARAMETERS, default_parameters())
-        prefixed = {prefix: declare_prefixed(self, prefix, description)
-                    for prefix, description in PREFIXED_PARAMETERS.items()}
-        unknown = unknown_parameters(self, PARAMETERS, PREFIXED_PARAMETERS)
-        if unknown:
-            self.get_logger().warning(unknown)
+        """Build the model and the session from the declared parameters; return the values."""
+        values, prefixed = self._values, self._prefixed
         if self.get_parameter('use_sim_time').value:
             raise ConfigError(f'parameter {SIM_TIME_REFUSED}')
         self.config = load_config(values.__getitem__, prefixed.get)
@@ -110,10 +121,8 @@ class PrimaryController(StreamWatch, Node):
             measured=self.measured, on_model=lambda model: self.topics.publish_model(model),
             stall_reason=lambda: self.stall_reason(), cancelled=self.stopping.is_set,
             replaces_trajectories=bool(values['joint_trajectory_topic']))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.health = self.session.health     # the stream's events go there (StreamWatch)
         self.path_response = PathResponse(self.model.base_link)
-        self.stream_failure = None
         # Status names on /diagnostics: 'primary_controller: ...', 'left/primary_controller: ...'
         self.status_name = self.get_fully_qualified_name().lstrip('/')
         return values
@@ -164,7 +173,7 @@ class PrimaryController(StreamWatch, Node):
                 spin_margin_ns=int(min(values['spin_margin_us'] * 1e3, self.period_ns / 4)),
                 realtime=Realtime(values['realtime_priority'], values['lock_memory'],
                                   tuple(self.config.cpu_affinity)),
-                log_level=_log_level(self.get_logger()), effort_enabled=self.measured is None)
+                log_level=_log_level(self.get_logger()), effort_enabled=False)
             return StreamLink(config, self._on_stream_lost, self._on_stream_event)
         except (StreamLost, ProtocolError) as exc:
             raise StreamStartError(str(exc)) from None
@@ -230,8 +239,9 @@ class PrimaryController(StreamWatch, Node):
 
     def _on_set_parameters(self, parameters):
         """Refuse use_sim_time=true and a payload no body has, before anything is set."""
-        reason = refusal(parameters, lambda name: self.get_parameter(name).value,
-                         self.config.model.tip_link)
+        tip = (self.session.config.model.tip_link if self.session is not None
+               else self.get_parameter('tip_link').value or 'tip_link')
+        reason = refusal(parameters, lambda name: self.get_parameter(name).value, tip)
         return SetParametersResult(successful=not reason, reason=reason)
 
     def _reject(self, reason, service='plan_trajectory'):
@@ -255,21 +265,6 @@ class PrimaryController(StreamWatch, Node):
             self.get_logger().info(f'reset: {response.message}')
         return response
 
-    def _try_activate(self):
-        """Hold the first fresh measured state: the effort commands start with it (`reset`)."""
-        if self.session.active:
-            self._activation.cancel()
-            return
-        busy, text = self.session.reset()
-        if not busy:
-            self._activation.cancel()
-            self.get_logger().info(text)
-        elif (self._inactive_since is not None
-              and time.monotonic() - self._inactive_since > MEASURED_WARN_S):
-            self._inactive_since = None   # said once
-            self.get_logger().warning(f'{self.session.inactive_reason()}; still none after '
-                                      f'{MEASURED_WARN_S:g} s: {busy}')
-
     def on_stop(self, request, response):
         """Handle ~/stop (std_srvs/srv/Trigger): a running motion to rest, the queue withdrawn."""
         try:
@@ -285,7 +280,7 @@ class PrimaryController(StreamWatch, Node):
         """Publish the 1 Hz controller status on /diagnostics (and free a long plan's memory)."""
         message, values = self.session.status()
         self._status(DiagnosticStatus.OK, 'controller', message, values + [
-            ('stream_pid', str(self.stream.pid)),
+            ('lifecycle_state', self._lifecycle_label()), ('stream_pid', str(self.stream.pid)),
             ('stream_scheduling', self.stream.ready['realtime'])])
         if not self.stall_reason():      # while stalled the watchdog says it (ERROR)
             figures = self.health.figures()
@@ -305,6 +300,11 @@ class PrimaryController(StreamWatch, Node):
             self.stopping.set()
         if getattr(self, 'stream', None) is not None:
             self._stop_motion()
+        self._release()
+
+    def _release(self):
+        """End the stream process (bounded) and free the name: what configure took."""
+        if getattr(self, 'stream', None) is not None and not self.stream.stopping:
             self.stream.stop()
             if self.stream.stop_note:
                 self.get_logger().warning(self.stream.stop_note)

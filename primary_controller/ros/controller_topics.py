@@ -13,6 +13,7 @@ measured state's subscription (best effort). The answers of the plan services ar
 """
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -48,11 +49,12 @@ class ControllerTopics:
                 JointTrajectory, values['joint_trajectory_topic'], LATCHED)
         if measured is not None:
             # Best effort matches a reliable publisher (joint_state_broadcaster) and a sensor
-            # data one alike.
+            # data one alike. A group of its own: taken while an activate waits for it.
             node.create_subscription(
                 JointState, values['measured_joint_states_topic'],
                 lambda msg: measured.take(msg.name, msg.position, stamp_ns(msg.header.stamp)),
-                QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+                callback_group=MutuallyExclusiveCallbackGroup())
         self.diag = node.create_publisher(
             DiagnosticArray, '/diagnostics',
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))

@@ -101,14 +101,22 @@ class EffortGate:
     Whether the effort commands are published (an effort topic's publish, wrapped).
 
     On from the start (effort_enabled), or from the first sample of the hold a `Reset` with
-    enable_effort made (`enabling`), on for good then.
+    enable_effort made (`enabling`); off from the first sample of a hold a `Reset` with
+    disable_effort made (`disabling`), which sends the last command instead (stop_command).
     """
 
     def __init__(self, on, publish):
-        self.on, self.enabling, self.publish, self.scheduler = on, None, publish, None
+        self.on, self.enabling, self.disabling = on, None, None
+        self.publish, self.scheduler = publish, None
 
     def __call__(self, row):
         """Publish an effort row when on (or it is the enabling hold's); True otherwise."""
+        scheduler = self.scheduler
+        if self.on and self.disabling is not None and scheduler.stream is self.disabling:
+            self.on, self.disabling = False, None
+            if scheduler.stop_command == 'none':
+                return True
+            return self.publish(row if scheduler.stop_command == 'hold' else scheduler.stop_row)
         if not self.on:
             if self.enabling is None or self.scheduler.stream is not self.enabling:
                 return True
@@ -191,8 +199,10 @@ class Commands:
             reply = ResetReply(command.id, self.scheduler.reset(hold))
             if not reply.reason:
                 self.taken = {command.id: hold}
-                if command.enable_effort and self.gate is not None and not self.gate.on:
-                    self.gate.enabling = hold
+                if self.gate is not None and command.enable_effort and not self.gate.on:
+                    self.gate.enabling, self.gate.disabling = hold, None
+                elif self.gate is not None and command.disable_effort and self.gate.on:
+                    self.gate.disabling, self.gate.enabling = hold, None
         else:
             reply = WithdrawReply(command.id, *self._withdraw(command.target))
         send(self.sock, reply)
@@ -347,8 +357,8 @@ def run(sock, config, status_buffer):
             scheduler.run(commands.wait_until)
         finally:       # stopped, or the controller went away (a reply's broken pipe)
             if gate is not None and not gate.on:
-                logger.info('stream stopped: no effort command was ever sent (no measured '
-                            'state held): no last command')
+                logger.info('stream stopped: the effort commands were off (not active): no '
+                            'last command')
             elif stop_topic is not None:
                 _publish_last_command(scheduler, publishers[stop_topic],
                                       config.topics[stop_topic].name, logger)

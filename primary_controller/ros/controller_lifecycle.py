@@ -1,0 +1,115 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+The controller's managed-node transitions (a mixin of `controller_node.PrimaryController`).
+
+configure: the model, the name claim, the publishers, the stream process (its planned state
+and dynamics, never an effort command), the services, the warm-up. activate: the effort
+commands start (`ControllerSession.activate`: with a measured topic from the first fresh
+measured state, waited for up to measured_state_wait_s, else refused with the reason).
+deactivate: a running motion is stopped (~/stop's deceleration, waited for), then the stream's
+next sample sends the last command (effort_stop_command) and the effort commands cease; plans
+are refused ("inactive") until the next activate, checks are answered. shutdown: the same
+stop, then the stream ends and so does the process (exit 0). cleanup is refused: shut down and
+start again. autostart (default): configure and activate at start, as `ros2 run` always did;
+with a measured topic the activation waits (polled) for a measured state, WARN once after
+MEASURED_WARN_S.
+"""
+import threading
+import time
+
+from rclpy.lifecycle import TransitionCallbackReturn
+
+from ..control.parameters import ConfigError
+from .node_main import try_shutdown
+
+ACTIVATION_POLL_S = 0.05       # autostart with a measured topic: how often one is looked for
+MEASURED_WARN_S = 5.0          # autostart: no measured state held this long: one WARN
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+
+
+class ControllerLifecycle:
+    """The transitions of the controller node (see the module docstring)."""
+
+    def _autostart(self):
+        """Configure (a failure raised as at any start: one line, its exit code), activate."""
+        self._autostarting = True
+        if self.trigger_configure() != SUCCESS:
+            raise self._configure_failure
+        self._autostarting = False
+        if self.measured is None:
+            self.trigger_activate()
+            return
+        self._inactive_since = time.monotonic()
+        self._activation = self.create_timer(ACTIVATION_POLL_S, self._try_activate)
+
+    def _try_activate(self):
+        """Autostart with a measured topic: activate once a measured state came."""
+        if self.session.active or self._lifecycle_label() != 'inactive':
+            self._activation.cancel()
+            return
+        if self.measured.q is not None and self.trigger_activate() == SUCCESS:
+            self._activation.cancel()
+        elif (self._inactive_since is not None
+              and time.monotonic() - self._inactive_since > MEASURED_WARN_S):
+            self._inactive_since = None   # said once
+            self.get_logger().warning(f'{self.session.inactive_reason()}; still none after '
+                                      f'{MEASURED_WARN_S:g} s')
+
+    def _lifecycle_label(self):
+        """Return the label of the current lifecycle state ('unconfigured', 'active', ...)."""
+        return self._state_machine.current_state[1]
+
+    def on_configure(self, state):
+        """Build everything but the effort commands; FAILURE with the reason logged."""
+        from .controller_node import StreamStartError
+        if getattr(self, '_configure_failure', None) is not None:
+            self.get_logger().error('configure refused: it failed before '
+                                    f'({self._configure_failure}): start the node again')
+            return FAILURE
+        try:
+            self._configure_now()
+        except (ConfigError, StreamStartError) as exc:
+            self._configure_failure = exc
+            self._release()
+            if not getattr(self, '_autostarting', False):
+                self.get_logger().error(f'configure failed: {exc}')
+            return FAILURE
+        return SUCCESS
+
+    def on_activate(self, state):
+        """Start the effort commands (from a fresh measured state, waited for)."""
+        wait_s = self.get_parameter('measured_state_wait_s').value if self.measured else 0.0
+        deadline = time.monotonic() + wait_s
+        while True:
+            busy, text = self.session.activate()
+            if not busy:
+                self.get_logger().info(text)
+                return SUCCESS
+            if time.monotonic() >= deadline or self.stopping.is_set():
+                self.get_logger().error(f'activate refused: {busy}')
+                return FAILURE
+            time.sleep(0.02)
+
+    def on_deactivate(self, state):
+        """Stop a running motion, then the effort commands (the last command sent)."""
+        self._stop_motion()
+        busy, text = self.session.deactivate()
+        if busy:
+            self.get_logger().error(f'deactivate refused: {busy}')
+            return FAILURE
+        self.get_logger().info(text)
+        return SUCCESS
+
+    def on_cleanup(self, state):
+        """Refused: a configured controller is not torn down in place."""
+        self.get_logger().error('cleanup is not supported: shut the node down '
+                                '(ros2 lifecycle set NODE shutdown) and start it again')
+        return FAILURE
+
+    def on_shutdown(self, state):
+        """Stop a running motion, end the stream and the process (exit 0)."""
+        self.stop()
+        # After the answer to the transition went out: then spin ends, and the process.
+        threading.Timer(0.2, try_shutdown, (self.context,)).start()
+        return SUCCESS
