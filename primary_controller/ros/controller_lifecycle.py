@@ -28,6 +28,10 @@ MEASURED_WARN_S = 5.0          # autostart: no measured state held this long: on
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
+class StreamStartError(RuntimeError):
+    """The stream process could not be started."""
+
+
 class ControllerLifecycle:
     """The transitions of the controller node (see the module docstring)."""
 
@@ -62,7 +66,6 @@ class ControllerLifecycle:
 
     def on_configure(self, state):
         """Build everything but the effort commands; FAILURE with the reason logged."""
-        from .controller_node import StreamStartError
         if getattr(self, '_configure_failure', None) is not None:
             self.get_logger().error('configure refused: it failed before '
                                     f'({self._configure_failure}): start the node again')

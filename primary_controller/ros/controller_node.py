@@ -34,7 +34,7 @@ from ..control.session import ControllerSession
 from ..control.stream_link import StreamLink, StreamLost
 from ..core.errors import PlanRejected
 from . import name_claim
-from .controller_lifecycle import ControllerLifecycle
+from .controller_lifecycle import ControllerLifecycle, StreamStartError
 from .node_main import spin_node
 from .parameters import declare, declare_prefixed, unknown_parameters
 from .controller_topics import ControllerTopics
@@ -329,10 +329,6 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         # controller) gets the rest torque many times, not one sample before the stream ends.
         left = rest_ns + STOP_SETTLE_NS - time.time_ns()
         time.sleep(max(0.0, min(left, STOP_WAIT_MAX_NS) * 1e-9))
-
-
-class StreamStartError(RuntimeError):
-    """The stream process could not be started."""
 
 
 def _log_level(logger):
