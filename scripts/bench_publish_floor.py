@@ -83,6 +83,25 @@ def publish_on_deadlines(publish, row, samples, spin_margin_ns):
     return cost, late
 
 
+def stream_transport():
+    """
+    Take the stream process's middleware set-up for this process; return its socket proof.
+
+    The loopback UDP profile by default (`control.loopback`), checked before DDS starts; the
+    readers started before keep their own: the floor of the transport the stream uses.
+    """
+    from primary_controller.control.loopback import (loopback_refusal, profile_refusal,
+                                                     PROVE_VARIABLE, stream_environment)
+    env = stream_environment(dict(os.environ))
+    if env.get(PROVE_VARIABLE):
+        refusal = profile_refusal(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
+        if refusal:
+            raise SystemExit(f'bench_publish_floor: {refusal}')
+    os.environ.clear()
+    os.environ.update(env)
+    return loopback_refusal if env.get(PROVE_VARIABLE) else (lambda: '')
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--samples', type=int, default=3000)
@@ -98,17 +117,7 @@ def main(argv=None):
         stdout=subprocess.DEVNULL)
     readers = [subprocess.Popen([sys.executable, '-c', READER])
                for _ in range(args.readers - 1)]
-    # The publisher on the stream process's own middleware set-up (the loopback UDP profile by
-    # default, control.loopback), its readers as ever: the floor of the transport the stream uses.
-    from primary_controller.control.loopback import (loopback_refusal, profile_refusal,
-                                                     PROVE_VARIABLE, stream_environment)
-    env = stream_environment(dict(os.environ))
-    if env.get(PROVE_VARIABLE):
-        refusal = profile_refusal(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
-        if refusal:
-            raise SystemExit(f'bench_publish_floor: {refusal}')
-    os.environ.clear()
-    os.environ.update(env)
+    prove = stream_transport()
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
@@ -119,7 +128,7 @@ def main(argv=None):
         node = rclpy.create_node('floor_publisher')
         pub = node.create_publisher(JointState, TOPIC,
                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-        refusal = loopback_refusal() if env.get(PROVE_VARIABLE) else ''
+        refusal = prove()
         if refusal:
             raise SystemExit(f'bench_publish_floor: {refusal}')
         data = serialize_message(JointState(name=['joint1', 'joint2'], position=[0.0, 1.0],

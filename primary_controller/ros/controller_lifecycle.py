@@ -39,6 +39,8 @@ class ControllerLifecycle:
         """Configure (a failure raised as at any start: one line, its exit code), activate."""
         self._autostarting = True
         if self.trigger_configure() != SUCCESS:
+            # Gone at once (its rosout publisher, its name): main() may run again in-process.
+            self.destroy_node()
             raise self._configure_failure
         self._autostarting = False
         if self.measured is None:
@@ -59,6 +61,17 @@ class ControllerLifecycle:
             self._inactive_since = None   # said once
             self.get_logger().warning(f'{self.session.inactive_reason()}; still none after '
                                       f'{MEASURED_WARN_S:g} s')
+
+    def destroy_node(self):
+        """
+        Destroy the node and its lifecycle state machine.
+
+        rclpy's LifecycleNode (7.1) leaves the state machine, which holds the node's handle,
+        and with it the context's DDS participant: the node stayed in the ROS graph after it
+        was destroyed (a second controller of the name in the same process was refused).
+        """
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
 
     def _lifecycle_label(self):
         """Return the label of the current lifecycle state ('unconfigured', 'active', ...)."""
