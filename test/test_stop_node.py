@@ -9,6 +9,7 @@ behind it never starts; a plan from the rest state is accepted; idle, a stop is 
 rest".
 """
 import os
+import re
 import time
 
 import numpy as np
@@ -51,6 +52,11 @@ def test_a_stop_mid_motion_comes_to_rest_and_the_queued_motion_never_runs(harnes
         wait_past(t_start + 1_500_000_000, 30.0, 'the motion did not run 1.5 s')
         answer = listener.call(stop, Trigger.Request())
         assert answer.success and '1 queued motion withdrawn' in answer.message, answer.message
+        found = re.search(r'stopping from (\d+)\.(\d{9}) s: at rest at (\d+)\.(\d{9}) s',
+                          answer.message)
+        cut_ns, rest_ns = (int(found[1]) * 10**9 + int(found[2]),
+                           int(found[3]) * 10**9 + int(found[4]))
+        assert 0 < rest_ns - cut_ns <= STOP_TIME_S * 1e9
         wait_past(t_end + 1_500_000_000, 30.0, 'the time of both motions did not pass')
         messages = listener.joint_states()
         stamps = np.array([stamp_ns(m.header.stamp) for m in messages])
@@ -60,7 +66,7 @@ def test_a_stop_mid_motion_comes_to_rest_and_the_queued_motion_never_runs(harnes
         assert np.all(np.diff(stamps[during]) == PERIOD_NS)     # no hole, no repeat
         moving = np.nonzero(np.abs(dq[during]).max(axis=1) > 0)[0]
         last_moving = stamps[during][moving[-1]]
-        assert last_moving - t_start < 1.5e9 + 0.1e9 + STOP_TIME_S * 1e9, last_moving - t_start
+        assert cut_ns < last_moving < rest_ns, (cut_ns, last_moving, rest_ns)   # at rest then
         rest = q[during][-1]
         np.testing.assert_array_equal(dq[during][-1], 0.0)
         assert np.abs(np.diff(q[during], axis=0)).max() < 2e-3        # no position jump
@@ -109,4 +115,7 @@ def test_ctrl_c_mid_motion_stops_it_first_then_ends_the_stream_at_rest(harness):
     assert np.all(np.diff(stamps) == PERIOD_NS)
     np.testing.assert_array_equal(dq[-1], 0.0)              # the stream ended at rest
     assert np.abs(np.diff(dq, axis=0)).max() < 0.05          # decelerated, no jump
-    assert stamps[-1] - t_start < 1.0e9 + 0.5e9 + STOP_TIME_S * 1e9
+    found = re.search(r'stopping mid-motion: stopping from \d+\.\d{9} s: at rest at '
+                      r'(\d+)\.(\d{9}) s', err)
+    rest_ns = int(found[1]) * 10**9 + int(found[2])
+    assert stamps[-1] >= rest_ns            # the stream ended after the rest, not mid-stop
