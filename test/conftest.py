@@ -95,6 +95,15 @@ def context():
 
 
 @pytest.fixture
+def harness():
+    """Return a `ros_harness.Harness` (a context of its own), closed after the test."""
+    from ros_harness import Harness
+    h = Harness()
+    yield h
+    h.close()
+
+
+@pytest.fixture
 def node(request, context):
     """Return a node of the test, named after its module (test_a -> a_test)."""
     import rclpy

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_harness import Harness, Listener, start_process, wait_for
+from ros_harness import Listener, start_process, wait_for
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -26,13 +26,6 @@ from primary_controller.core.planner import holding_torque
 
 GRAVITY = [0.0, -9.81, 0.0]
 Q_MEASURED = [0.2, 1.2]
-
-
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
 
 
 def controller(ns):

@@ -28,8 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-from ros_harness import Harness, Listener, stamp_ns, start_process, stream_pid
+from ros_harness import Listener, stamp_ns, start_process, stream_pid
 from test_compare_checks import plan_start, sample_index, skip_status
 from test_compare_run import copy_mcap
 from test_recorder_support import Recorder
@@ -41,13 +40,6 @@ COMPARE_RUN = Path(sys.prefix) / 'bin' / 'compare_run'
 START, GOAL = (0.5, 0.3), (0.5, 0.5)
 PERIOD_NS = 1_000_000
 JOINT_STATES = '/primary_controller/joint_states'
-
-
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
 
 
 class Controller:

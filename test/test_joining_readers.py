@@ -18,20 +18,13 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_harness import Harness, Listener, stamp_ns, start_process, wait_past
+from ros_harness import Listener, stamp_ns, start_process, wait_past
 from sensor_msgs.msg import JointState
 
 from primary_controller.control.loopback import TRANSPORT_VARIABLE
 
 READERS = 20
 READER_LIFE_S = 0.3     # a reader stays this long, or until its first sample
-
-
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
 
 
 def join_and_leave(topic, index):

@@ -20,7 +20,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.srv import GetPlan
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_harness import Harness, Listener, stamp_ns, start_process, wait_for, wait_past
+from ros_harness import Listener, stamp_ns, start_process, wait_for, wait_past
 from std_msgs.msg import Float64MultiArray
 
 from primary_controller.control.controller_config import default_parameters, load_config
@@ -28,13 +28,6 @@ from primary_controller.core.planner import holding_torque
 from primary_controller.ros.plan_client import build_request
 
 GRAVITY = [0.0, -9.81, 0.0]
-
-
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
 
 
 class Managed:
@@ -52,6 +45,17 @@ class Managed:
     def transition(self, transition_id):
         return self.listener.call(self.change, ChangeState.Request(
             transition=Transition(id=transition_id)), timeout=30.0).success
+
+
+def quiet(messages, timeout=15.0):
+    """Return how many messages came once none came for 0.3 s (a loaded reader's backlog)."""
+    deadline = time.monotonic() + timeout
+    count = -1
+    while count != len(messages):
+        assert time.monotonic() < deadline, f'{len(messages)} messages and still coming'
+        count = len(messages)
+        time.sleep(0.3)
+    return count
 
 
 @pytest.mark.timeout(180)
@@ -95,7 +99,7 @@ def test_every_transition_by_its_service_and_no_effort_command_outside_active(ha
         wait_past(t_start + 1_000_000_000, 30.0, 'the motion did not run 1 s')
         assert managed.transition(Transition.TRANSITION_DEACTIVATE)
         assert managed.state() == 'inactive'
-        count = len(efforts)
+        count = quiet(efforts)            # the reader's backlog taken: then none comes
         time.sleep(0.5)
         assert len(efforts) == count                          # no effort command after it
         at_rest = np.array(listener.joint_states(listener.count() - 1)[0].position)

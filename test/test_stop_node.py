@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from ros_harness import Harness, Listener, stamp_ns, start_process, wait_past
+from ros_harness import Listener, stamp_ns, start_process, wait_past
 from std_srvs.srv import Trigger
 
 from primary_controller.core.planner import tip_pose
@@ -23,13 +23,6 @@ from primary_controller.control.controller_config import config_from_file
 START, GOAL = (0.5, 0.3), (0.5, 0.5)
 PERIOD_NS = 1_000_000
 STOP_TIME_S = 0.4
-
-
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
 
 
 @pytest.mark.timeout(120)

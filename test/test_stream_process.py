@@ -48,13 +48,6 @@ def run_controller(ns, *ros_args, prefix=()):
                             stderr=subprocess.PIPE, text=True)
 
 
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
-
-
 def test_graph_names_and_remapped_topics(harness):
     """The stream node is <controller>_stream in its namespace and keeps the remappings."""
     proc = run_controller('names', '-r', '__node:=arm', '-r', '~/joint_states:=/names/js')

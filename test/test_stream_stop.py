@@ -17,7 +17,7 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from ros_harness import (gone, Harness, Listener, stamp_ns, start_logged, stream_pid, wait_for)
+from ros_harness import (gone, Listener, stamp_ns, start_logged, stream_pid, wait_for)
 from std_msgs.msg import Float64MultiArray
 
 from primary_controller.control.controller_config import config_from_file
@@ -31,13 +31,6 @@ from test_stream_process import LINK_QOS, settled
 # killed it; the controller's own teardown after the stream is gone varies with the load.
 STREAM_GUARD_S = 2.0     # SIGINT -> the stream process has exited
 EXIT_GUARD_S = 5.0       # SIGINT -> the controller has exited
-
-
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
 
 
 def frozen_stop(harness, tmp_path, ns, stop_command):

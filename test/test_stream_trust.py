@@ -21,10 +21,9 @@ import signal
 import time
 
 import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from ros_harness import (Harness, Listener, stamp_ns, start_process, stream_pid, wait_for)
+from ros_harness import (Listener, stamp_ns, start_process, stream_pid, wait_for)
 
 from primary_controller.core.planner import tip_pose
 from primary_controller.ros.controller_node import PrimaryController
@@ -33,13 +32,6 @@ from primary_controller.ros.plan_client import build_request
 START, GOAL = (0.5, 0.3), (0.5, 0.5)
 Q_START = [0.0, math.pi / 2]
 PERIOD_NS = 1_000_000
-
-
-@pytest.fixture
-def harness():
-    h = Harness()
-    yield h
-    h.close()
 
 
 class Controller:
