@@ -322,7 +322,9 @@ def test_a_plant_that_falls_behind_the_stream_says_so_once_and_when_it_caught_up
     The real plant_node, frozen 0.5 s (SIGSTOP) while the controller streams its hold at 1 kHz.
 
     The samples then waited >= 0.5 s since they were sent: one WARN, and one INFO once it caught
-    up (the longest wait >= 0.45 s); before, nothing of the kind.
+    up (the longest wait >= 0.45 s). The freeze's episode is judged alone: a loaded machine can
+    delay the plant at its start too (once in a fresh-clone run: 0.22 s), so the freeze waits
+    until any such episode is over and the log is read from there.
     """
     import signal
     from ros_harness import start_logged, stop_logged
@@ -332,15 +334,17 @@ def test_a_plant_that_falls_behind_the_stream_says_so_once_and_when_it_caught_up
     try:
         _wait(lambda: 'torque stream: ' in log.read_text(), 'no torque stream', 60.0)
         time.sleep(1.0)
-        assert 'fell behind' not in log.read_text()
+        _wait(lambda: log.read_text().count('fell behind') == log.read_text().count('caught up'),
+              'the plant did not catch up before the freeze', 20.0)
+        start = len(log.read_text())
         plant[0].send_signal(signal.SIGSTOP)
         time.sleep(0.5)
         plant[0].send_signal(signal.SIGCONT)
         _wait(lambda: 'the plant caught up' in log.read_text(), 'no "caught up"', 20.0)
     finally:
         codes = stop_logged(*plant), stop_logged(*controller)
-    text = log.read_text()
-    assert codes == (0, 0), text
+    assert codes == (0, 0), log.read_text()
+    text = log.read_text()[start:]
     (behind,) = [line for line in text.splitlines() if 'fell behind' in line]
     assert '[WARN]' in behind and 'the plant fell behind: samples waited 0.' in behind, behind
     (caught,) = [line for line in text.splitlines() if 'caught up' in line]
