@@ -18,6 +18,7 @@ MEASURED_WARN_S.
 import threading
 import time
 
+from rclpy.exceptions import InvalidHandle
 from rclpy.lifecycle import TransitionCallbackReturn
 
 from ..control.parameters import ConfigError
@@ -51,6 +52,14 @@ class ControllerLifecycle:
 
     def _try_activate(self):
         """Autostart with a measured topic: activate once a measured state came."""
+        try:
+            with self._state_machine:      # not freed under the transition (destroy_node)
+                self._activate_if_measured()
+        except InvalidHandle:
+            return                         # the node is being destroyed
+
+    def _activate_if_measured(self):
+        """Activate when a measured state came (WARN once when none came for long)."""
         if self.session.active or self._lifecycle_label() != 'inactive':
             self._activation.cancel()
             return
@@ -74,8 +83,17 @@ class ControllerLifecycle:
         self._state_machine.destroy_when_not_in_use()
 
     def _lifecycle_label(self):
-        """Return the label of the current lifecycle state ('unconfigured', 'active', ...)."""
-        return self._state_machine.current_state[1]
+        """
+        Return the label of the current lifecycle state ('unconfigured', 'active', ...).
+
+        Held while read (a timer's callback can still run as the node is destroyed: reading a
+        freed state machine crashed the process); 'finalized' once it is gone.
+        """
+        try:
+            with self._state_machine:
+                return self._state_machine.current_state[1]
+        except InvalidHandle:
+            return 'finalized'
 
     def on_configure(self, state):
         """Build everything but the effort commands; FAILURE with the reason logged."""
