@@ -85,21 +85,18 @@ def publish_on_deadlines(publish, row, samples, spin_margin_ns):
 
 def stream_transport():
     """
-    Take the stream process's middleware set-up for this process; return its socket proof.
+    Return (the stream process's environment, its socket proof), or exit with the refusal.
 
-    The loopback UDP profile by default (`control.loopback`), checked before DDS starts; the
-    readers started before keep their own: the floor of the transport the stream uses.
+    The loopback UDP profile by default (`control.loopback`), checked before any process
+    starts; the publisher takes it, the readers keep their own: the floor of the transport the
+    stream uses.
     """
-    from primary_controller.control.loopback import (loopback_refusal, profile_refusal,
-                                                     PROVE_VARIABLE, stream_environment)
-    env = stream_environment(dict(os.environ))
-    if env.get(PROVE_VARIABLE):
-        refusal = profile_refusal(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
-        if refusal:
-            raise SystemExit(f'bench_publish_floor: {refusal}')
-    os.environ.clear()
-    os.environ.update(env)
-    return loopback_refusal if env.get(PROVE_VARIABLE) else (lambda: '')
+    from primary_controller.control.loopback import (checked_stream_environment,
+                                                     loopback_refusal, PROVE_VARIABLE)
+    env, refusal = checked_stream_environment(dict(os.environ))
+    if refusal:
+        raise SystemExit(f'bench_publish_floor: {refusal}')
+    return env, loopback_refusal if env.get(PROVE_VARIABLE) else (lambda: '')
 
 
 def main(argv=None):
@@ -111,13 +108,15 @@ def main(argv=None):
     p.add_argument('--listener-out', default='',
                    help='where the listener writes its file (default: a temporary file)')
     args = p.parse_args(argv)
+    env, prove = stream_transport()
     listener_out = args.listener_out or str(Path(tempfile.mkdtemp()) / 'floor.npz')
     listener = subprocess.Popen([sys.executable, str(Path(__file__).with_name(
         'bench_listener.py')), '--out', listener_out, '--topic', TOPIC],
         stdout=subprocess.DEVNULL)
     readers = [subprocess.Popen([sys.executable, '-c', READER])
                for _ in range(args.readers - 1)]
-    prove = stream_transport()
+    os.environ.clear()
+    os.environ.update(env)
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message

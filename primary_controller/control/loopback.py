@@ -73,6 +73,20 @@ def stream_environment(env):
     return out
 
 
+def checked_stream_environment(env):
+    """
+    Return (the stream's environment for a caller's env, '' or the line refusing it).
+
+    Refused before DDS starts: an unknown transport, or a profile that could reach beyond
+    loopback (`profile_refusal`); the sockets are proven after binding (`loopback_refusal`).
+    """
+    out = stream_environment(env)
+    refusal = transport_refusal(env) or (
+        profile_refusal(out['FASTRTPS_DEFAULT_PROFILES_FILE']) if out.get(PROVE_VARIABLE)
+        else '')
+    return out, refusal
+
+
 def _loopback_text(text):
     try:
         return ipaddress.ip_address((text or '').strip()).is_loopback

@@ -358,8 +358,7 @@ class ControllerSession:
             self.held_q, self.expected_generation = q_rest.copy(), command
             self.held_G = stop.terms.gravity[-1].copy()
             self.accepted = [Accepted(at, command, stop.q, stop.dq, stop.ddq,
-                                      (motion.command, motion.q[k],
-                                       holding_torque(self.model, motion.q[k])))]
+                                      (motion.command, stop.q[0], stop.terms.gravity[0]))]
         notes = ''.join(f'; {note}' for note in stop.notes)
         try:
             self.check_effort_rate(stop.terms.Q, None)
@@ -428,12 +427,22 @@ class ControllerSession:
             except PlanRejected as exc:
                 busy = str(exc).replace('the plan', 'the reset')
         if not busy:
-            busy, command = self.stream.reset(self.rows.hold_rows(q, G), q)
+            busy = self._hold(q, G)
+        return busy, busy or f'holding {what} {q.tolist()}'
+
+    def _hold(self, q, G, **effort):
+        """
+        Have the stream hold q (n,) with torque G from its next tick: '' or why not.
+
+        The held state, its torque and the command whose hold the stream reports follow;
+        effort: `StreamLink.reset`'s enable_effort or disable_effort.
+        """
+        busy, command = self.stream.reset(self.rows.hold_rows(q, G), q, **effort)
         if not busy:
             with self.lock:
-                self.held_q, self.held_G = q.copy(), G
+                self.held_q, self.held_G = np.array(q, dtype=float), G
                 self.expected_generation = command
-        return busy, busy or f'holding {what} {q.tolist()}'
+        return busy
 
     def activate(self):
         """
@@ -451,13 +460,10 @@ class ControllerSession:
                 q, what = self.measured_q(), f'the state measured on {self.measured.topic}'
             except PlanRejected as exc:
                 return str(exc), str(exc)
-        G = holding_torque(self.model, q)
-        busy, command = self.stream.reset(self.rows.hold_rows(q, G), q, enable_effort=True)
+        busy = self._hold(q, holding_torque(self.model, q), enable_effort=True)
         if busy:
             return busy, busy
-        with self.lock:
-            self.held_q, self.held_G, self.expected_generation = q.copy(), G, command
-            self.active = True
+        self.active = True
         return '', f'active: holding {what} {q.tolist()}; the effort commands start with it'
 
     def deactivate(self):
@@ -473,11 +479,10 @@ class ControllerSession:
             return busy, busy
         with self.lock:
             q, G = self.held_q.copy(), self.held_G.copy()
-        busy, command = self.stream.reset(self.rows.hold_rows(q, G), q, disable_effort=True)
+        busy = self._hold(q, G, disable_effort=True)
         if busy:
             return busy, busy
-        with self.lock:
-            self.expected_generation, self.active = command, False
+        self.active = False
         return '', (f'inactive: holding {q.tolist()}; the effort commands stopped (last '
                     f'command: {self.config.stop_command})')
 

@@ -11,13 +11,14 @@ gives the stop from that sample's state (q, q', q'') to rest, eq. (S1)-(S2) of
 plan's first sample takes the place of the sample it starts at), and the torques of eq.
 (7)-(13) from the same model.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from ..core.dynamics import TorqueTerms
 from ..core.fast.dynamics import generalized_forces
 from ..core.stopping import stop_plan
+from .grid import first_at_or_after, tick_ns
 
 
 @dataclass(frozen=True)
@@ -32,8 +33,8 @@ class Accepted:
     before: tuple          # (generation, q) of the hold it starts from
 
     def tick_ns(self, k, period_ns):
-        """Return the stamp of sample k (the stream's grid: t_start + round(k period))."""
-        return self.t_start + int(round(k * period_ns))
+        """Return the stamp of sample k (the stream's grid, `grid.tick_ns`)."""
+        return tick_ns(self.t_start, k, period_ns)
 
     def t_end(self, period_ns):
         """Return the stamp of the last sample, ns."""
@@ -72,18 +73,17 @@ def cut_point(accepted, at_ns, period_ns):
             found = motion
     if found is None:
         return None
-    k = max(0, int(np.ceil((at_ns - found.t_start) / period_ns - 1e-9)))
-    while found.tick_ns(k, period_ns) < at_ns:
-        k += 1
+    k = first_at_or_after(found.t_start, period_ns, at_ns)
     return found, min(k, len(found.q) - 1)
 
 
 def stop_samples(model, q0, dq0, ddq0, stop_time, rate_hz):
     """Return the `StopSamples` from (q0, q'0, q''0) (n,) to rest within stop_time s (S1-S2)."""
     stop = stop_plan(model, q0, dq0, ddq0, stop_time, rate_hz)
-    q = np.vstack([q0, stop.q])
-    dq = np.vstack([dq0, stop.dq])
-    ddq = np.vstack([ddq0, stop.ddq])
-    terms = generalized_forces(model, q, dq, ddq)
+    first = [np.asarray(v, dtype=float)[None] for v in (q0, dq0, ddq0)]
+    seam = generalized_forces(model, *first)             # the cut sample's own torques
+    terms = TorqueTerms(*(np.vstack([getattr(seam, f.name), getattr(stop.terms, f.name)])
+                          for f in fields(TorqueTerms)))
+    q, dq, ddq = (np.vstack([a, b]) for a, b in zip(first, (stop.q, stop.dq, stop.ddq)))
     return StopSamples(np.concatenate([[0.0], stop.t]), q, dq, ddq, terms, stop.duration,
                        stop.notes)

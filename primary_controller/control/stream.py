@@ -54,6 +54,7 @@ import numpy as np
 
 from ..core.errors import PlanRejected
 from ..stamps import format_ns, split_ns
+from .grid import first_at_or_after, tick_ns
 
 STAMP = struct.Struct('<iI')   # builtin_interfaces/Time in CDR: int32 sec, uint32 nanosec
 DEFAULT_MAX_QUEUED_MOTIONS = 16   # the controller's max_queued_motions default
@@ -266,7 +267,7 @@ class StreamScheduler:
 
     def tick_ns(self, stream, k):
         """Return the deadline (and stamp) of sample k of stream."""
-        return stream.anchor_ns + int(round(k * self.period_ns))
+        return tick_ns(stream.anchor_ns, k, self.period_ns)
 
     def end_ns(self, plan):
         """Return the stamp of a plan's last sample."""
@@ -561,10 +562,7 @@ class StreamScheduler:
 
     def _first_at_or_after(self, stream, k, t_ns):
         """Return the first sample index >= k of stream whose tick is at or after t_ns."""
-        j = max(k, int(np.ceil((t_ns - stream.anchor_ns) / self.period_ns)) - 1)
-        while self.tick_ns(stream, j) < t_ns:
-            j += 1
-        return j
+        return first_at_or_after(stream.anchor_ns, self.period_ns, t_ns, k)
 
     def _skip_late(self, limit_ns):
         """

@@ -39,7 +39,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..core.errors import PlanRejected
-from .loopback import profile_refusal, PROVE_VARIABLE, stream_environment, transport_refusal
+from .loopback import checked_stream_environment
 from .stream import StreamStatus
 from .stream_protocol import (Cut, CutReply, decode, encode, EVENTS, Plan, PlanReply,
                               ProtocolError, Ready, Refused, Reset, Stop, Stopping, Withdraw)
@@ -141,10 +141,7 @@ class StreamLink:
         # DDS on loopback only (control.loopback): a profile that could reach further is refused
         # before the process starts; cwd '/': no DEFAULT_FASTRTPS_PROFILES.xml of a working
         # directory is loaded beside it.
-        env = stream_environment(os.environ)
-        refusal = transport_refusal(os.environ) or (
-            profile_refusal(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
-            if env.get(PROVE_VARIABLE) else '')
+        env, refusal = checked_stream_environment(os.environ)
         if refusal:
             raise StreamLost(f'refusing to stream: {refusal}')
         self.sock, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
