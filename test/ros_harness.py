@@ -203,6 +203,18 @@ class Listener:
         return self.rejection_reasons()[-1]
 
 
+def effort_reader(harness, ns, depth=10000):
+    """Read /ns/effort_controller/commands (reliable) on harness; return (node, messages)."""
+    from std_msgs.msg import Float64MultiArray
+    got = []
+    probe = harness.add(rclpy.create_node(f'effort_probe_{os.getpid()}_{len(harness.spinning)}',
+                                          context=harness.context), events=True)
+    probe.create_subscription(Float64MultiArray, f'/{ns}/effort_controller/commands',
+                              got.append, QoSProfile(depth=depth,
+                                                     reliability=ReliabilityPolicy.RELIABLE))
+    return probe, got
+
+
 def wait_for(predicate, timeout, what):
     """Wait until predicate() is true; fail with what after timeout s."""
     deadline = time.monotonic() + timeout

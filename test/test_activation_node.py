@@ -15,11 +15,8 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_harness import Listener, start_process, wait_for
+from ros_harness import effort_reader, Listener, start_process, wait_for
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from primary_controller.control.controller_config import default_parameters, load_config
 from primary_controller.core.planner import holding_torque
@@ -33,16 +30,6 @@ def controller(ns):
                          '-p', 'effort_command_topic:=effort_controller/commands',
                          '-p', 'measured_joint_states_topic:=measured',
                          '-p', f'gravity:={GRAVITY}')
-
-
-def effort_reader(harness, ns):
-    got = []
-    probe = harness.add(rclpy.create_node(f'effort_probe_{os.getpid()}',
-                                          context=harness.context), events=True)
-    probe.create_subscription(Float64MultiArray, f'/{ns}/effort_controller/commands',
-                              got.append, QoSProfile(depth=5000,
-                                                     reliability=ReliabilityPolicy.RELIABLE))
-    return probe, got
 
 
 class MeasuredPublisher:

@@ -15,13 +15,10 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.srv import GetPlan
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_harness import Listener, stamp_ns, start_process, wait_for, wait_past
-from std_msgs.msg import Float64MultiArray
+from ros_harness import effort_reader, Listener, stamp_ns, start_process, wait_for, wait_past
 
 from primary_controller.control.controller_config import default_parameters, load_config
 from primary_controller.core.planner import holding_torque
@@ -61,12 +58,7 @@ def quiet(messages, timeout=15.0):
 @pytest.mark.timeout(180)
 def test_every_transition_by_its_service_and_no_effort_command_outside_active(harness):
     ns = f'managed{os.getpid()}'
-    efforts = []
-    probe = harness.add(rclpy.create_node(f'managed_probe_{os.getpid()}',
-                                          context=harness.context), events=True)
-    probe.create_subscription(Float64MultiArray, f'/{ns}/effort_controller/commands',
-                              efforts.append, QoSProfile(depth=10000,
-                                                         reliability=ReliabilityPolicy.RELIABLE))
+    _, efforts = effort_reader(harness, ns)
     proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
                          '-p', 'autostart:=false', '-p', f'gravity:={GRAVITY}',
                          '-p', 'effort_command_topic:=effort_controller/commands',
