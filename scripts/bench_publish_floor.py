@@ -99,7 +99,8 @@ def stream_transport():
     return env, loopback_refusal if env.get(PROVE_VARIABLE) else (lambda: '')
 
 
-def main(argv=None):
+def parse_args(argv):
+    """Return the command line's arguments."""
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--samples', type=int, default=3000)
     p.add_argument('--readers', type=int, default=1)
@@ -107,7 +108,11 @@ def main(argv=None):
                    help="spin this long before each deadline (the stream's default)")
     p.add_argument('--listener-out', default='',
                    help='where the listener writes its file (default: a temporary file)')
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
     env, prove = stream_transport()
     listener_out = args.listener_out or str(Path(tempfile.mkdtemp()) / 'floor.npz')
     listener = subprocess.Popen([sys.executable, str(Path(__file__).with_name(
