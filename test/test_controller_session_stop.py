@@ -27,7 +27,7 @@ class Cuts:
         self.withdrawn = withdrawn
         stream.cut = self.cut
 
-    def cut(self, rows, at_ns, target_start, hold, q_rest):
+    def cut(self, rows, at_ns, target_start, hold, q_rest, timeout_s):
         self.calls.append(dict(rows=rows, at_ns=at_ns, target_start=target_start, hold=hold,
                                q_rest=np.array(q_rest)))
         if self.refusals:

@@ -33,11 +33,12 @@ STREAM_GUARD_S = 2.0     # SIGINT -> the stream process has exited
 EXIT_GUARD_S = 5.0       # SIGINT -> the controller has exited
 
 
-def frozen_stop(harness, tmp_path, ns, stop_command):
+def frozen_stop(harness, tmp_path, ns, stop_command, wait_stall=True):
     """
     Run the scenario; return (exit code, took, log text, effort RawTopics, listener, model).
 
     took: s from SIGINT to the stream process's end, and to the controller's exit.
+    wait_stall: SIGINT once the stall is said; else at once after the SIGSTOP.
     """
     import rclpy
     effort_topic = f'/{ns}/effort_controller/commands'
@@ -64,8 +65,9 @@ def frozen_stop(harness, tmp_path, ns, stop_command):
         os.kill(pid, signal.SIGSTOP)
         with listener.lock:
             before = len(listener.diag)
-        wait_for(lambda: any(s.level == DiagnosticStatus.ERROR and 'stalled' in s.message
-                             for s in listener.diag[before:]), 20.0, 'no stall said')
+        if wait_stall:
+            wait_for(lambda: any(s.level == DiagnosticStatus.ERROR and 'stalled' in s.message
+                                 for s in listener.diag[before:]), 20.0, 'no stall said')
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
         while not gone(pid) and proc.poll() is None:
@@ -104,4 +106,17 @@ def test_sigint_with_the_stream_frozen_ends_with_the_stop_command(harness, tmp_p
     assert not np.allclose(before, last, atol=1e-3)        # the message before: mid-motion Q
     said = [line for line in text.splitlines() if 'was not answering' in line]
     assert len(said) == 1 and said[0].startswith('[WARN]'), text
+    assert took[0] < STREAM_GUARD_S and took[1] < EXIT_GUARD_S, (took, text)
+
+
+def test_sigint_at_once_after_a_freeze_mid_motion_ends_within_the_guards(harness, tmp_path):
+    """
+    SIGINT before the watchdog saw the freeze: the stop-first path tries the frozen stream.
+
+    It waits only EXIT_STOP_REPLY_S for it (the ~/stop's 2 s would have held the exit ~3.5 s),
+    then the frozen stream is resumed and ends with the stop command as ever.
+    """
+    code, took, text, _, _, _ = frozen_stop(harness, tmp_path, 'frozen_at_once', 'zero',
+                                            wait_stall=False)
+    assert code == 0, text
     assert took[0] < STREAM_GUARD_S and took[1] < EXIT_GUARD_S, (took, text)

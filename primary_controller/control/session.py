@@ -50,6 +50,7 @@ RESPONSE_BYTES_PER_POSE = 500   # a PoseStamped of the response, in Python and c
 HOLD_REPORT_WAIT_S = 0.5        # a plan's hold is reported a period after its last sample
 STALL_GRACE_S = 0.25            # a request that finds the stream stalled waits this long
 STOP_LEAD_S = (0.02, 0.05, 0.2)  # a stop takes effect this long after it is asked (retries)
+STOP_REPLY_S = 2.0               # ~/stop: the stream's answer awaited this long (its deadline)
 QUEUED_START = 'the goal of the motion it is queued behind'
 NOT_QUEUED_WITH_JTC = ('motions are not queued with joint_trajectory_topic set '
                        '(joint_trajectory_controller replaces the trajectory it runs with each '
@@ -310,14 +311,15 @@ class ControllerSession:
             self.counts['accepted'] += 1
         return Outcome(motion, rel, t_start, command, (t0, t1, self.perf_counter()))
 
-    def stop(self):
+    def stop(self, reply_timeout_s=STOP_REPLY_S):
         """
         Stop the running motion, withdraw every queued one: (at rest ns or 0, the answer text).
 
         From the state of the first sample not out STOP_LEAD_S from now, a deceleration to rest
         within stop_time (`stop.stop_samples`, eq. S1-S2), then the hold of the rest state;
         idle, the queued motions are withdrawn and the answer says "already at rest".
-        PlanRejected when the stream refuses it (stalled, gone), after the retries.
+        PlanRejected when the stream refuses it (stalled, gone), after the retries;
+        reply_timeout_s: how long the stream may take to answer (shorter when the node exits).
         """
         reason = ''
         for lead_s in STOP_LEAD_S:
@@ -325,19 +327,19 @@ class ControllerSession:
                 accepted = live(self.accepted, self.clock_ns(), self.period_ns)
             at_ns = self.clock_ns() + int(lead_s * 1e9)
             try:
-                return self._stop_at(accepted, at_ns)
+                return self._stop_at(accepted, at_ns, reply_timeout_s)
             except PlanRejected as exc:
                 reason = str(exc)
                 if not reason.startswith(('too late', 'a motion started meanwhile')):
                     break
         raise PlanRejected(f'stop refused: {reason}')
 
-    def _stop_at(self, accepted, at_ns):
+    def _stop_at(self, accepted, at_ns, timeout_s):
         """Send the stop that takes effect at at_ns (see `stop`); return (rest ns, text)."""
         point = cut_point(accepted, at_ns, self.period_ns)
         if point is None:
             queued = [a for a in accepted if a.t_start > at_ns]
-            _, withdrawn, _ = self.stream.cut(None, 0, 0, (), ())
+            _, withdrawn, _ = self.stream.cut(None, 0, 0, (), (), timeout_s)
             with self.lock:
                 if queued:     # the stream holds what it held before the first of them
                     self.expected_generation, self.held_q, self.held_G = queued[0].before
@@ -352,7 +354,7 @@ class ControllerSession:
         rows = self.rows.plan_rows(stop, self.rows.offsets_ns(len(stop.t)))
         _, withdrawn, command = self.stream.cut(
             rows, at, motion.t_start, self.rows.hold_rows(q_rest, stop.terms.gravity[-1]),
-            q_rest)
+            q_rest, timeout_s)
         rest_ns = at + int(round((len(stop.t) - 1) * self.period_ns))
         with self.lock:
             self.held_q, self.expected_generation = q_rest.copy(), command

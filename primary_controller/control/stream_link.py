@@ -232,29 +232,30 @@ class StreamLink:
                 raise StreamLost(self._gone)
             return None
 
-    def request(self, kind, fds=(), **values):
+    def request(self, kind, fds=(), timeout_s=REPLY_TIMEOUT_S, **values):
         """
         Send a command (class kind of `stream_protocol`, its fields) and return its reply.
 
         StreamLost when the process is gone or silent. No reply by the deadline: the command
         is withdrawn. The stream's answer to that decides: withdrawn, StreamLost; it took effect
         all the same ('running' or 'in effect'), the reply with `late` saying so; no answer
-        either, StreamLost says that it was withdrawn.
+        either, StreamLost says that it was withdrawn. timeout_s: the command's deadline (and
+        the longest wait for the withdrawal's answer).
         """
         with self._commands:
-            command_id = self._send(kind, fds, REPLY_TIMEOUT_S, **values)
-            reply = self._reply(command_id, REPLY_TIMEOUT_S + REPLY_GRACE_S)
+            command_id = self._send(kind, fds, timeout_s, **values)
+            reply = self._reply(command_id, timeout_s + REPLY_GRACE_S)
             if reply is not None and not isinstance(reply, Refused):
                 return reply
             if reply is not None:
                 raise StreamLost(f'the stream process (pid {self.pid}) took the command too '
                                  f'late ({reply.reason})')
             withdrawal = self._send(Withdraw, target=command_id)
-            answer = self._reply(withdrawal, WITHDRAW_WAIT_S)
+            answer = self._reply(withdrawal, min(WITHDRAW_WAIT_S, timeout_s))
             with self._cond:     # its own reply, sent before the stream read the withdrawal
                 reply = self._replies.pop(command_id, None)
             silence = (f'the stream process (pid {self.pid}) did not answer in '
-                       f'{REPLY_TIMEOUT_S:g} s')
+                       f'{timeout_s:g} s')
             if answer is None:
                 raise StreamLost(f'{silence}; the command was withdrawn: the stream refuses or '
                                  'drops it before it ticks again')
@@ -282,10 +283,10 @@ class StreamLink:
             raise PlanRejected(reply.reason)
         return reply.t_start, reply.id
 
-    def _rows_request(self, kind, answer, what, rows, **values):
+    def _rows_request(self, kind, answer, what, rows, timeout_s=REPLY_TIMEOUT_S, **values):
         """Send a command with rows (all closed here); its reply of class answer, PlanRejected."""
         try:
-            reply = self.request(kind, [r.fd for r in rows], **values)
+            reply = self.request(kind, [r.fd for r in rows], timeout_s, **values)
         except StreamLost as exc:
             raise PlanRejected(f'no stream: {exc}') from None
         finally:
@@ -295,16 +296,16 @@ class StreamLink:
             raise PlanRejected(f'internal error: the stream answered {what} with {reply}')
         return reply
 
-    def cut(self, rows, at_ns, target_start, hold, q_rest):
+    def cut(self, rows, at_ns, target_start, hold, q_rest, timeout_s=REPLY_TIMEOUT_S):
         """
         Stop (`StreamScheduler.cut`); return (at ns or 0, plans withdrawn, command id).
 
         rows: the stop's `StreamRows.plan_rows` (all closed here), or None to withdraw every
-        queued plan when nothing runs; hold[t] the sample holding q_rest after it. PlanRejected
-        with the stream's reason.
+        queued plan when nothing runs; hold[t] the sample holding q_rest after it; timeout_s:
+        the command's deadline. PlanRejected with the stream's reason.
         """
         rows = rows or []
-        reply = self._rows_request(Cut, CutReply, 'a stop', rows,
+        reply = self._rows_request(Cut, CutReply, 'a stop', rows, timeout_s,
                                    count=rows[0].count if rows else 0, at_ns=int(at_ns),
                                    target_start=int(target_start), hold=tuple(hold),
                                    q=tuple(float(v) for v in q_rest))

@@ -42,6 +42,7 @@ from .plan_response import PathResponse
 from .stream_rows import StreamRows
 from .stream_watch import StreamWatch
 
+EXIT_STOP_REPLY_S = 0.25      # exiting: a stream that does not take the stop by then is frozen
 STOP_SETTLE_NS = 50_000_000   # after a stop's rest, the rest is held this long before the end
 STOP_WAIT_MAX_NS = 61 * 10**9   # a stop's rest is waited for at most this long (stop_time <= 60)
 STREAM_DEPTH = 1000   # history of the stream publishers (reliable, volatile)
@@ -320,7 +321,7 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
                 or self.stream.status.active_end_ns() <= now):
             return          # idle, or a stream that would not take it: it ends as it is
         try:
-            rest_ns, text = session.stop()
+            rest_ns, text = session.stop(EXIT_STOP_REPLY_S)
         except PlanRejected as exc:
             self.get_logger().error(f'stopping mid-motion: {exc}')
             return
