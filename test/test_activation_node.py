@@ -16,6 +16,7 @@ import time
 import numpy as np
 import pytest
 from ros_harness import effort_reader, Listener, start_process, wait_for
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 from primary_controller.control.controller_config import default_parameters, load_config
@@ -35,16 +36,17 @@ def controller(ns):
 class MeasuredPublisher:
     """Publishes Q_MEASURED at 100 Hz, stamped now, until stopped."""
 
-    def __init__(self, node, topic):
+    def __init__(self, node, topic, age_s=0.0):
         self.pub = node.create_publisher(JointState, topic, 10)
-        self.node, self.running = node, True
+        self.node, self.running, self.age_ns = node, True, int(age_s * 1e9)
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
 
     def _run(self):
         while self.running:
             msg = JointState(name=['joint1', 'joint2'], position=Q_MEASURED)
-            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.header.stamp = Time(nanoseconds=self.node.get_clock().now().nanoseconds
+                                    - self.age_ns).to_msg()
             self.pub.publish(msg)
             time.sleep(0.01)
 
@@ -101,3 +103,26 @@ def test_a_node_stopped_before_any_measured_state_sends_no_effort_command_at_all
     time.sleep(0.5)
     assert proc.returncode == 0, err[-3000:]
     assert efforts == [] and 'the effort commands were off' in err, err[-3000:]
+
+
+@pytest.mark.timeout(120)
+def test_stale_measured_states_keep_it_inactive_and_its_services_answering(harness):
+    """Autostart polls for a fresh state without blocking the node: a plan is refused at once."""
+    ns = f'stale{os.getpid()}'
+    probe, efforts = effort_reader(harness, ns)
+    proc = controller(ns)
+    measured = MeasuredPublisher(probe, f'/{ns}/measured', age_s=10.0)
+    try:
+        listener = Listener(harness, ns=f'/{ns}')
+        listener.wait_for_stream(n=500, timeout=30.0)
+        time.sleep(1.0)                       # many polls of the stale state
+        asked = time.monotonic()
+        assert list(listener.plan((0.5, 0.3), (0.5, 0.5), 1.0).plan.poses) == []
+        assert time.monotonic() - asked < 5.0            # not behind a 5 s activation wait
+        assert listener.rejection_reasons()[-1].startswith('inactive: no measured state')
+        assert efforts == []
+    finally:
+        measured.stop()
+        proc.send_signal(2)
+        out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0 and 'activate refused' not in err, err[-3000:]

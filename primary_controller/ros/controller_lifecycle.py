@@ -22,6 +22,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.lifecycle import TransitionCallbackReturn
 
 from ..control.parameters import ConfigError
+from ..core.errors import PlanRejected
 from .node_main import try_shutdown
 
 ACTIVATION_POLL_S = 0.05       # autostart with a measured topic: how often one is looked for
@@ -63,7 +64,19 @@ class ControllerLifecycle:
         if self.session.active or self._lifecycle_label() != 'inactive':
             self._activation.cancel()
             return
-        if self.measured.q is not None and self.trigger_activate() == SUCCESS:
+        try:
+            self.session.measured_q()          # fresh and well stamped, else not yet
+            fresh = True
+        except PlanRejected:
+            fresh = False
+        # The poll is the wait: on_activate must not block the node's callbacks for
+        # measured_state_wait_s at every tick of this timer (plans went unanswered).
+        self._polling = True
+        try:
+            done = fresh and self.trigger_activate() == SUCCESS
+        finally:
+            self._polling = False
+        if done:
             self._activation.cancel()
         elif (self._inactive_since is not None
               and time.monotonic() - self._inactive_since > MEASURED_WARN_S):
@@ -113,7 +126,8 @@ class ControllerLifecycle:
 
     def on_activate(self, state):
         """Start the effort commands (from a fresh measured state, waited for)."""
-        wait_s = self.get_parameter('measured_state_wait_s').value if self.measured else 0.0
+        wait_s = (self.get_parameter('measured_state_wait_s').value
+                  if self.measured and not getattr(self, '_polling', False) else 0.0)
         deadline = time.monotonic() + wait_s
         while True:
             busy, text = self.session.activate()
