@@ -122,8 +122,10 @@
     # How long ~/stop takes to bring a running motion to rest, s: from the state of the first
     # sample not out when the stop takes effect, a deceleration whose velocity is a cubic (q, its
     # velocity and acceleration continuous), torques from the same model, shortened when it would
-    # leave the position limits; then the hold of the rest state. In [0.001, 60]; settable at run
-    # time (ros2 param set).
+    # leave the position limits; then the hold of the rest state. Refused (at configure at
+    # initial_positions, at a set at the held state) when a stop from the velocity limits in that
+    # time would exceed an effort limit, naming the shortest that works. In [0.001, 60]; settable
+    # at run time (ros2 param set).
     stop_time: 0.5
     # The most a commanded torque may change, N m/s (N/s for a prismatic joint), one per joint in
     # command_joints order (the chain order when command_joints is empty); [] = no bound. Every

@@ -24,6 +24,7 @@ from ..paths import config_file
 from .parameters import (config_defaults, ConfigError, finite_number, node_parameters,
                          number_list, ParamSpec, string_list)
 from .robot_description import read_description, read_joint_limits_file
+from .stop import stop_time_refusal
 from .stream import STOP_COMMANDS
 
 NODE_NAME = 'primary_controller'
@@ -168,7 +169,9 @@ PARAMETERS = (
               'first sample not out when the stop takes effect, a deceleration whose velocity '
               'is a cubic (q, its velocity and acceleration continuous), torques from the same '
               'model, shortened when it would leave the position limits; then the hold of the '
-              'rest state',
+              'rest state. Refused (at configure at initial_positions, at a set at the held '
+              'state) when a stop from the velocity limits in that time would exceed an effort '
+              'limit, naming the shortest that works',
               read_only=False, low=0.001, high=60.0),
     ParamSpec('max_effort_rate',
               'the most a commanded torque may change, N m/s (N/s for a prismatic joint), one '
@@ -332,6 +335,9 @@ def load_config(get, prefixed=lambda prefix: {}):
                 'measured_stamp_tolerance_s', 'name_check_wait_s', 'stop_time',
                 'measured_state_wait_s'):
         finite_number(key, get(key))
+    too_short = stop_time_refusal(model, q0, float(get('stop_time')), rate, 'initial_positions')
+    if too_short:
+        raise ConfigError(f'parameter {too_short}')
     order = command_order(model, string_list('command_joints', get('command_joints')))
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')), order,
                   gravity_note, trajectory_fields(get('joint_trajectory_fields')),

@@ -41,7 +41,7 @@ from .measured_state import check_start
 from .parameters import ConfigError
 from .plan_request import clip, numbers_text, orientations, parse_request
 from .run_time_parameters import payload_values
-from .stop import Accepted, cut_point, live, stop_samples
+from .stop import Accepted, cut_point, effort_note, live, stop_samples, stop_time_refusal
 from .stream import busy_message, queue_refusal
 from .stream_health import StreamHealth
 
@@ -361,7 +361,7 @@ class ControllerSession:
             self.held_G = stop.terms.gravity[-1].copy()
             self.accepted = [Accepted(at, command, stop.q, stop.dq, stop.ddq,
                                       (motion.command, stop.q[0], stop.terms.gravity[0]))]
-        notes = ''.join(f'; {note}' for note in stop.notes)
+        notes = ''.join(f'; {note}' for note in stop.notes) + effort_note(self.model, stop)
         try:
             self.check_effort_rate(stop.terms.Q, None)
         except PlanRejected as exc:   # a stop is never refused for it: it is said
@@ -370,6 +370,12 @@ class ControllerSession:
         return rest_ns, (f'stopping from {format_ns(at)} s: at rest at {format_ns(rest_ns)} s '
                          f'at q = {numbers_text(q_rest)}' + (queued if withdrawn else '')
                          + notes)
+
+    def stop_time_refusal(self, stop_time):
+        """Return why stop_time s is too short for the effort limits at the held q ('' if not)."""
+        with self.lock:
+            q = self.held_q.copy()
+        return stop_time_refusal(self.model, q, stop_time, self.rate_hz, 'the held state')
 
     def check_effort_rate(self, Q, before):
         """

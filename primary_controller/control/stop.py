@@ -9,7 +9,8 @@ stream runs then and the first sample of it not out by then, on its own grid; `s
 gives the stop from that sample's state (q, q', q'') to rest, eq. (S1)-(S2) of
 `core.stopping`, with that state itself as its first sample (the seam rule of the stream: a
 plan's first sample takes the place of the sample it starts at), and the torques of eq.
-(7)-(13) from the same model.
+(7)-(13) from the same model. `stop_time_refusal`: why a stop_time is too short for the
+effort limits at a held state (at configure and at a run-time set).
 """
 from dataclasses import dataclass, fields
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..core.dynamics import TorqueTerms
 from ..core.fast.dynamics import generalized_forces
-from ..core.stopping import stop_plan
+from ..core.stopping import stop_plan, stop_time_shortfall
 from .grid import first_at_or_after, tick_ns
 
 
@@ -87,3 +88,26 @@ def stop_samples(model, q0, dq0, ddq0, stop_time, rate_hz):
     q, dq, ddq = (np.vstack([a, b]) for a, b in zip(first, (stop.q, stop.dq, stop.ddq)))
     return StopSamples(np.concatenate([[0.0], stop.t]), q, dq, ddq, terms, stop.duration,
                        stop.notes)
+
+
+def stop_time_refusal(model, q, stop_time, rate_hz, where):
+    """Return why stop_time s is too short for the effort limits at q (n,), '' when it is not."""
+    short = stop_time_shortfall(model, q, stop_time, rate_hz)
+    if short is None:
+        return ''
+    j = short.joint
+    return (f'stop_time={stop_time!r}: too short for the effort limits at {where}: a stop from '
+            f'the velocity limits in {stop_time:g} s needs |Q| = {short.torque:.6g} at joint '
+            f'{model.joint_names[j]!r}, over its effort limit {model.effort[j]:.6g}; the '
+            f'shortest that works there is {short.minimum:.6g} s')
+
+
+def effort_note(model, stop):
+    """Return '; ...' naming the stop's largest |Q| over an effort limit, '' when within them."""
+    ratio = np.abs(stop.terms.Q) / model.effort
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    if ratio[k, j] <= 1.0:
+        return ''
+    return (f'; the stop needs |Q| = {abs(stop.terms.Q[k, j]):.6g} at joint '
+            f'{model.joint_names[j]!r} at {stop.t[k]:.6g} s, over its effort limit '
+            f'{model.effort[j]:.6g}')

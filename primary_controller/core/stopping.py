@@ -91,13 +91,20 @@ def stop_plan(model, q0, dq0, ddq0, stop_time, rate_hz):
 CHECK_POINTS = 200   # a stop's limits are checked at this many instants at least (not samples)
 
 
-def _worst_effort_ratio(model, q0, dq0, duration, rate_hz):
-    """Return max |Q| / effort limit over the stop from (q0, dq0, 0) in duration s (dense)."""
+def _worst_effort(model, q0, dq0, duration, rate_hz):
+    """Return (max |Q| / effort, joint, |Q| N m there) over the stop from (q0, dq0, 0) (dense)."""
     dense = max(rate_hz, CHECK_POINTS / duration)
     _, q, dq, ddq = stop_motion(q0, dq0, np.zeros_like(dq0), duration, dense)
     Q = generalized_forces_Q(model, np.vstack([q0, q]), np.vstack([dq0, dq]),
                              np.vstack([np.zeros_like(dq0), ddq]))
-    return float(np.max(np.abs(Q) / model.effort))
+    ratio = np.abs(Q) / model.effort
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    return float(ratio[k, j]), int(j), float(abs(Q[k, j]))
+
+
+def _worst_effort_ratio(model, q0, dq0, duration, rate_hz):
+    """Return max |Q| / effort limit over the stop from (q0, dq0, 0) in duration s (dense)."""
+    return _worst_effort(model, q0, dq0, duration, rate_hz)[0]
 
 
 def stop_cases(model, q):
@@ -142,6 +149,36 @@ def minimum_stop_time(model, q, rate_hz, max_time=60.0):
         mid = (lo + hi) // 2
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)
     return hi / rate_hz
+
+
+@dataclass(frozen=True)
+class StopShortfall:
+    """A stop_time too short for the effort limits: the shortest that works and why."""
+
+    minimum: float         # s, on the grid (minimum_stop_time)
+    joint: int             # the joint over its effort limit at the asked stop_time
+    torque: float          # |Q| there, N m (N)
+
+
+def stop_time_shortfall(model, q, stop_time, rate_hz):
+    """
+    Return a `StopShortfall` when stops of stop_time s from q (n,) exceed the effort limits.
+
+    The stops of `stop_cases` (from the velocity limits, q'' = 0) are checked; None when they
+    stay within the limits, and None too when no stop up to 60 s does (the centrifugal and
+    gravity torques at the velocity limits alone exceed an effort limit: no stop_time helps,
+    and a plan's samples are checked against the limits themselves).
+    """
+    q = np.asarray(q, dtype=float)
+    K = max(1, int(np.ceil(stop_time * rate_hz - 1e-9)))
+    worst = max((_worst_effort(model, q, dq, K / rate_hz, rate_hz)
+                 for dq in stop_cases(model, q)), default=(0.0, 0, 0.0))
+    if worst[0] <= 1.0:
+        return None
+    minimum = minimum_stop_time(model, q, rate_hz)
+    if not np.isfinite(minimum):
+        return None
+    return StopShortfall(minimum, worst[1], worst[2])
 
 
 def first_rate_violation(Q, rate_hz, max_rate, before=None):

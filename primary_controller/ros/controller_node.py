@@ -239,10 +239,11 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
             hardware_id=self.model.name, values=[KeyValue(key=k, value=v) for k, v in values]))
 
     def _on_set_parameters(self, parameters):
-        """Refuse use_sim_time=true and a payload no body has, before anything is set."""
+        """Refuse use_sim_time=true, a bodiless payload, a short stop_time: before any is set."""
         tip = (self.session.config.model.tip_link if self.session is not None
                else self.get_parameter('tip_link').value or 'tip_link')
-        reason = refusal(parameters, lambda name: self.get_parameter(name).value, tip)
+        check = self.session.stop_time_refusal if self.session is not None else None
+        reason = refusal(parameters, lambda name: self.get_parameter(name).value, tip, check)
         return SetParametersResult(successful=not reason, reason=reason)
 
     def _reject(self, reason, service='plan_trajectory'):
