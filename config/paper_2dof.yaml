@@ -134,6 +134,12 @@
     # would step the held torque beyond it is refused; a stop over it is said in its answer.
     # Read-only.
     max_effort_rate: []
+    # The idle effort command (while no motion runs): hold = G(q) of the held q; measured_gravity =
+    # G(q) of the newest measured state (gravity compensation of the arm as it is; needs
+    # measured_joint_states_topic and effort_command_topic), falling back to the hold while none
+    # arrived within measured_state_max_age_s (WARN, /diagnostics); ~/joint_states and ~/dynamics
+    # keep the hold. Read-only.
+    idle_effort: hold
     # Accepted motions not finished, the running one included, at most: a plan_trajectory whose
     # start stamp is at or after the end of the last accepted motion, starting at its goal, is
     # queued and runs back to back; one more is refused naming the bound. In [1, 1000]; read-only.

@@ -62,7 +62,7 @@ def test_every_transition_by_its_service_and_no_effort_command_outside_active(ha
     proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
                          '-p', 'autostart:=false', '-p', f'gravity:={GRAVITY}',
                          '-p', 'effort_command_topic:=effort_controller/commands',
-                         '-p', 'stop_time:=0.3')
+                         '-p', 'stop_time:=0.5')
     try:
         listener = Listener(harness, ns=f'/{ns}')
         managed = Managed(listener, ns)

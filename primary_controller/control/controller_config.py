@@ -24,6 +24,7 @@ from ..paths import config_file
 from .parameters import (config_defaults, ConfigError, finite_number, node_parameters,
                          number_list, ParamSpec, string_list)
 from .robot_description import read_description, read_joint_limits_file
+from .idle_effort import IDLE_EFFORTS
 from .stop import stop_time_refusal
 from .stream import STOP_COMMANDS
 
@@ -181,6 +182,12 @@ PARAMETERS = (
               'naming the joint, the time and the rate; a ~/reset that would step the held '
               'torque beyond it is refused; a stop over it is said in its answer',
               array='double'),
+    ParamSpec('idle_effort',
+              'the idle effort command (while no motion runs): hold = G(q) of the held q; '
+              'measured_gravity = G(q) of the newest measured state (gravity compensation of '
+              'the arm as it is; needs measured_joint_states_topic and effort_command_topic), '
+              'falling back to the hold while none arrived within measured_state_max_age_s '
+              '(WARN, /diagnostics); ~/joint_states and ~/dynamics keep the hold'),
     ParamSpec('max_queued_motions',
               'accepted motions not finished, the running one included, at most: a '
               'plan_trajectory whose start stamp is at or after the end of the last accepted '
@@ -259,6 +266,7 @@ class Config:
     trajectory_fields: tuple = ('positions', 'velocities', 'accelerations')
     stop_command: str = 'hold'
     max_effort_rate: np.ndarray = None   # (n,) N m/s per chain joint (inf: unbounded); None
+    idle_effort: str = 'hold'            # or 'measured_gravity' (control.idle_effort)
 
 
 def config_from_file(params_file=None):
@@ -342,7 +350,9 @@ def load_config(get, prefixed=lambda prefix: {}):
     return Config(model, rate, q0, urdf, cpu_set('cpu_affinity', get('cpu_affinity')), order,
                   gravity_note, trajectory_fields(get('joint_trajectory_fields')),
                   stop_command(get('effort_stop_command')),
-                  effort_rate_bound(model, order, get('max_effort_rate')))
+                  effort_rate_bound(model, order, get('max_effort_rate')),
+                  idle_effort(get('idle_effort'), get('measured_joint_states_topic'),
+                              get('effort_command_topic')))
 
 
 def effort_rate_bound(model, order, value):
@@ -357,6 +367,19 @@ def effort_rate_bound(model, order, value):
     bound = np.full(model.n, np.inf)
     bound[list(order)] = rates
     return bound
+
+
+def idle_effort(value, measured_topic, effort_topic):
+    """Return idle_effort, one of IDLE_EFFORTS; measured_gravity needs both topics."""
+    if value not in IDLE_EFFORTS:
+        raise ConfigError(f'parameter idle_effort={value!r}: expected one of '
+                          f'{", ".join(IDLE_EFFORTS)}')
+    for topic, name in ((measured_topic, 'measured_joint_states_topic'),
+                        (effort_topic, 'effort_command_topic')):
+        if value == 'measured_gravity' and not topic:
+            raise ConfigError(f"parameter idle_effort='measured_gravity': needs {name} (it is "
+                              "'')")
+    return value
 
 
 def stop_command(value):

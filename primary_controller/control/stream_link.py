@@ -39,6 +39,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..core.errors import PlanRejected
+from .idle_effort import IdleEffortSlot
 from .loopback import checked_stream_environment
 from .stream import StreamStatus
 from .stream_protocol import (Cut, CutReply, decode, encode, EVENTS, Plan, PlanReply,
@@ -148,6 +149,14 @@ class StreamLink:
         status_fd = os.memfd_create('primary_controller_status', os.MFD_CLOEXEC)
         os.ftruncate(status_fd, StreamStatus.size())
         self.status = StreamStatus(mmap.mmap(status_fd, StreamStatus.size()))
+        blocks = [status_fd]
+        self.idle_effort = None          # idle_effort measured_gravity: its `IdleEffortSlot`
+        if config.idle_effort:
+            row_size = config.row_sizes[config.stop_topic()]
+            blocks.append(os.memfd_create('primary_controller_idle_effort', os.MFD_CLOEXEC))
+            os.ftruncate(blocks[1], IdleEffortSlot.size(row_size))
+            self.idle_effort = IdleEffortSlot(
+                mmap.mmap(blocks[1], IdleEffortSlot.size(row_size)), row_size)
         try:
             self.process = subprocess.Popen(
                 [sys.executable, '-m', 'primary_controller.ros.stream_process',
@@ -156,9 +165,10 @@ class StreamLink:
         finally:
             child.close()
         try:
-            send(self.sock, config, [status_fd])
+            send(self.sock, config, blocks)
         finally:
-            os.close(status_fd)
+            for fd in blocks:
+                os.close(fd)
         self.sock.settimeout(READY_TIMEOUT_S)
         try:
             ready, _ = receive(self.sock)

@@ -139,7 +139,9 @@ class StreamConfig:
     longer ago than this many periods is skipped; stop_command: the last effort command
     (`stream.STOP_COMMANDS`), stop_row its row for 'zero' and 'nan' (with an effort topic);
     effort_enabled: False publishes no effort command (nor a last one) until a `Reset` with
-    enable_effort's hold goes out (a measured state held first).
+    enable_effort's hold goes out (a measured state held first); idle_effort: the idle effort
+    command comes from the `idle_effort.IdleEffortSlot` whose block rides beside, after the
+    status block (idle_effort measured_gravity; needs the effort topic).
     """
 
     node_name: str
@@ -158,6 +160,7 @@ class StreamConfig:
     realtime: Realtime = field(default_factory=Realtime)
     log_level: str = 'info'
     effort_enabled: bool = True
+    idle_effort: bool = False
 
     def __post_init__(self):
         _need(self, 'effort_enabled', isinstance(self.effort_enabled, bool), 'true or false')
@@ -210,6 +213,8 @@ class StreamConfig:
                                                          self.realtime))
         _need(self, 'realtime', isinstance(self.realtime, Realtime), 'a Realtime')
         _need(self, 'log_level', self.log_level in LOG_LEVELS, f'one of {", ".join(LOG_LEVELS)}')
+        _need(self, 'idle_effort', self.idle_effort is False or (
+            self.idle_effort is True and stop is not None), 'false, or true with an effort topic')
 
     def stop_topic(self):
         """Return the index of the effort command topic (the last command's), None without."""

@@ -27,6 +27,7 @@ from std_srvs.srv import Trigger
 
 from ..control.controller_config import (default_parameters, load_config, NODE_NAME, PARAMETERS,
                                          PREFIXED_PARAMETERS)
+from ..control.idle_effort import IdleGravity
 from ..control.measured_state import MeasuredState
 from ..control.parameters import ConfigError
 from ..control.run_time_parameters import refusal, SIM_TIME_REFUSED
@@ -65,6 +66,7 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         self._created = time.monotonic()       # the name is looked for in the graph from here
         self.stopping = threading.Event()      # set by stop(): planning ends at its next step
         self.session = self.stream = self.measured = self._name_lock = None
+        self.idle_gravity = None               # idle_effort measured_gravity (control.idle_effort)
         self.stream_failure = None
         self._values, self._prefixed = self._declare()
         if self._values['autostart']:
@@ -137,7 +139,8 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
 
     def _make_publishers(self, values):
         """Create the controller's publishers (`ControllerTopics`); publish the latched ones."""
-        self.topics = ControllerTopics(self, self.config, self.model, values, self.measured)
+        self.topics = ControllerTopics(self, self.config, self.model, values, self.measured,
+                                       self._on_measured)
         self.pub_diag = self.topics.diag       # StreamWatch publishes there too
 
     def _log_start(self):
@@ -174,10 +177,22 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
                 spin_margin_ns=int(min(values['spin_margin_us'] * 1e3, self.period_ns / 4)),
                 realtime=Realtime(values['realtime_priority'], values['lock_memory'],
                                   tuple(self.config.cpu_affinity)),
-                log_level=_log_level(self.get_logger()), effort_enabled=False)
-            return StreamLink(config, self._on_stream_lost, self._on_stream_event)
+                log_level=_log_level(self.get_logger()), effort_enabled=False,
+                idle_effort=self.config.idle_effort == 'measured_gravity')
+            link = StreamLink(config, self._on_stream_lost, self._on_stream_event)
         except (StreamLost, ProtocolError) as exc:
             raise StreamStartError(str(exc)) from None
+        if link.idle_effort is not None:
+            self.idle_gravity = IdleGravity(
+                link.idle_effort, self.measured, lambda: self.session.model,
+                lambda model, G: self.rows.effort_row(G), self.session.parameter,
+                lambda: self.session.active)
+        return link
+
+    def _on_measured(self):
+        """After a measured state was taken: idle_effort measured_gravity's G to the stream."""
+        if self.idle_gravity is not None:
+            self.idle_gravity.take()
 
     def _warm_up(self):
         """Plan a zero-length line and serialize its answer once: the first request is fast."""
@@ -281,8 +296,11 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
     def publish_status(self):
         """Publish the 1 Hz controller status on /diagnostics (and free a long plan's memory)."""
         message, values = self.session.status()
-        self._status(DiagnosticStatus.OK, 'controller', message, values + [
+        idle = self.idle_gravity
+        level = DiagnosticStatus.WARN if idle and idle.falling_back() else DiagnosticStatus.OK
+        self._status(level, 'controller', message, values + [
             ('lifecycle_state', self._lifecycle_label()), ('stream_pid', str(self.stream.pid)),
+            ('idle_effort', idle.status() if idle else self.config.idle_effort),
             ('stream_scheduling', self.stream.ready['realtime'])])
         if not self.stall_reason():      # while stalled the watchdog says it (ERROR)
             figures = self.health.figures()

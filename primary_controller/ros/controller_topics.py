@@ -32,7 +32,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 class ControllerTopics:
     """The publishers of one controller node (see the module docstring), created on node."""
 
-    def __init__(self, node, config, model, values, measured=None):
+    def __init__(self, node, config, model, values, measured=None, on_measured=lambda: None):
         self.node, self.rate_hz = node, config.rate_hz
         self.description = node.create_publisher(String, '~/robot_description', LATCHED)
         self.path = node.create_publisher(Path, '~/planned_path', LATCHED)
@@ -52,7 +52,8 @@ class ControllerTopics:
             # data one alike. A group of its own: taken while an activate waits for it.
             node.create_subscription(
                 JointState, values['measured_joint_states_topic'],
-                lambda msg: measured.take(msg.name, msg.position, stamp_ns(msg.header.stamp)),
+                lambda msg: (measured.take(msg.name, msg.position, stamp_ns(msg.header.stamp)),
+                             on_measured()),
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
                 callback_group=MutuallyExclusiveCallbackGroup())
         self.diag = node.create_publisher(

@@ -42,6 +42,7 @@ import socket
 import sys
 import time
 
+from ..control.idle_effort import IdleEffortSlot
 from ..control.loopback import loopback_refusal, PROVE_VARIABLE
 from ..control.stream import Stream, StreamScheduler, StreamStatus
 from ..control.stream_link import receive, send
@@ -103,11 +104,14 @@ class EffortGate:
     On from the start (effort_enabled), or from the first sample of the hold a `Reset` with
     enable_effort made (`enabling`); off from the first sample of a hold a `Reset` with
     disable_effort made (`disabling`), which sends the last command instead (stop_command).
+    With idle_effort measured_gravity, a hold sample's effort row is the slot's G(q_measured)
+    while it is fresh (`control.idle_effort`), else the hold's own.
     """
 
-    def __init__(self, on, publish):
+    def __init__(self, on, publish, idle=None):
         self.on, self.enabling, self.disabling = on, None, None
         self.publish, self.scheduler = publish, None
+        self.idle = idle        # idle_effort measured_gravity: the `IdleEffortSlot`, else None
 
     def __call__(self, row):
         """Publish an effort row when on (or it is the enabling hold's); True otherwise."""
@@ -121,6 +125,8 @@ class EffortGate:
             if self.enabling is None or self.scheduler.stream is not self.enabling:
                 return True
             self.on, self.enabling = True, None
+        if self.idle is not None and scheduler.stream.is_hold:
+            row = self.idle.row(time.time_ns()) or row      # stale: the hold's own G row
         return self.publish(row)
 
 
@@ -296,7 +302,7 @@ def _publish_last_command(scheduler, publisher, topic, logger):
                 f'{format_ns(scheduler.last_published_ns)} s)')
 
 
-def run(sock, config, status_buffer):
+def run(sock, config, status_buffer, idle_fd=None):
     """Create the node and publishers of a `StreamConfig`, go real-time, tick until stopped."""
     import rclpy
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -329,7 +335,12 @@ def run(sock, config, status_buffer):
         publish = [p.publish for p in publishers]
         gate = None
         if stop_topic is not None:
-            gate = EffortGate(config.effort_enabled, publish[stop_topic])
+            idle = None
+            if config.idle_effort:
+                size = IdleEffortSlot.size(sizes[stop_topic])
+                idle = IdleEffortSlot(mmap.mmap(idle_fd, size), sizes[stop_topic])
+                os.close(idle_fd)
+            gate = EffortGate(config.effort_enabled, publish[stop_topic], idle)
             publish[stop_topic] = gate
         scheduler = StreamScheduler(
             period_ns, hold, config.stamp_offsets, publish,
@@ -380,6 +391,10 @@ def main(argv=None):
         config, fds = receive(sock)
         if not isinstance(config, StreamConfig):
             raise ProtocolError(f'{type(config).__name__} instead of StreamConfig')
+        if len(fds) != 1 + config.idle_effort:
+            blocks = 'status' + ', idle effort' * config.idle_effort
+            raise ProtocolError(f'{len(fds)} blocks beside StreamConfig, not '
+                                f'{1 + config.idle_effort} ({blocks})')
     except (EOFError, OSError):
         return 1
     except ProtocolError as exc:      # one line: the controller reads the stream's stderr
@@ -388,7 +403,7 @@ def main(argv=None):
     status_buffer = mmap.mmap(fds[0], StreamStatus.size())
     os.close(fds[0])
     try:
-        run(sock, config, status_buffer)
+        run(sock, config, status_buffer, fds[1] if config.idle_effort else None)
     except (BrokenPipeError, ConnectionResetError):
         pass        # the controller is gone (e.g. Ctrl-C during start-up): as on end of file
     return 0

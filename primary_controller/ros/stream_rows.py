@@ -127,6 +127,11 @@ class StreamRows:
             values.append(Q[:, self.command_order])
         return values
 
+    def effort_row(self, G):
+        """Return the effort topic's row (bytes) commanding G (n,), chain order, N m."""
+        row = np.asarray(G, dtype=float)[None, list(self.command_order)]
+        return self.layouts[2].encode(row, np.zeros((1, 0), dtype=np.int64))[0].tobytes()
+
     def hold_rows(self, q, G=None):
         """
         Return the bytes, per topic, of the sample that holds q: q' = 0, torque G(q).

@@ -1,0 +1,119 @@
+# Copyright 2026 primary_controller maintainers
+# SPDX-License-Identifier: Apache-2.0
+"""
+idle_effort measured_gravity without ROS: the shared block, the stream's gate, the parameter.
+
+The block's sequence lock (a row read while one is written is not taken: the last whole one
+is), the age rule (a row older than its max age is not published: the hold's own is, and the
+state says 'fallback' from that tick), the controller's writer (only while active, only a
+fresh, well-stamped state, G of eq. (13) at it), the gate (the slot's row on hold samples only,
+never on a plan's), and the parameter's refusals.
+"""
+import numpy as np
+import pytest
+from test_controller_session import CONFIG
+
+from primary_controller.control.controller_config import default_parameters, load_config
+from primary_controller.control.idle_effort import (FALLBACK, IdleEffortSlot, IdleGravity,
+                                                    MEASURED, NONE_YET)
+from primary_controller.control.measured_state import MeasuredState
+from primary_controller.control.parameters import ConfigError
+from primary_controller.core.planner import holding_torque
+from primary_controller.ros.stream_process import EffortGate
+
+SIZE = 40
+AGE_NS = 100_000_000
+
+
+def slot():
+    return IdleEffortSlot(bytearray(IdleEffortSlot.size(SIZE)), SIZE)
+
+
+def test_a_fresh_row_is_published_and_an_old_one_falls_back_to_the_hold():
+    s = slot()
+    assert s.row(5) is None and s.state()[0] == NONE_YET
+    s.write(b'a' * SIZE, 1_000, AGE_NS)
+    assert bytes(s.row(1_000 + AGE_NS)) == b'a' * SIZE and s.state() == (MEASURED, 1_000 + AGE_NS)
+    assert s.row(1_001 + AGE_NS) is None and s.state() == (FALLBACK, 1_001 + AGE_NS)
+    s.write(b'b' * SIZE, 2 * AGE_NS, AGE_NS)
+    assert bytes(s.row(2 * AGE_NS + 1)) == b'b' * SIZE and s.state()[0] == MEASURED
+
+
+def test_a_row_being_written_is_not_read_the_last_whole_one_is():
+    s = slot()
+    s.write(b'a' * SIZE, 1_000, AGE_NS)
+    assert bytes(s.row(1_001)) == b'a' * SIZE
+    s.words[s.SEQUENCE] += 1                               # a write begun: odd
+    s.buffer[s._row_at:s._row_at + SIZE] = b'x' * SIZE     # half of it in
+    assert bytes(s.row(1_002)) == b'a' * SIZE
+
+
+class FakeScheduler:
+    def __init__(self, is_hold):
+        self.stream = type('S', (), {'is_hold': is_hold})()
+        self.stop_command = 'hold'
+
+
+@pytest.mark.parametrize('is_hold', [True, False])
+def test_the_gate_takes_the_slot_row_on_hold_samples_only(is_hold):
+    s = slot()
+    s.write(b'm' * SIZE, 2**62, AGE_NS)        # fresh for the test's clock
+    out = []
+    gate = EffortGate(True, out.append, s)
+    gate.scheduler = FakeScheduler(is_hold)
+    gate(b'h' * SIZE)
+    assert bytes(out[0]) == (b'm' if is_hold else b'h') * SIZE
+
+
+def writer(active=True, stamp_age_s=0.0, now=10**18):
+    model = CONFIG.model
+    measured = MeasuredState('/measured', model.joint_names, monotonic=lambda: 5.0)
+    measured.take(list(model.joint_names), [0.3, 1.1], now - int(stamp_age_s * 1e9))
+    s = slot()
+    params = dict(default_parameters(), measured_state_max_age_s=0.1)
+    rows = []
+
+    def effort_row(model, G):
+        rows.append(G)
+        return np.asarray(G, dtype=float).tobytes().ljust(SIZE, b'\0')
+
+    gravity = IdleGravity(s, measured, lambda: model, effort_row, params.__getitem__,
+                          lambda: active)
+    gravity.take(clock_ns=lambda: now)
+    return gravity, rows, s
+
+
+def test_the_controller_writes_g_of_a_fresh_measured_state_while_active_only():
+    gravity, rows, s = writer()
+    np.testing.assert_allclose(rows[0], holding_torque(CONFIG.model, np.array([0.3, 1.1])),
+                               rtol=0, atol=1e-12)
+    assert s.words[s.ARRIVAL_NS] == 10**18 and s.words[s.MAX_AGE_NS] == 100_000_000
+    assert writer(active=False)[1] == []
+    assert writer(stamp_age_s=5.0)[1] == []           # stamped too long ago: not written
+
+
+def test_each_change_of_what_the_stream_used_is_said_once():
+    gravity, _, s = writer()
+    assert gravity.change() is None                    # the stream used nothing yet
+    s.row(10**18 + 1)
+    assert gravity.change()[0] == 'info' and gravity.change() is None
+    s.row(10**18 + AGE_NS + 1)
+    level, text = gravity.change()
+    assert level == 'warn' and 'falls back to the hold' in text and gravity.falling_back()
+    assert gravity.status().startswith('hold (measured_gravity fallback')
+
+
+@pytest.mark.parametrize('values, reason', [
+    ({'idle_effort': 'gravity'},
+     "parameter idle_effort='gravity': expected one of hold, measured_gravity"),
+    ({'idle_effort': 'measured_gravity', 'effort_command_topic': 'effort'},
+     "parameter idle_effort='measured_gravity': needs measured_joint_states_topic (it is '')"),
+    ({'idle_effort': 'measured_gravity', 'measured_joint_states_topic': '/joint_states'},
+     "parameter idle_effort='measured_gravity': needs effort_command_topic (it is '')"),
+])
+def test_the_parameter_is_refused_without_the_topics_it_needs(values, reason):
+    with pytest.raises(ConfigError) as refused:
+        load_config(dict(default_parameters(), **values).__getitem__)
+    assert str(refused.value) == reason
+    load_config(dict(default_parameters(), idle_effort='measured_gravity',
+                     effort_command_topic='e', measured_joint_states_topic='m').__getitem__)
