@@ -124,3 +124,24 @@ def test_the_lock_file_refuses_a_second_claim_on_this_host_with_the_holders_pid(
     again = name_claim.claim('/lock/primary_controller', domain_id=3)
     assert again.previous_holder == os.getpid()
     again.close()
+
+
+def test_a_refusal_on_this_host_names_the_holder_and_its_lifecycle_state(tmp_path, monkeypatch):
+    """The lock file holds 'pid state' (`note_state`); a holder that wrote no state: pid only."""
+    monkeypatch.setenv('TMPDIR', str(tmp_path))
+    import tempfile
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))
+    lock = name_claim.claim('/ns/primary_controller', domain_id=3)
+    try:
+        with pytest.raises(name_claim.NameTaken, match=rf'\(pid {os.getpid()}\): stop it'):
+            name_claim.claim('/ns/primary_controller', domain_id=3)
+        name_claim.note_state(lock, 'inactive')
+        with pytest.raises(name_claim.NameTaken) as info:
+            name_claim.claim('/ns/primary_controller', domain_id=3)
+        assert (f'already runs in ROS_DOMAIN_ID 3 (pid {os.getpid()}, lifecycle state '
+                'inactive): stop it') in str(info.value)
+    finally:
+        lock.close()
+    again = name_claim.claim('/ns/primary_controller', domain_id=3)
+    assert again.previous_holder == os.getpid()
+    again.close()

@@ -284,7 +284,8 @@ def test_a_second_controller_of_the_same_name_is_refused_with_one_line(harness):
         assert second.returncode == 2, err
         lines = [line for line in err.splitlines() if line.strip()]
         expected = (f'a node named /twice/primary_controller already runs in ROS_DOMAIN_ID '
-                    f'{os.environ["ROS_DOMAIN_ID"]} (pid {first.proc.pid})')
+                    f'{os.environ["ROS_DOMAIN_ID"]} (pid {first.proc.pid}, lifecycle state '
+                    'active)')
         assert len(lines) == 1 and expected in lines[0], err
         assert len(first.listener.plan(START, GOAL, 0.3).plan.poses) == 301   # unharmed
     finally:

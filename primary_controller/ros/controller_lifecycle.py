@@ -23,6 +23,7 @@ from rclpy.lifecycle import TransitionCallbackReturn
 
 from ..control.parameters import ConfigError
 from ..core.errors import PlanRejected
+from . import name_claim
 from .node_main import try_shutdown
 
 ACTIVATION_POLL_S = 0.05       # autostart with a measured topic: how often one is looked for
@@ -122,7 +123,13 @@ class ControllerLifecycle:
             if not getattr(self, '_autostarting', False):
                 self.get_logger().error(f'configure failed: {exc}')
             return FAILURE
+        self._note_state('inactive')
         return SUCCESS
+
+    def _note_state(self, state):
+        """Write the lifecycle state into the name's lock file (a duplicate's refusal names it)."""
+        if self._name_lock is not None:
+            name_claim.note_state(self._name_lock, state)
 
     def on_activate(self, state):
         """Start the effort commands (from a fresh measured state, waited for)."""
@@ -133,6 +140,7 @@ class ControllerLifecycle:
             busy, text = self.session.activate()
             if not busy:
                 self.get_logger().info(text)
+                self._note_state('active')
                 return SUCCESS
             if time.monotonic() >= deadline or self.stopping.is_set():
                 self.get_logger().error(f'activate refused: {busy}')
@@ -147,6 +155,7 @@ class ControllerLifecycle:
             self.get_logger().error(f'deactivate refused: {busy}')
             return FAILURE
         self.get_logger().info(text)
+        self._note_state('inactive')
         return SUCCESS
 
     def on_cleanup(self, state):

@@ -41,7 +41,8 @@ def claim(fqn, domain_id=None):
     """
     Take the name for this process; return the open lock file (keep it open), or NameTaken.
 
-    The file holds the pid of the holder, for the message.
+    The file holds the pid of the holder and its lifecycle state (`note_state`), for the
+    message.
     """
     path = lock_path(fqn, domain_id)
     handle = open(path, 'a+', encoding='utf-8')
@@ -49,17 +50,26 @@ def claim(fqn, domain_id=None):
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
-        holder = handle.read().strip() or '?'
+        holder = (handle.read().split() or ['?'])
         handle.close()
+        state = f', lifecycle state {holder[1]}' if len(holder) > 1 else ''
         raise NameTaken(f'a node named {fqn} already runs in ROS_DOMAIN_ID {_domain(domain_id)} '
-                        f'(pid {holder}): {ADVICE}') from None
-    previous = handle.read().strip()
+                        f'(pid {holder[0]}{state}): {ADVICE}') from None
+    previous = (handle.read().split() or [''])[0]
     handle.previous_holder = int(previous) if previous.isdigit() else None
     handle.seek(0)
     handle.truncate()
     handle.write(str(os.getpid()))
     handle.flush()
     return handle
+
+
+def note_state(lock, state):
+    """Write the holder's lifecycle state beside its pid in its lock file (for a refusal)."""
+    lock.seek(0)
+    lock.truncate()
+    lock.write(f'{os.getpid()} {state}')
+    lock.flush()
 
 
 def claim_node(node, until, domain_id=None):
