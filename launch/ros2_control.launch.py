@@ -38,6 +38,10 @@ Launch arguments:
                     or false.
   start_controller  true (default), or false: everything but controller_node, to start it
                     yourself (ros2 run, a debugger) with the same parameters.
+  autostart         true (default): the controller configures and activates at start (the
+                    activation holds the broadcaster's first measured state); false: a managed
+                    node left unconfigured, brought up with ros2 lifecycle set
+                    NAMESPACE/primary_controller configure, then activate.
   namespace         ROS namespace of every node ('' = the root namespace).
   log_level         debug, info, warn, error or fatal (default info).
 
@@ -83,6 +87,9 @@ def _nodes(context):
         raise ValueError(f'trajectory_controller={wanted!r}: auto, true or false')
     trajectory = wanted == 'true' or (wanted == 'auto' and _trajectory_controller_installed())
     start_controller = LaunchConfiguration('start_controller').perform(context) == 'true'
+    autostart = LaunchConfiguration('autostart').perform(context)
+    if autostart not in ('true', 'false'):
+        raise ValueError(f'autostart={autostart!r}: true or false')
     setup = block.bring_up(LaunchConfiguration('params_file').perform(context),
                            LaunchConfiguration('description_file').perform(context), trajectory)
     folder = tempfile.mkdtemp(prefix='ros2_control_bring_up_')
@@ -90,9 +97,9 @@ def _nodes(context):
                             overrides=os.path.join(folder, 'primary_controller.yaml'),
                             manager=os.path.join(folder, 'controller_manager.yaml'))
     # Files, not dicts: launch_ros would read the URDF text of a dict value as YAML.
+    overrides = dict(setup.controller_overrides, autostart=autostart == 'true')
     for path, document in ((files.overrides, {'/**/primary_controller': {
-            'ros__parameters': setup.controller_overrides}}),
-            (files.manager, setup.manager_parameters)):
+            'ros__parameters': overrides}}), (files.manager, setup.manager_parameters)):
         with open(path, 'w', encoding='utf-8') as f:
             yaml.safe_dump(document, f)
     manager = '/' + '/'.join(p for p in namespace.split('/') + ['controller_manager'] if p)
@@ -140,7 +147,7 @@ def _nodes(context):
 
 
 def generate_launch_description():
-    """Return the description: six arguments and the bring-up built from them."""
+    """Return the description: seven arguments and the bring-up built from them."""
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -158,6 +165,10 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'start_controller', default_value='true', choices=['true', 'false'],
             description='Start controller_node (false: start it yourself)'),
+        DeclareLaunchArgument(
+            'autostart', default_value='true', choices=['true', 'false'],
+            description='Configure and activate the controller at start (false: ros2 lifecycle '
+                        'set NODE configure, then activate)'),
         DeclareLaunchArgument(
             'namespace', default_value='',
             description="ROS namespace of every node ('' = root)"),

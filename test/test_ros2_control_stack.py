@@ -321,21 +321,52 @@ def puma_plan(config, offset=(0.02, 0.0, -0.02), duration=0.5):
                                                 duration, PlannerSettings(), R0, R0)
 
 
+def lifecycle(listener, transition_id=None):
+    """Call the controller's ~/change_state (transition_id), or ~/get_state: success, label."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    if transition_id is None:
+        client = listener.node.create_client(GetState, '/primary_controller/get_state')
+        return listener.call(client, GetState.Request(), timeout=60.0).current_state.label
+    client = listener.node.create_client(ChangeState, '/primary_controller/change_state')
+    return listener.call(client, ChangeState.Request(transition=Transition(id=transition_id)),
+                         timeout=60.0).success
+
+
 @pytest.mark.timeout(240)
-def test_a_six_joint_arm_with_gravity_through_the_same_launch(tmp_path):
-    """PUMA 560 (description_file:=): the hardware holds G(q0), then gets the plan's Q."""
+def test_a_six_joint_arm_with_gravity_brought_up_step_by_step_through_the_same_launch(tmp_path):
+    """
+    PUMA 560, autostart:=false: configure, activate by service; the plan's Q at the hardware.
+
+    Unconfigured, the controller_manager waits for the robot description (published at
+    configure); configured, the broadcaster and the effort controller run and the planned
+    state streams, but no effort command reaches the effort controller; activated, the first
+    is G(q_measured) (the broadcaster's positions, the mock's initial ones), then the plan's Q.
+    """
+    from lifecycle_msgs.msg import Transition
     config = config_from_file(PUMA_PARAMS)
-    stack, harness, hardware = start_stack(
-        tmp_path, 'puma', f'params_file:={PUMA_PARAMS}', f'description_file:={PUMA_URDF}',
-        'trajectory_controller:=false')
+    harness = Harness()
+    hardware = Hardware(harness)
+    stack = Stack(tmp_path / 'puma.log', f'params_file:={PUMA_PARAMS}',
+                  f'description_file:={PUMA_URDF}', 'trajectory_controller:=false',
+                  'autostart:=false')
     try:
         listener = Listener(harness)
+        assert lifecycle(listener) == 'unconfigured'
+        assert lifecycle(listener, Transition.TRANSITION_CONFIGURE)
+        stack.wait_for(r'\[spawner-\d+\]: process has finished cleanly')
         listener.wait_for_stream(timeout=60.0)
+        hardware.wait_until(lambda m: True, 30, 'no /joint_states from the broadcaster')
+        time.sleep(0.5)
+        assert hardware.topics.messages('commands') == [], 'an effort command before activate'
+        assert lifecycle(listener, Transition.TRANSITION_ACTIVATE)
         joints = list(config.model.joint_names)
         G0 = gravity_vector_G(config.model, config.initial_positions).reshape(-1)
         assert np.linalg.norm(G0) > 1.0
         hardware.wait_until(lambda m: np.allclose(efforts_of(m, joints), G0, atol=MATCH_TOL),
                             30, 'the hardware does not hold G(q0)')
+        first = hardware.topics.messages('commands')[0]
+        np.testing.assert_allclose(first.data, G0, rtol=0, atol=MATCH_TOL)
         x0, x1, plan = puma_plan(config)
         before = len(hardware.states())
         response = ask_plan(listener, x0, x1, 0.5)
