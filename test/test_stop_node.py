@@ -10,11 +10,12 @@ rest".
 """
 import os
 import re
+import signal
 import time
 
 import numpy as np
 import pytest
-from ros_harness import Listener, stamp_ns, start_process, wait_past
+from ros_harness import Listener, stamp_ns, start_process, stream_pid, wait_past
 from std_srvs.srv import Trigger
 
 from primary_controller.core.planner import tip_pose
@@ -112,3 +113,51 @@ def test_ctrl_c_mid_motion_stops_it_first_then_ends_the_stream_at_rest(harness):
                       r'(\d+)\.(\d{9}) s', err)
     rest_ns = int(found[1]) * 10**9 + int(found[2])
     assert stamps[-1] >= rest_ns            # the stream ended after the rest, not mid-stop
+
+
+@pytest.mark.timeout(120)
+def test_a_stop_while_the_stream_is_frozen_is_refused_in_time_and_never_runs_later(harness):
+    """
+    SIGSTOP of the stream 1 s into a 4 s motion, then ~/stop: refused within the deadline.
+
+    The answer comes within the stream command's deadline (2 s, plus the guard of a loaded
+    machine) and says the stream did not take it; after SIGCONT the stop does not happen late:
+    the motion goes on (late samples skipped) to its goal and its own end.
+    """
+    ns = f'frozen_stop{os.getpid()}'
+    proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
+                         '-p', f'stop_time:={STOP_TIME_S}')
+    pid = None
+    try:
+        listener = Listener(harness, ns=f'/{ns}')
+        stop = listener.node.create_client(Trigger, f'/{ns}/primary_controller/stop')
+        listener.wait_for_stream(timeout=30.0)
+        assert listener.call(stop, Trigger.Request()).success     # its first call's pause here
+        pid = stream_pid(listener)
+        answer = listener.plan(START, GOAL, 4.0)
+        assert answer.plan.poses, listener.rejection_reasons()
+        t_start = stamp_ns(answer.plan.poses[0].header.stamp)
+        t_end = stamp_ns(answer.plan.poses[-1].header.stamp)
+        wait_past(t_start + 1_000_000_000, 30.0, 'the motion did not run 1 s')
+        os.kill(pid, signal.SIGSTOP)
+        asked = time.monotonic()
+        refused = listener.call(stop, Trigger.Request())
+        took = time.monotonic() - asked
+        os.kill(pid, signal.SIGCONT)
+        print(f'answered in {took:.2f} s: {refused.message}')
+        assert not refused.success and refused.message.startswith('stop refused: '), refused
+        assert took < 2.0, (took, refused.message)
+        wait_past(t_end + 1_000_000_000, 30.0, 'the motion did not end')
+        messages = [m for m in listener.joint_states() if stamp_ns(m.header.stamp) >= t_start]
+        stamps = np.array([stamp_ns(m.header.stamp) for m in messages])
+        dq = np.array([m.velocity for m in messages])
+        moving = stamps[np.abs(dq).max(axis=1) > 0]
+        assert moving[-1] > t_end - 50 * PERIOD_NS, (moving[-1], t_end)   # to its own end
+        x_rest = tip_pose(config_from_file().model, np.array(messages[-1].position))[0]
+        np.testing.assert_allclose(x_rest[:2], GOAL, rtol=0, atol=1e-6)   # at the goal
+    finally:
+        if pid is not None:
+            os.kill(pid, signal.SIGCONT)
+        proc.send_signal(2)
+        out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err[-3000:]

@@ -50,7 +50,9 @@ RESPONSE_BYTES_PER_POSE = 500   # a PoseStamped of the response, in Python and c
 HOLD_REPORT_WAIT_S = 0.5        # a plan's hold is reported a period after its last sample
 STALL_GRACE_S = 0.25            # a request that finds the stream stalled waits this long
 STOP_LEAD_S = (0.02, 0.05, 0.2)  # a stop takes effect this long after it is asked (retries)
-STOP_REPLY_S = 2.0               # ~/stop: the stream's answer awaited this long (its deadline)
+# ~/stop: the stream's answer awaited this long (the Cut's deadline): with the link's grace and
+# its withdrawal's wait (`stream_link.request`), a frozen stream's refusal is answered in ~1.2 s.
+STOP_REPLY_S = 0.5
 QUEUED_START = 'the goal of the motion it is queued behind'
 NOT_QUEUED_WITH_JTC = ('motions are not queued with joint_trajectory_topic set '
                        '(joint_trajectory_controller replaces the trajectory it runs with each '
