@@ -167,3 +167,13 @@ def test_quaternion_conversions_round_trip():
     assert np.allclose(quat[1], expected, atol=1e-12) or np.allclose(quat[1], -expected,
                                                                      atol=1e-12)
     np.testing.assert_allclose(quaternion_matrix([[0.0, 0.0, 0.0, 2.0]])[0], np.eye(3))
+
+
+def test_a_line_without_a_turn_keeps_the_start_orientation_bit_for_bit():
+    """No turn (phi = 0, the same orientation at both ends): R_i at each sample, as exp(0)."""
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        R_i = random_rotation(rng)
+        path = straight_line([0, 0, 0], [0.1, 0.2, 0.3], 0.5, 1000.0, R_i, R_i)
+        turned = R_i @ rotation_exp(np.zeros((len(path.t), 3)))
+        np.testing.assert_array_equal(path.R, turned)

@@ -101,7 +101,10 @@ def straight_line(x_i, x_f, t_f, rate_hz, R_i=None, R_f=None):
     R_i = np.eye(3) if R_i is None else np.asarray(R_i, dtype=float)
     R_f = R_i if R_f is None else np.asarray(R_f, dtype=float)
     phi = rotation_log(R_i.T @ R_f)           # in the start frame
-    R = R_i @ rotation_exp(g[:, None] * phi)
+    if np.any(phi):
+        R = R_i @ rotation_exp(g[:, None] * phi)
+    else:       # no turn: exp(0) = I exactly, so R_i itself at every sample (bit for bit)
+        R = np.repeat(R_i[None], len(t), axis=0)
     axis_world = R_i @ phi
     return CartesianPath(t, x, dg[:, None] * d, ddg[:, None] * d, R,
                          dg[:, None] * axis_world, ddg[:, None] * axis_world, g,
