@@ -102,7 +102,7 @@ def lane(namespace, out_dir=None):
                               f'{ns}/primary_controller/model_parameters')
     return LaneSpec(namespace, plan_topic, rate_topic, f'{ns}/joint_states',
                     exact(f'{ns}/joint_states', f'{ns}/robot_description', plan_topic,
-                          rate_topic), out_dir)
+                          rate_topic, f'{ns}/primary_controller/stops'), out_dir)
 
 
 class FullDisk(rosbag2.Ros2BagWriter):

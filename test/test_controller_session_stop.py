@@ -75,6 +75,32 @@ def test_a_stop_cuts_the_motion_at_its_next_sample_and_comes_to_rest_within_stop
     assert text.startswith('stopping from ') and '1 queued motion withdrawn' in text, text
 
 
+def test_a_stop_hands_its_record_to_on_stop_the_cut_state_the_rest_and_the_withdrawn():
+    """What the node publishes on ~/stops (`recording.stops.StopRecord`), idle too."""
+    w = World(stop_time=0.3)
+    records = []
+    w.session.on_stop = records.append
+    outcome = running(w)
+    queued = w.plan(HIGH, LOW, 0.3, start_ns=outcome.stamps[-1])
+    cuts = Cuts(w.stream, withdrawn=1)
+    rest_ns, _ = w.session.stop()
+    (call,), (rec,) = cuts.calls, records
+    plan, k = outcome.motion.plan, (call['at_ns'] - outcome.t_start) // PERIOD_NS
+    assert (rec.t_start_ns, rec.cut_ns, rec.rest_ns) == (outcome.t_start, call['at_ns'], rest_ns)
+    assert (rec.duration, rec.stop_time, rec.rate_hz) == (0.3, 0.3, 1000.0)
+    for got, want in zip((rec.q_cut, rec.dq_cut, rec.ddq_cut, rec.q_rest),
+                         (plan.q[k], plan.dq[k], plan.ddq[k], call['q_rest'])):
+        np.testing.assert_array_equal(got, want)
+    assert rec.withdrawn == (queued.t_start,)
+    w.clock.sleep(1.0)
+    w.plan(tip(w.session.held_q), HIGH, 0.3, start_ns=w.clock.ns() + 5 * 10**9)  # idle, queued
+    w.session.stop()
+    assert not records[-1].cut and len(records[-1].withdrawn) == 1
+    cuts.withdrawn = 0
+    w.session.stop()                 # nothing cut, nothing withdrawn: nothing said
+    assert len(records) == 2
+
+
 def test_the_next_plan_after_a_stop_starts_at_the_rest_state():
     w = World()
     running(w)

@@ -22,6 +22,7 @@ DEFAULTS_FILE = 'recorder.yaml'
 SPLITS = ('per_run', 'continuous')
 STAMP_TOPIC = 'joint_states'   # plan_topic's sibling: stamped t_start + k / rate (interfaces.md)
 MODEL_PARAMETERS = 'model_parameters'   # sibling of plan_topic: YAML with rate_hz (latched)
+STOPS = 'stops'     # sibling of plan_topic: the controller's ~/stops (recording.stops)
 NAMESPACE = re.compile(r'/|/?[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*/?')
 
 # Every parameter of the node, in one place; config/recorder.yaml holds the defaults, one to one.
@@ -208,7 +209,8 @@ def lane_specs(config, namespace, node_fqn):
         specs.append(LaneSpec(
             each, plan_topic, plan_topic.rpartition('/')[0] + '/' + MODEL_PARAMETERS,
             plan_topic.rpartition('/')[0] + '/' + STAMP_TOPIC,
-            tuple(topic_pattern(resolve_name(t, each, node_fqn)) for t in relative), out_dir))
+            tuple(topic_pattern(resolve_name(t, each, node_fqn)) for t in relative), out_dir,
+            plan_topic.rpartition('/')[0] + '/' + STOPS))
     plans = [spec.plan_topic for spec in specs]
     if len(set(plans)) < len(plans):
         raise ConfigError(f'parameter plan_topic={config.plan_topic!r}: the same topic '

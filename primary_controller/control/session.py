@@ -41,7 +41,7 @@ from .measured_state import check_start
 from .parameters import ConfigError
 from .plan_request import clip, numbers_text, orientations, parse_request
 from .run_time_parameters import payload_values
-from .stop import Accepted, cut_point, live, stop_samples
+from .stop import Accepted, cut_point, live, stop_record, stop_samples
 from .stream import busy_message, queue_refusal
 from .stream_health import StreamHealth
 
@@ -97,18 +97,20 @@ class ControllerSession:
     config: `controller_config.Config`; parameter(name) -> the parameter's value now;
     rows_factory(model) -> its stream rows; clock_ns() -> ROS time, ns; stream: the link
     (set once started); measured: a `MeasuredState` or None; log: .info(text), .warning(text);
-    on_model(model): a payload rebuilt the model; stall_reason() -> '' or why the stream is
-    stalled; cancelled() -> True once the node stops; replaces_trajectories: motions are not
-    queued (joint_trajectory_topic set).
+    on_model(model): a payload rebuilt the model; on_stop(record): a stop cut a motion or
+    withdrew queued ones (`recording.stops.StopRecord`: the node publishes it on ~/stops);
+    stall_reason() -> '' or why the stream is stalled; cancelled() -> True once the node
+    stops; replaces_trajectories: motions are not queued (joint_trajectory_topic set).
     """
 
     def __init__(self, config, parameter, rows_factory, clock_ns, log, stream=None,
-                 measured=None, on_model=lambda model: None, stall_reason=lambda: '',
-                 cancelled=lambda: False, replaces_trajectories=False,
+                 measured=None, on_model=lambda model: None, on_stop=lambda record: None,
+                 stall_reason=lambda: '', cancelled=lambda: False, replaces_trajectories=False,
                  monotonic=time.monotonic, sleep=time.sleep, perf_counter=time.perf_counter):
         self.config, self.parameter, self.rows_factory = config, parameter, rows_factory
         self.clock_ns, self.log, self.stream, self.measured = clock_ns, log, stream, measured
         self.on_model, self.stall_reason, self.cancelled = on_model, stall_reason, cancelled
+        self.on_stop = on_stop
         self.replaces_trajectories = replaces_trajectories
         self.monotonic, self.sleep, self.perf_counter = monotonic, sleep, perf_counter
         self.rate_hz = config.rate_hz
@@ -320,6 +322,7 @@ class ControllerSession:
         idle, the queued motions are withdrawn and the answer says "already at rest".
         PlanRejected when the stream refuses it (stalled, gone), after the retries;
         reply_timeout_s: how long the stream may take to answer (shorter when the node exits).
+        A stop that cut or withdrew a motion is handed to on_stop (its `StopRecord`).
         """
         reason = ''
         for lead_s in STOP_LEAD_S:
@@ -327,16 +330,21 @@ class ControllerSession:
                 accepted = live(self.accepted, self.clock_ns(), self.period_ns)
             at_ns = self.clock_ns() + int(lead_s * 1e9)
             try:
-                return self._stop_at(accepted, at_ns, reply_timeout_s)
+                rest_ns, text, record = self._stop_at(accepted, at_ns, reply_timeout_s)
             except PlanRejected as exc:
                 reason = str(exc)
                 if not reason.startswith(('too late', 'a motion started meanwhile')):
                     break
+                continue
+            if record.cut or record.withdrawn:
+                self.on_stop(record)
+            return rest_ns, text
         raise PlanRejected(f'stop refused: {reason}')
 
     def _stop_at(self, accepted, at_ns, timeout_s):
-        """Send the stop that takes effect at at_ns (see `stop`); return (rest ns, text)."""
+        """Send the stop that takes effect at at_ns (see `stop`): (rest ns, text, StopRecord)."""
         point = cut_point(accepted, at_ns, self.period_ns)
+        stop_time = self.parameter('stop_time')
         if point is None:
             queued = [a for a in accepted if a.t_start > at_ns]
             _, withdrawn, _ = self.stream.cut(None, 0, 0, (), (), timeout_s)
@@ -346,16 +354,20 @@ class ControllerSession:
                 self.accepted = []
             return 0, 'already at rest' + (f'; {withdrawn} queued motion'
                                            f'{"s" if withdrawn != 1 else ""} withdrawn'
-                                           if withdrawn else '')
+                                           if withdrawn else ''), stop_record(
+                None, 0, None, 0, stop_time, self.rate_hz, queued if withdrawn else ())
         motion, k = point
-        stop = stop_samples(self.model, motion.q[k], motion.dq[k], motion.ddq[k],
-                            self.parameter('stop_time'), self.rate_hz)
+        stop = stop_samples(self.model, motion.q[k], motion.dq[k], motion.ddq[k], stop_time,
+                            self.rate_hz)
         q_rest, at = stop.q[-1], motion.tick_ns(k, self.period_ns)
         rows = self.rows.plan_rows(stop, self.rows.offsets_ns(len(stop.t)))
         _, withdrawn, command = self.stream.cut(
             rows, at, motion.t_start, self.rows.hold_rows(q_rest, stop.terms.gravity[-1]),
             q_rest, timeout_s)
         rest_ns = at + int(round((len(stop.t) - 1) * self.period_ns))
+        record = stop_record(motion, k, stop, rest_ns, stop_time, self.rate_hz,
+                             [a for a in accepted if a.t_start > motion.t_start] if withdrawn
+                             else ())
         with self.lock:
             self.held_q, self.expected_generation = q_rest.copy(), command
             self.held_G = stop.terms.gravity[-1].copy()
@@ -369,7 +381,7 @@ class ControllerSession:
         queued = f'; {withdrawn} queued motion{"s" if withdrawn != 1 else ""} withdrawn'
         return rest_ns, (f'stopping from {format_ns(at)} s: at rest at {format_ns(rest_ns)} s '
                          f'at q = {numbers_text(q_rest)}' + (queued if withdrawn else '')
-                         + notes)
+                         + notes), record
 
     def check_effort_rate(self, Q, before):
         """

@@ -9,7 +9,8 @@ stream runs then and the first sample of it not out by then, on its own grid; `s
 gives the stop from that sample's state (q, q', q'') to rest, eq. (S1)-(S2) of
 `core.stopping`, with that state itself as its first sample (the seam rule of the stream: a
 plan's first sample takes the place of the sample it starts at), and the torques of eq.
-(7)-(13) from the same model.
+(7)-(13) from the same model; `stop_record` says what a stop did (the `recording.stops`
+message the node publishes on ~/stops).
 """
 from dataclasses import dataclass, fields
 
@@ -18,6 +19,7 @@ import numpy as np
 from ..core.dynamics import TorqueTerms
 from ..core.fast.dynamics import generalized_forces
 from ..core.stopping import stop_plan
+from ..recording.stops import StopRecord
 from .grid import first_at_or_after, tick_ns
 
 
@@ -87,3 +89,19 @@ def stop_samples(model, q0, dq0, ddq0, stop_time, rate_hz):
     q, dq, ddq = (np.vstack([a, b]) for a, b in zip(first, (stop.q, stop.dq, stop.ddq)))
     return StopSamples(np.concatenate([[0.0], stop.t]), q, dq, ddq, terms, stop.duration,
                        stop.notes)
+
+
+def stop_record(motion, k, stop, rest_ns, stop_time, rate_hz, withdrawn):
+    """
+    Return the `StopRecord` of a stop: motion (`Accepted`) cut at sample k by stop.
+
+    stop: its `StopSamples` (first sample: the cut state), rest_ns its last stamp; motion None:
+    idle (nothing cut). withdrawn: the `Accepted` motions it withdrew. stop_time s, rate_hz Hz.
+    """
+    gone = tuple(int(a.t_start) for a in withdrawn)
+    if motion is None:
+        return StopRecord(None, None, None, 0.0, float(stop_time), float(rate_hz), withdrawn=gone)
+    return StopRecord(int(motion.t_start), int(motion.tick_ns(k, 1e9 / rate_hz)), int(rest_ns),
+                      float(stop.duration), float(stop_time), float(rate_hz),
+                      *(tuple(float(v) for v in row)
+                        for row in (stop.q[0], stop.dq[0], stop.ddq[0], stop.q[-1])), gone)

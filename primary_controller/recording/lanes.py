@@ -76,6 +76,11 @@ class LaneSpec:
     stamp_topic: str
     patterns: tuple = ()      # compiled regexes of its relative `topics` entries
     out_dir: Path = None      # where its per_run files go (None: output_dir)
+    stop_topic: str = None    # the controller's ~/stops (None: plan_topic's sibling 'stops')
+
+    def stops(self):
+        """Return the stop topic: stop_topic, else the sibling 'stops' of plan_topic."""
+        return self.stop_topic or self.plan_topic.rpartition('/')[0] + '/stops'
 
 
 @dataclass(eq=False)
@@ -100,7 +105,9 @@ class Lane:
     label: str
     splitter: RunSplitter
     pre_roll: PreRoll         # items (topic, log_time, publish_time, data, seq)
+    stop_topic: str = None    # ~/stops: a stop closes its run at rest, drops withdrawn ones
     rate_hz: float = None     # rate_hz of the latest model parameters
+    withdrawn: set = field(default_factory=set)   # t_start of the plans a stop withdrew
     runs: list = field(default_factory=list)      # open `LaneRun`s, oldest first
     queued: list = field(default_factory=list)    # `QueuedRun`s, by t_start
 
@@ -150,6 +157,7 @@ class Topic:
     plan: Lane = None         # the lane whose plan topic it is: its new messages start runs
     rate: Lane = None         # ... model parameters topic: rate_hz, the samples' period
     stamped: Lane = None      # ... stamp topic: its header stamps tell when a run may close
+    stop: Lane = None         # ... stop topic: a stop ends its run at rest (`runs.Run.stop`)
     lanes: tuple = ()         # per_run: the lanes whose run files hold it
     source: object = None     # what the node takes its messages from (opaque here)
     latest: tuple = None      # (data, log_time, publish_time) of a latched topic
@@ -160,4 +168,5 @@ class Topic:
 
     def __post_init__(self):
         # More than a write per message:
-        self.special = self.transient_local or self.plan is not None or self.rate is not None
+        self.special = (self.transient_local or self.plan is not None or self.rate is not None
+                        or self.stop is not None)

@@ -98,7 +98,8 @@ class Recorder(LaneRuns):
         self._log_loss = LossLog(log.error, monotonic)
         self.lanes = [self._lane(spec) for spec in lanes]
         self._shared_patterns = list(shared_patterns)
-        self._run_topics = {t for lane in self.lanes for t in (lane.plan_topic, lane.rate_topic)}
+        self._run_topics = {t for lane in self.lanes
+                            for t in (lane.plan_topic, lane.rate_topic, lane.stop_topic)}
         self._patterns = self._shared_patterns + [p for lane in self.lanes
                                                   for p in lane.patterns]
         self._flush_lead_s = flush_tick_s(options.max_unflushed_s) + HORIZON_LAG_NS / 1e9
@@ -123,7 +124,8 @@ class Recorder(LaneRuns):
         return Lane(spec.namespace, spec.plan_topic, spec.rate_topic, spec.stamp_topic,
                     tuple(spec.patterns), spec.out_dir or opt.output_dir,
                     f'{spec.namespace}: ' if opt.multi else '', RunSplitter(opt.run_tail_s),
-                    PreRoll(opt.pre_roll_s, opt.late_plan_s, operator.itemgetter(1)))
+                    PreRoll(opt.pre_roll_s, opt.late_plan_s, operator.itemgetter(1)),
+                    spec.stops())
 
     # -- topics (any thread: topic, wants; the take thread: adopt) -----------------------------
     def wants(self, name):
@@ -136,12 +138,12 @@ class Recorder(LaneRuns):
         def lane_of(attr):
             return next((lane for lane in self.lanes if getattr(lane, attr) == name), None)
         owners = tuple(lane for lane in self.lanes
-                       if name in (lane.plan_topic, lane.rate_topic)
+                       if name in (lane.plan_topic, lane.rate_topic, lane.stop_topic)
                        or any(p.match(name) for p in lane.patterns))
         return Topic(name, type_name, profiles, type_hash, transient_local,
                      plan=lane_of('plan_topic'), rate=lane_of('rate_topic'),
-                     stamped=lane_of('stamp_topic'), lanes=owners or tuple(self.lanes),
-                     source=source)
+                     stamped=lane_of('stamp_topic'), stop=lane_of('stop_topic'),
+                     lanes=owners or tuple(self.lanes), source=source)
 
     def adopt(self, topic):
         """Take from the topic from the next batch on; the open files that hold it get it."""
@@ -312,6 +314,8 @@ class Recorder(LaneRuns):
             lane.rate_hz = model_rate_hz(data) or lane.rate_hz
             for known in lane.known_runs():   # runs opened before them: a grid if none yet
                 known.run.set_period(plan_period_ns(known.span, lane.rate_hz))
+        if topic.stop is not None:
+            self._on_stop(topic.stop, data)
         started = topic.plan is not None and self._on_plan(topic.plan, data, log_time)
         if self.failure:
             return

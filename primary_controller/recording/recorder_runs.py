@@ -10,13 +10,18 @@ motions: its run begins pre_roll_s before its t_start); a plan that overlaps the
 them. A run notes its samples on the stamp grid (`runs.Run`: holes skipped after a stall or
 lost, position jumps; the stream's newest sample before the run, kept by the lane's pre-roll,
 bounds a stall that skipped its first samples) and its report is logged at its end
-(continuous) or its file's close (per_run). See docs/recorder.md, "Runs" and "Back-to-back runs".
+(continuous) or its file's close (per_run). A message of the controller's ~/stops
+(`stops.StopRecord`) ends the run of the motion it cut at the stop's rest (`runs.Run.stop`:
+"stopped") and drops the runs of the queued motions it withdrew. See docs/recorder.md, "Runs",
+"Back-to-back runs" and "Stopped runs".
 """
 import bisect
 
+from ..stamps import format_ns
 from .cdr import header_stamp_ns, plan_span
 from .lanes import bag_name, LaneRun, QueuedRun
 from .runs import plan_period_ns
+from .stops import stop_message
 
 
 def _stamped_by(lane):
@@ -80,6 +85,10 @@ class LaneRuns:
                 self._said.add(lane.plan_topic)
                 self._log.warning(f'cannot read {lane.plan_topic} as nav_msgs/Path: {err}')
             return False
+        if span.t_start in lane.withdrawn:
+            self._log.info(f'{lane.label}plan with t_start {span.t_start} withdrawn by a stop '
+                           'before it came: not recorded')
+            return False
         run, note = lane.splitter.new_run(span, self._clock_ns(),
                                           plan_period_ns(span, lane.rate_hz),
                                           lane.pre_roll.kept_from())
@@ -107,6 +116,44 @@ class LaneRuns:
         return self._start_run(lane, run, span, log_time, latched,
                                *lane.pre_roll.take_with_previous(
                                    span.t_start, span.t_start, _stamped_by(lane)))
+
+    def _on_stop(self, lane, data):
+        """
+        Take a message of the lane's ~/stops: the run it cut ends at rest, withdrawn ones go.
+
+        The run whose plan starts at the stop's t_start_ns now ends at its rest_ns (closed
+        run_tail_s later; `runs.Run.stop`); the runs of the withdrawn motions are dropped with
+        an INFO line (one whose pre-roll began: its file is closed, incomplete). Idempotent (a
+        latched copy again changes nothing).
+        """
+        record = stop_message(data)
+        if record is None:
+            if lane.stop_topic not in self._said:
+                self._said.add(lane.stop_topic)
+                self._log.warning(f'cannot read {lane.stop_topic} as a stop record (YAML)')
+            return
+        at = f'{format_ns(record.cut_ns)} s' if record.cut else 'rest'
+        for follow in lane.runs if record.cut else ():
+            run = follow.run
+            if follow.span.t_start == record.t_start_ns and run.stopped_at is None:
+                run.stop(record.cut_ns, record.rest_ns, record.rest_ns + lane.splitter.tail_ns)
+                self._log.info(f'{lane.label}plan with t_start {record.t_start_ns} stopped at '
+                               f'{at}: its run ends at rest at {format_ns(record.rest_ns)} s')
+        gone = set(record.withdrawn) - lane.withdrawn
+        lane.withdrawn |= gone
+        for queued in [q for q in lane.queued if q.span.t_start in gone]:
+            lane.queued.remove(queued)
+            self._log.info(f'{lane.label}plan with t_start {queued.span.t_start} withdrawn by a '
+                           f'stop at {at}: not recorded')
+        for follow in [f for f in lane.runs if f.span.t_start in gone]:
+            self._log.info(f'{lane.label}plan with t_start {follow.span.t_start} withdrawn by a '
+                           f'stop at {at}: its run ends now')
+            if self._per_run:
+                self._close_file(follow.file, f'withdrawn by a stop at {at}')
+            else:
+                lane.runs.remove(follow)
+            if self.failure:
+                return
 
     def _latched(self, lane):
         """Return {Topic: (data, log_time, publish_time)}: the lane's latched topics' latest."""
@@ -170,10 +217,10 @@ class LaneRuns:
         return True
 
     def _log_report(self, report, where):
-        """INFO if complete, WARN if incomplete, ERROR if failed (positions jump); ERROR: holes."""
+        """INFO if complete or stopped, WARN if incomplete, ERROR if failed; ERROR: holes."""
         # One call site per severity: rclpy's logger refuses a call site whose severity changes.
         text = f'{where} {report.describe()}'
-        if report.state == 'complete':
+        if report.state in ('complete', 'stopped'):
             self._log.info(text)
         elif report.state == 'incomplete':
             self._log.warning(text)

@@ -9,6 +9,7 @@ of a sample; the span of a `nav_msgs/Path` plan without decoding its poses). Her
 """
 import bisect
 import collections
+import dataclasses
 import operator
 from dataclasses import dataclass, field
 
@@ -21,6 +22,7 @@ from .run_checks import (describe_holes, find_jumps, Hole, hole_stall, holes_tex
 
 LATE_SAMPLE_WAIT_NS = 2_000_000_000
 MOTION_BLOCK = 200   # samples judged for position jumps at once (0.2 s at 1 kHz)
+MAX_OFF_STAMPS = 100_000   # off-grid stamps kept per run (a stop re-places them on its grid)
 
 
 def model_rate_hz(data):
@@ -68,7 +70,9 @@ class RunReport:
     lost: missing between the first and the last recorded one, in holes (`run_checks.Hole`:
     skipped by the stream after a stall, or lost); tail: missing after the last recorded one;
     jumps: samples whose positions jump (`run_checks.find_jumps`), first_jump the first; why:
-    the reason a run that is not complete ended ('' when complete).
+    the reason a run that is not complete ended ('' when complete). A run a stop cut
+    (`Run.stop`): stopped_at the cut stamp, t_end its rest (the samples expected end there),
+    planned_t_end the plan's.
     """
 
     t_start: int
@@ -86,6 +90,8 @@ class RunReport:
     why: str
     jumps: int = 0
     first_jump: Jump = None
+    stopped_at: int = None
+    planned_t_end: int = None
 
     @property
     def complete(self):
@@ -96,10 +102,10 @@ class RunReport:
 
     @property
     def state(self):
-        """Return 'complete', 'incomplete', or 'failed' (every sample in, positions jump)."""
+        """Return 'complete', 'stopped' (complete to a stop's rest), 'incomplete' or 'failed'."""
         if not self.complete:
             return 'incomplete'
-        return 'failed' if self.jumps else 'complete'
+        return 'failed' if self.jumps else 'complete' if self.stopped_at is None else 'stopped'
 
     @property
     def skipped(self):
@@ -115,15 +121,25 @@ class RunReport:
         t_f = (self.t_end - self.t_start) / 1e9
         return f't = {(stamp - self.t_start) / 1e9:.3f} s of {t_f:.3f} s'
 
+    def describe_stop(self):
+        """Return where a stop cut the run and came to rest ('' if none did)."""
+        if self.stopped_at is None:
+            return ''
+        planned = (self.planned_t_end - self.t_start) / 1e9
+        return (f'stopped at t = {(self.stopped_at - self.t_start) / 1e9:.3f} s of the planned '
+                f'{planned:.3f} s, at rest at t = {(self.t_end - self.t_start) / 1e9:.3f} s')
+
     def describe(self):
         """Return one sentence: complete, or incomplete or failed with what is wrong where."""
         of = f' of {self.expected}' if self.expected is not None else ''
         counts = f'{self.recorded}{of} samples recorded'
         if self.state == 'complete':
             return f'complete: {counts}'
+        if self.state == 'stopped':
+            return f'{self.describe_stop()}: {counts} (to the rest)'
         if self.recorded == 0:
             return f'incomplete: no sample of the run recorded ({self.why})'
-        parts = [f'{self.state}: {counts}']
+        parts = [f'{self.state}: {counts}'] + ([self.describe_stop()] if self.stopped_at else [])
         if self.holes:
             parts.append(describe_holes(self.holes))
         if self.expected is not None and self.tail:
@@ -169,6 +185,8 @@ class RunReport:
             prefix + 't_end_ns': str(self.t_end),
             prefix + 'last_sample_ns': str(self.last_stamp) if self.last_stamp >= 0 else '',
             prefix + 'rate_hz': f'{rate:.12g}' if rate else '',
+            prefix + 'stopped_at_ns': '' if self.stopped_at is None else str(self.stopped_at),
+            prefix + 'planned_t_end_ns': str(self.planned_t_end or self.t_end),
         }
 
 
@@ -184,6 +202,8 @@ class Run:
     the recorder gave the stream's sample before the run (`note_previous`).
     The positions and velocities of the samples (the one just before t_start included) are
     checked for jumps in blocks of MOTION_BLOCK samples (`run_checks.find_jumps`).
+    A stop that cut the motion (`stop`) ends the run at the stop's rest: the samples after the
+    cut are on the stop's grid (cut + round(j * period)).
     """
 
     key: tuple
@@ -206,10 +226,63 @@ class Run:
         self._next = None             # stamp of the first grid sample after the newest one
         self._next_k = 0              # ... and its index
         self._noted = []              # the holes found, in order of first sample
+        self._cut = None              # (stamp, index) of the sample a stop cut the motion at
+        self._off_stamps = []         # stamps noted off the grid (a stop's grid may hold them)
+        self.stopped_at = getattr(self, 'stopped_at', None)    # kept by set_period
+        self.planned_t_end = getattr(self, 'planned_t_end', None)
         self.motion = _MotionCheck(self)
         if self.period_ns:
             self.expected = int(round((self.t_end - self.t_start) / self.period_ns)) + 1
+            if self.stopped_at is not None:
+                k = int(round((self.stopped_at - self.t_start) / self.period_ns))
+                self._cut = (self.stopped_at, k)
+                self.expected = k + int(round((self.t_end - self.stopped_at) / self.period_ns)) + 1
             self._seen = bytearray(self.expected)
+
+    def _tick(self, k):
+        """Return the stamp of grid sample k (after a stop's cut: on the stop's grid), ns."""
+        cut = self._cut
+        if cut is None or k <= cut[1]:
+            return self.t_start + round(k * self.period_ns)
+        return cut[0] + round((k - cut[1]) * self.period_ns)
+
+    def _anchor(self, stamp):
+        """Return (stamp, index) of the grid's anchor for a stamp: t_start, or a stop's cut."""
+        cut = self._cut
+        return (self.t_start, 0) if cut is None or stamp <= cut[0] else cut
+
+    def stop(self, cut_ns, rest_ns, close_at):
+        """
+        End the run at a stop's rest: cut at cut_ns, at rest at rest_ns, closed at close_at (ns).
+
+        The samples expected are those up to the cut on the plan's grid, then the stop's (on
+        its own grid from the cut); samples noted after the cut stay where both grids agree.
+        """
+        if self.stopped_at is not None or not self.t_start <= cut_ns <= self.t_end:
+            return
+        old_seen, old_tick = self._seen, self._tick
+        self.stopped_at, self.planned_t_end = cut_ns, self.t_end
+        self.t_end, self.close_at = rest_ns, close_at
+        if old_seen is None:
+            return
+        old = [old_tick(k) for k in range(len(old_seen))] if old_seen.count(1) else []
+        k_cut = int(round((cut_ns - self.t_start) / self.period_ns))
+        self._cut = (cut_ns, k_cut)
+        self.expected = k_cut + int(round((rest_ns - cut_ns) / self.period_ns)) + 1
+        self._seen = bytearray(self.expected)
+        for k in range(min(len(old_seen), self.expected)):
+            self._seen[k] = old_seen[k] and old[k] == self._tick(k)
+        for stamp in [t for t in self._off_stamps if t > cut_ns]:   # on the stop's grid?
+            k = k_cut + int(round((stamp - cut_ns) / self.period_ns))
+            if k < self.expected and self._tick(k) == stamp:
+                self.off_grid -= 1
+                self._seen[k] = 1
+        self.recorded = self._seen.count(1)
+        self.last_k = self._seen.rfind(1)
+        self._noted = [dataclasses.replace(h, count=min(h.count, self.expected - h.first))
+                       for h in self._noted if h.first < self.expected]
+        if self._next is not None and self._next_k > k_cut:
+            self._next = self._tick(self._next_k)
 
     def set_period(self, period_ns):
         """Give the grid a period found after the run opened (only before any sample)."""
@@ -256,7 +329,7 @@ class Run:
                 seen[k] = 1
                 self.recorded += 1
                 self.last_k, self.last_stamp, self._newest = k, stamp, (when, seq)
-                self._next, self._next_k = t_start + round((k + 1) * period), k + 1
+                self._next, self._next_k = self._tick(k + 1), k + 1
                 continue
             newest = stamp > self.last_stamp
             if newest:
@@ -272,13 +345,16 @@ class Run:
             if seen is None:
                 self.recorded += 1
                 continue
-            k = int(round((stamp - t_start) / period))
-            at = round(k * period)
-            if at != stamp - t_start or k >= len(seen):
+            anchor, k0 = self._anchor(stamp)
+            k = k0 + int(round((stamp - anchor) / period))
+            at = self._tick(k)
+            if at != stamp or k >= len(seen):
                 self.off_grid += 1
+                if len(self._off_stamps) < MAX_OFF_STAMPS:
+                    self._off_stamps.append(stamp)
                 if newest:   # the first grid sample after it
-                    self._next_k = k + 1 if at < stamp - t_start else k
-                    self._next = t_start + round(self._next_k * period)
+                    self._next_k = k + 1 if at < stamp else k
+                    self._next = self._tick(self._next_k)
                 continue
             if seen[k]:
                 self.duplicated += 1
@@ -287,15 +363,15 @@ class Run:
             self.recorded += 1
             self.last_k = max(self.last_k, k)
             if newest:
-                self._next, self._next_k = t_start + round((k + 1) * period), k + 1
+                self._next, self._next_k = self._tick(k + 1), k + 1
         return holes
 
     def _grid_index(self, stamp, after):
         """Return the grid index of the sample at stamp, or of the one after (before) it."""
-        rel = stamp - self.t_start
-        k = int(round(rel / self.period_ns))
-        at = round(k * self.period_ns)
-        return k + 1 if after and at < rel else k - 1 if not after and at > rel else k
+        anchor, k0 = self._anchor(stamp)
+        k = k0 + int(round((stamp - anchor) / self.period_ns))
+        at = self._tick(k)
+        return k + 1 if after and at < stamp else k - 1 if not after and at > stamp else k
 
     def _hole_before(self, stamp, received, seq):
         """
@@ -356,13 +432,14 @@ class Run:
         if self._seen is not None:
             if self.recorded:
                 head, holes, tail = self._missing(bytes(self._seen))
-                last_in_run = self.t_start + round(self.last_k * self.period_ns)
+                last_in_run = self._tick(self.last_k)
             else:
                 tail = len(self._seen)
         jumps, first_jump = self.motion.result()
         return RunReport(self.t_start, self.t_end, self.period_ns, self.expected, self.recorded,
                          head, sum(h.count for h in holes), tail, holes, last_in_run,
-                         self.duplicated, self.off_grid, why, jumps, first_jump)
+                         self.duplicated, self.off_grid, why, jumps, first_jump,
+                         self.stopped_at, self.planned_t_end)
 
     def over(self, now, stamped=True):
         """Return True once the tail passed and (if stamped) the sample at t_end is in or late."""

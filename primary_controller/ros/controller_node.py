@@ -120,6 +120,7 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
             lambda model: StreamRows(model, self.period_ns, order),
             lambda: self.get_clock().now().nanoseconds, self.get_logger(),
             measured=self.measured, on_model=lambda model: self.topics.publish_model(model),
+            on_stop=self._publish_stop,
             stall_reason=lambda: self.stall_reason(), cancelled=self.stopping.is_set,
             replaces_trajectories=bool(values['joint_trajectory_topic']))
         self.health = self.session.health     # the stream's events go there (StreamWatch)
@@ -276,6 +277,14 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
             response.success, response.message = False, str(exc)
             self.get_logger().error(response.message)
         return response
+
+    def _publish_stop(self, record):
+        """Publish a stop's record on ~/stops; a context Ctrl-C shut down already: a WARN."""
+        try:
+            self.topics.publish_stop(record)
+        except Exception as exc:  # noqa: B902 -- RCLError: the context is gone; stop anyway
+            self.get_logger().warning(f'the stop is not announced on ~/stops (the recorder '
+                                      f'keeps its run to the planned end): {exc}')
 
     def publish_status(self):
         """Publish the 1 Hz controller status on /diagnostics (and free a long plan's memory)."""

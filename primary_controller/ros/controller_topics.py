@@ -5,7 +5,9 @@ The controller's topics beside the stream: what it publishes of its model and it
 
 Latched (transient local, depth 1): ~/robot_description (the URDF text), ~/model_parameters
 (what the URDF cannot carry: `recording.model_parameters`, again when a payload rebuilt the
-model) and ~/planned_path (each accepted plan, `cdr_stream.PathLayout`); with
+model) and ~/planned_path (each accepted plan, `cdr_stream.PathLayout`); ~/stops (reliable,
+transient local, depth `STOPS_DEPTH`: one YAML `recording.stops.StopRecord` per ~/stop that
+cut a motion or withdrew queued ones, so that a recording closes a stopped run); with
 joint_trajectory_topic, the accepted plan as a JointTrajectory (every
 joint_trajectory_stride-th sample and the last); /diagnostics (reliable, depth 100). The
 measured state's subscription (best effort). The answers of the plan services are
@@ -21,12 +23,16 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..control.session import trajectory_samples
 from ..recording.model_parameters import model_parameters_yaml
+from ..recording.stops import stop_yaml, STOPS_DEPTH
 from ..stamps import stamp_ns
 from .cdr_stream import PathLayout, TrajectoryLayout
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST)
+STOPS_QOS = QoSProfile(depth=STOPS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       history=HistoryPolicy.KEEP_LAST)
 
 
 class ControllerTopics:
@@ -36,6 +42,7 @@ class ControllerTopics:
         self.node, self.rate_hz = node, config.rate_hz
         self.description = node.create_publisher(String, '~/robot_description', LATCHED)
         self.path = node.create_publisher(Path, '~/planned_path', LATCHED)
+        self.stops = node.create_publisher(String, '~/stops', STOPS_QOS)
         self.path_layout = PathLayout(model.base_link)
         self.stride = values['joint_trajectory_stride']
         self.trajectory = None
@@ -66,6 +73,10 @@ class ControllerTopics:
     def publish_model(self, model):
         """Publish ~/model_parameters of model (at start-up and when a payload rebuilt it)."""
         self.model.publish(String(data=model_parameters_yaml(model, self.rate_hz)))
+
+    def publish_stop(self, record):
+        """Publish a stop's `StopRecord` on ~/stops (YAML, `recording.stops.stop_yaml`)."""
+        self.stops.publish(String(data=stop_yaml(record)))
 
     def publish_plan(self, outcome):
         """Publish an accepted plan on ~/planned_path and, if set, joint_trajectory_topic."""
