@@ -83,7 +83,8 @@ PARAMETERS = (
               'pose stamp = t_end); a plan whose t_end is already past starts one only as '
               'late_plan_s says. Its sibling model_parameters (latched YAML, rate_hz) gives the '
               'period of the samples that are checked for losses and completeness (written into '
-              "each bag's custom_data), and its sibling joint_states the samples checked. "
+              "each bag's custom_data), its sibling joint_states the samples checked, and its "
+              "sibling stops (the controller's ~/stops) ends the run a stop cut at its rest. "
               'Relative: resolved in each namespace (root: /primary_controller/planned_path)'),
     ParamSpec('queue_depth',
               'subscription history depth (messages); at 1 kHz, 10000 is 10 s of slack',

@@ -64,6 +64,16 @@ first N are missing"). A cut short is known from the recorder's metadata
 (custom_data `primary_controller.run` in the metadata.yaml next to the file, if it names the
 file, else in the file's `rosbag2` record) and from the data (no sample stamped t_end), so a
 recovered file is caught too.
+
+A run a stop cut (~/stop, Ctrl-C or deactivate mid-motion: the controller's ~/stops message in
+the file names the run's t_start; the recorder closed it "stopped" at the rest): the samples
+up to the cut are compared with the plan's reference, those from the cut to the rest with the
+stop recomputed from the recorded cut state by eq. (S1)-(S2) and the same route (`stopped`;
+the record's cut state must be the recorded cut sample). It is never a PASS of the full line:
+when everything matches, the verdict is "STOPPED at T s: the samples before the cut and the
+stop segment match the model (max error E N m ...)" and the exit code 4 (JSON: "pass" false,
+facts "stopped_at"); an error over --tolerance, a missing sample or a cut state that is not
+the recorded one: FAIL, 1. Exit codes: 0 PASS, 1 FAIL, 2 unreadable, 3 incomplete, 4 stopped.
 """
 import argparse
 import csv
@@ -83,6 +93,7 @@ from .pinocchio_reference import pinocchio_version
 from .run_file import (bag_file, choose_namespace, DYNAMICS_FIELDS, load_run, load_tracking,
                        PLANT_JOINT_STATES, PLANT_TIP, plant_topics, RobotChoiceError, RunFile,
                        RunFileError, run_topics)
+from .stopped import cut_reasons, stop_reference, stopped_facts, stopped_line
 from .tracking import format_tracking, tracking_failure, write_tracking_figure
 
 SIZING_METHOD = ('core.sizing.motor_sizing on the recorded joint_states samples of the run '
@@ -91,7 +102,7 @@ SIZING_HEAD = (('peak |Q|', 12), ('RMS Q', 12), ("peak |q'|", 12), ("peak |Q q'|
                ('delivered', 12), ('regenerated', 13))
 RUN_KEY = 'primary_controller.run'            # the recorder's BagMetadata custom_data
 RUN_DETAIL_KEY = 'primary_controller.run_detail'
-EXIT_PASS, EXIT_FAIL, EXIT_UNREADABLE, EXIT_INCOMPLETE = 0, 1, 2, 3
+EXIT_PASS, EXIT_FAIL, EXIT_UNREADABLE, EXIT_INCOMPLETE, EXIT_STOPPED = 0, 1, 2, 3, 4
 
 
 def incomplete_from_metadata(custom_data):
@@ -109,8 +120,8 @@ def incomplete_from_data(run, holes=None):
     Its holes (`comparison.run_holes`, if not given), then a cut short (none stamped t_end).
     """
     holes = run_holes(run) if holes is None else holes
-    t_start, t_end = int(run.plan_t_ns[0]), int(run.plan_t_ns[-1])
-    expected = len(run.plan_t_ns)
+    t_start, t_end = int(run.plan_t_ns[0]), int(run.grid_ns[-1])
+    expected = len(run.grid_ns)
     notes = list(dict.fromkeys(h.note for h in holes if h.note))
     source = (f" (from the data; the controller's /diagnostics: {'; '.join(notes)})" if notes
               else ' (from the data)')
@@ -220,8 +231,19 @@ def format_report(facts, joints, ok, reason, tolerance, sizing=None):
                  f'{facts["largest_period_error_s"] * 1e3:.3f} ms; plan vs eq. (14): '
                  f'{facts["plan_path_deviation_m"]:.3g} m')
     lines.append(_tip_line(facts))
-    lines.append(f'PASS: max error within {tolerance:g} N m, no sample missing' if ok
-                 else f'FAIL: {reason}')
+    stop = facts.get('stopped_at')
+    if stop is not None:
+        withdrawn = len(stop['withdrawn'])
+        lines.append(f'stopped by a stop at t = {stop["t_cut_s"]:.6f} s of the planned '
+                     f'{stop["planned_duration_s"]:.6g} s: from the recorded cut state to rest '
+                     f'in {stop["duration_s"]:.6g} s (asked {stop["stop_time_s"]:.6g} s) by eq. '
+                     f'(S1)-(S2); {withdrawn} queued motion{"s" * (withdrawn != 1)} withdrawn')
+    if not ok:
+        lines.append(f'FAIL: {reason}')
+    elif stop is not None:
+        lines.append(stopped_line(facts, joints, tolerance))
+    else:
+        lines.append(f'PASS: max error within {tolerance:g} N m, no sample missing')
     return '\n'.join(lines)
 
 
@@ -237,7 +259,7 @@ def _tip_line(facts):
 
 def main(argv=None):
     """
-    Compare one run file; exit 0 (pass), 1 (fail), 2 (unreadable) or 3 (incomplete run).
+    Compare one run file; exit 0 (pass), 1 (fail), 2 (unreadable), 3 (incomplete), 4 (stopped).
 
     2 also when the file holds several robots and --namespace names none of them, a bag
     directory holds several files, --reference pinocchio without Pinocchio, or a numeric
@@ -281,7 +303,9 @@ def _compare(args):
         _write_plots(run, review.ref, followed, args.plots)
     if incomplete:
         return EXIT_INCOMPLETE
-    return EXIT_PASS if review.ok else EXIT_FAIL
+    if not review.ok:
+        return EXIT_FAIL
+    return EXIT_PASS if run.stop is None else EXIT_STOPPED
 
 
 def _say(text, stream=None):
@@ -435,12 +459,19 @@ def _review(run, namespace, tolerance, incomplete, route='independent'):
     """Return the `_Review` of the run against its reference (route, tolerance N m)."""
     try:
         ref = reference(run, route)
+        if run.stop is not None:     # to the cut the plan's, then the stop's (`stopped`)
+            ref = stop_reference(run, ref)
     except ValueError as exc:   # an inconsistent run: plan vs rate, unreachable plan
         raise _Stop(EXIT_INCOMPLETE if incomplete else EXIT_FAIL,
                     f'FAIL: no reference for the recorded plan: {exc}', stdout=True) from None
     facts, joints = compare(run, ref)
     facts['namespace'] = namespace
+    facts['stopped_at'] = None if run.stop is None else stopped_facts(
+        run, (int(run.plan_t_ns[-1]) - int(run.plan_t_ns[0])) / 1e9)
     ok, reason = verdict(facts, joints, tolerance)
+    if run.stop is not None:
+        reasons = cut_reasons(run)
+        ok, reason = ok and not reasons, '; '.join(([reason] if reason else []) + reasons)
     sizing, samples = run_sizing(run)
     rows = sizing_rows(run, sizing) if sizing is not None else []
     return _Review(ref, facts, joints, ok, reason, rows, samples, sizing is not None)
@@ -483,7 +514,8 @@ def _write_json(args, review, incomplete, followed):
     bound_m = None if args.tracking_bound is None else args.tracking_bound * 1e-3
     with open(args.json, 'w', encoding='utf-8') as f:
         json.dump({'file': args.run, 'tolerance': args.tolerance,
-                   'pass': review.ok, 'reason': review.reason, 'complete': not incomplete,
+                   'pass': review.ok and review.facts['stopped_at'] is None,
+                   'reason': review.reason, 'complete': not incomplete,
                    'incomplete': incomplete or '', 'facts': review.facts,
                    'joints': [j.__dict__ for j in review.joints],
                    'motor_sizing': {'samples': review.samples, 'method': SIZING_METHOD,

@@ -75,6 +75,18 @@ class RecordedRun:
     skips: tuple = ()                # `StreamSkip`s the controller reported on /diagnostics
     run_index: int = 0               # which run of the file it is (0: the first)
     runs_in_file: int = 1            # how many runs of the robot the file holds
+    stop: object = None              # `recording.stops.StopRecord` of a stop that cut it
+
+    @property
+    def grid_ns(self):
+        """Return the stamps of the run's samples: the plan's, or to the cut then the stop's."""
+        if self.stop is None:
+            return self.plan_t_ns
+        k_cut = int(np.searchsorted(self.plan_t_ns, self.stop.cut_ns))
+        period_ns = 1e9 / self.rate_hz
+        count = int(round((self.stop.rest_ns - self.stop.cut_ns) / period_ns))
+        return np.concatenate([self.plan_t_ns[:k_cut + 1], self.stop.cut_ns + np.round(
+            np.arange(1, count + 1) * period_ns).astype(np.int64)])
 
 
 @dataclass(frozen=True)
@@ -224,11 +236,22 @@ def first_of_each(sorted_keys):
 
 
 def grid_indices(run):
-    """Return (index on the plan grid per recorded sample, off-grid mask) for the stamps."""
+    """
+    Return (index on the run's grid per recorded sample, off-grid mask) for the stamps.
+
+    The plan's grid t_start + round(k period); after a stop's cut the stop's, cut + round(j
+    period) (`RecordedRun.grid_ns`).
+    """
     period_ns = 1e9 / run.rate_hz
     rel = run.stamps_ns - run.plan_t_ns[0]
     k = np.round(rel / period_ns).astype(np.int64)
     off = np.abs(rel - np.round(k * period_ns)) > 0.5
+    if run.stop is not None:
+        after = run.stamps_ns > run.stop.cut_ns
+        k_cut = int(round((run.stop.cut_ns - run.plan_t_ns[0]) / period_ns))
+        rel = run.stamps_ns[after] - run.stop.cut_ns
+        j = np.round(rel / period_ns).astype(np.int64)
+        k[after], off[after] = k_cut + j, np.abs(rel - np.round(j * period_ns)) > 0.5
     return k, off
 
 
@@ -260,7 +283,7 @@ def run_holes(run):
     publication sequence numbers) or when a /diagnostics skip status of the controller covers
     it (its stall and message then), else lost.
     """
-    K = len(run.plan_t_ns)
+    K = len(run.grid_ns)
     t0 = int(run.plan_t_ns[0])
     period_ns = 1e9 / run.rate_hz
     k, off = grid_indices(run)
@@ -291,7 +314,7 @@ def _skipped_head(run, stamps, period_ns):
     With no sample before t_start in the file, nothing in the data bounds them: only a skip
     status of the controller that covers them says the stream skipped them (else []).
     """
-    K, t0 = len(run.plan_t_ns), int(run.plan_t_ns[0])
+    K, t0 = len(run.grid_ns), int(run.plan_t_ns[0])
     count = K if not stamps else min(int(round((stamps[0] - t0) / period_ns)), K)
     if count <= 0:
         return []
@@ -312,7 +335,7 @@ def run_jumps(run):
         stamp, _, q0, dq0 = run.before
         t, q, dq = np.r_[stamp, t], np.vstack([q0, q]), np.vstack([dq0, dq])
     return find_jumps(t, q, dq, 1e9 / run.rate_hz, int(run.plan_t_ns[0]),
-                      int(run.plan_t_ns[-1]), run.model.joint_names)
+                      int(run.grid_ns[-1]), run.model.joint_names)
 
 
 def joint_unit(model, name):

@@ -24,6 +24,7 @@ from rclpy.serialization import deserialize_message
 
 from ..core.errors import ModelError
 from ..recording.model_parameters import read_model_parameters
+from ..recording.stops import read_stop
 from ..ros.messages import message_class, stamp_ns
 from .arrays import (header_stamps, in_window, joint_columns, JointNamesError, path_arrays,
                      tracking_input)
@@ -35,6 +36,7 @@ DYNAMICS = '/primary_controller/dynamics'
 PLAN = '/primary_controller/planned_path'
 MODEL_PARAMETERS = '/primary_controller/model_parameters'
 DESCRIPTION = '/primary_controller/robot_description'
+STOPS = '/primary_controller/stops'            # the controller's stops (recording.stops)
 PLANT_JOINT_STATES = '/plant/joint_states'     # plant_node's outputs (node plant)
 PLANT_TIP = '/plant/tip_pose'
 DIAGNOSTICS = '/diagnostics'                   # shared by every robot
@@ -61,7 +63,7 @@ def robot_topics(namespace='/'):
     """Return {root name: name in the namespace} of the topics a run of one robot holds."""
     prefix = '' if namespace == '/' else namespace
     return {t: prefix + t for t in (JOINT_STATES, DYNAMICS, PLAN, MODEL_PARAMETERS,
-                                    DESCRIPTION)}
+                                    DESCRIPTION, STOPS)}
 
 
 def plant_topics(namespace='/'):
@@ -319,11 +321,13 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
                                                    run_index)
     params, model = _recorded_model(path, msgs, topics, plan_log_ns)
     t_ns, x, R = path_arrays(plan.poses)
-    in_plan = (joint_stamps >= t_ns[0]) & (joint_stamps <= t_ns[-1])
+    stop = _stop_of(path, msgs.get(topics[STOPS], ()), t_ns)
+    end = t_ns[-1] if stop is None else stop.rest_ns      # a stopped run ends at rest
+    in_plan = (joint_stamps >= t_ns[0]) & (joint_stamps <= end)
     js = [pair for pair, inside in zip(joint_msgs, in_plan) if inside]
     q, dq, Q = _joint_samples(path, [m for _, m in js], model)
-    before, after = _bounding_samples(path, joint_msgs, joint_stamps, t_ns, model)
-    dyn = in_window([m for _, m in msgs[topics[DYNAMICS]]], t_ns[0], t_ns[-1])
+    before, after = _bounding_samples(path, joint_msgs, joint_stamps, (t_ns[0], end), model)
+    dyn = in_window([m for _, m in msgs[topics[DYNAMICS]]], t_ns[0], end)
     values = _dynamics_values(dyn, model)      # ~/dynamics decoded once: q'' and the terms too
     return RecordedRun(
         robot=model.name, model=model, rate_hz=params.rate_hz, plan_t_ns=t_ns, plan_x=x,
@@ -332,7 +336,28 @@ def load_run(path, run_index=0, namespace='/', msgs=None):
         ddq=values[:, 2], terms=values[:, 4:], terms_stamps_ns=header_stamps(dyn),
         dynamics=values, namespace=namespace, before=before, after=after,
         skips=stream_skips(msgs.get(DIAGNOSTICS, ()), namespace), run_index=run_index,
-        runs_in_file=runs_in_file)
+        runs_in_file=runs_in_file, stop=stop)
+
+
+def _stop_of(path, stop_msgs, t_ns):
+    """
+    Return the `StopRecord` of the stop that cut the plan of stamps t_ns, or None.
+
+    stop_msgs: (log time, std_msgs/String) of the controller's ~/stops in the file; a stop
+    whose cut is not a stamp of the plan is an inconsistent file (RunFileError).
+    """
+    for _, msg in stop_msgs:
+        try:
+            stop = read_stop(msg.data)
+        except ValueError as exc:
+            raise RunFileError(f'{path}: a stop record is unreadable: {exc}') from None
+        if stop.cut and stop.t_start_ns == int(t_ns[0]):
+            if stop.cut_ns not in t_ns:
+                raise RunFileError(f'{path}: the stop of the plan with t_start '
+                                   f'{stop.t_start_ns} cuts it at {stop.cut_ns}, not a stamp '
+                                   'of its plan')
+            return stop
+    return None
 
 
 def _bounding_samples(path, joint_msgs, joint_stamps, t_ns, model):
