@@ -237,7 +237,8 @@ def format_report(facts, joints, ok, reason, tolerance, sizing=None):
         lines.append(f'stopped by a stop at t = {stop["t_cut_s"]:.6f} s of the planned '
                      f'{stop["planned_duration_s"]:.6g} s: from the recorded cut state to rest '
                      f'in {stop["duration_s"]:.6g} s (asked {stop["stop_time_s"]:.6g} s) by eq. '
-                     f'(S1)-(S2); {withdrawn} queued motion{"s" * (withdrawn != 1)} withdrawn')
+                     "(S1)-(S2) (from the cut the tip is checked against that stop's); "
+                     f'{withdrawn} queued motion{"s" * (withdrawn != 1)} withdrawn')
     if not ok:
         lines.append(f'FAIL: {reason}')
     elif stop is not None:
