@@ -9,8 +9,9 @@ stream runs then and the first sample of it not out by then, on its own grid; `s
 gives the stop from that sample's state (q, q', q'') to rest, eq. (S1)-(S2) of
 `core.stopping`, with that state itself as its first sample (the seam rule of the stream: a
 plan's first sample takes the place of the sample it starts at), and the torques of eq.
-(7)-(13) from the same model. `stop_time_refusal`: why a stop_time is too short for the
-effort limits at a held state (at configure and at a run-time set).
+(7)-(13) from the same model; `stop_record` says what a stop did (the `recording.stops`
+message the node publishes on ~/stops). `stop_time_refusal`: why a stop_time is too short for
+the effort limits at a held state (at configure and at a run-time set).
 """
 from dataclasses import dataclass, fields
 
@@ -19,6 +20,7 @@ import numpy as np
 from ..core.dynamics import TorqueTerms
 from ..core.fast.dynamics import generalized_forces
 from ..core.stopping import stop_plan, stop_time_shortfall
+from ..recording.stops import StopRecord
 from .grid import first_at_or_after, tick_ns
 
 
@@ -111,3 +113,26 @@ def effort_note(model, stop):
     return (f'; the stop needs |Q| = {abs(stop.terms.Q[k, j]):.6g} at joint '
             f'{model.joint_names[j]!r} at {stop.t[k]:.6g} s, over its effort limit '
             f'{model.effort[j]:.6g}')
+
+
+def stop_record(motion, k, stop, rest_ns, stop_time, rate_hz, withdrawn):
+    """
+    Return the `StopRecord` of a stop: motion (`Accepted`) cut at sample k by stop.
+
+    stop: its `StopSamples` (first sample: the cut state), rest_ns its last stamp; motion None:
+    idle (nothing cut). withdrawn: the `Accepted` motions it withdrew. stop_time s, rate_hz Hz.
+    """
+    gone = tuple(int(a.t_start) for a in withdrawn)
+    if motion is None:
+        return StopRecord(None, None, None, 0.0, float(stop_time), float(rate_hz), withdrawn=gone)
+    return StopRecord(int(motion.t_start), int(motion.tick_ns(k, 1e9 / rate_hz)), int(rest_ns),
+                      float(stop.duration), float(stop_time), float(rate_hz),
+                      *(tuple(float(v) for v in row)
+                        for row in (stop.q[0], stop.dq[0], stop.ddq[0], stop.q[-1])), gone)
+
+
+def withdrawn_text(withdrawn):
+    """Return '; N queued motion(s) withdrawn' for a stop's answer ('' for none)."""
+    if not withdrawn:
+        return ''
+    return f'; {withdrawn} queued motion{"s" if withdrawn != 1 else ""} withdrawn'
