@@ -16,10 +16,13 @@ import time
 import numpy as np
 import pytest
 from ros_harness import Listener, stamp_ns, start_process, stream_pid, wait_past
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from primary_controller.core.planner import tip_pose
 from primary_controller.control.controller_config import config_from_file
+from primary_controller.recording.stops import read_stop
+from primary_controller.ros.controller_topics import STOPS_QOS
 
 START, GOAL = (0.5, 0.3), (0.5, 0.5)
 PERIOD_NS = 1_000_000
@@ -86,6 +89,9 @@ def test_ctrl_c_mid_motion_stops_it_first_then_ends_the_stream_at_rest(harness):
                          '-p', f'stop_time:={STOP_TIME_S}')
     try:
         listener = Listener(harness, ns=f'/{ns}')
+        stops = []
+        listener.node.create_subscription(String, f'/{ns}/primary_controller/stops',
+                                          stops.append, STOPS_QOS)
         listener.wait_for_stream(timeout=30.0)
         answer = listener.plan(START, GOAL, 4.0)
         assert answer.plan.poses, listener.rejection_reasons()
@@ -113,6 +119,10 @@ def test_ctrl_c_mid_motion_stops_it_first_then_ends_the_stream_at_rest(harness):
                       r'(\d+)\.(\d{9}) s', err)
     rest_ns = int(found[1]) * 10**9 + int(found[2])
     assert stamps[-1] >= rest_ns            # the stream ended after the rest, not mid-stop
+    # Announced on ~/stops with the context still up (rclpy's handler shut it down first).
+    assert 'not announced on ~/stops' not in err, err[-3000:]
+    (record,) = [read_stop(m.data) for m in stops]
+    assert record.t_start_ns == t_start and record.rest_ns == rest_ns, record
 
 
 @pytest.mark.timeout(120)

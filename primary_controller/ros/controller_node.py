@@ -295,7 +295,7 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         return response
 
     def _publish_stop(self, record):
-        """Publish a stop's record on ~/stops; a context Ctrl-C shut down already: a WARN."""
+        """Publish a stop's record on ~/stops; a context already down (shut down): a WARN."""
         try:
             self.topics.publish_stop(record)
         except Exception as exc:  # noqa: B902 -- RCLError: the context is gone; stop anyway
@@ -370,7 +370,8 @@ def main(args=None):
     """Run the node: `ros2 run primary_controller controller_node [--ros-args ...]`."""
     code, node = spin_node(NODE_NAME, PrimaryController, lambda: MultiThreadedExecutor(2), args,
                            errors=((ConfigError, 2, 'bad parameter: '),
-                                   (StreamStartError, 1, 'cannot start the stream: ')))
+                                   (StreamStartError, 1, 'cannot start the stream: ')),
+                           stop_with_context_up=True)
     if code is not None:
         return code
     return 1 if node is not None and node.stream_failure else 0

@@ -6,10 +6,17 @@ The part of a node's main() that every node shares: start, spin, one-line errors
 `controller_node` and `plant_node` run through `spin_node`; the recorder's main() differs (a
 second signal ends it at once) and keeps its own, with the same command-line checks
 (`init_ros`, `unknown_arguments`, `warn_unmatched_params_files`).
+
+A node that must still talk when it stops (the controller announces the stop of a running
+motion on ~/stops) spins with `stop_with_context_up`: once it is made, SIGINT and SIGTERM are
+taken from rclpy (whose handler shuts the context down first, ros2/rclpy#1352) and end the spin
+within SIGNAL_POLL_S, so `node.stop()` runs with its publishers alive; during its construction
+rclpy's handler stays (a Ctrl-C at start-up ends it as before).
 """
 import difflib
 import os
 import re
+import signal
 import sys
 
 import rclpy
@@ -23,6 +30,17 @@ from ..control.parameters import section_matches, unmatched_params_files
 
 PARAMETER_ERRORS = (ParameterException, InvalidParameterTypeException,
                     InvalidParameterValueException)
+SIGNAL_POLL_S = 0.05     # stop_with_context_up: a signal ends the spin within this long
+
+
+def spin_until_signal(executor, context):
+    """Spin until SIGINT or SIGTERM (taken from rclpy here) or the context's shutdown."""
+    asked = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, frame: asked.append(number))
+    while context.ok() and not asked:
+        executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+    return asked
 
 
 def clean_rcl_error(text):
@@ -159,7 +177,8 @@ def warn_unmatched_params_files(node, args=None):
         node.get_logger().warning(line)
 
 
-def spin_node(node_name, make_node, make_executor, args=None, errors=()):
+def spin_node(node_name, make_node, make_executor, args=None, errors=(),
+              stop_with_context_up=False):
     """
     Start rclpy, make the node and spin it until Ctrl-C or shutdown; return (code, node).
 
@@ -168,7 +187,8 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=()):
     construction or spin raised, each said in one line `[node_name] prefix exception` on
     stderr; None when the node just stopped (the caller decides). node: None when it was never
     made. The node is stopped (`node.stop()`) and destroyed in every case; no traceback unless
-    the context is still up.
+    the context is still up. stop_with_context_up: SIGINT and SIGTERM end the spin with the
+    context up (`spin_until_signal`; a second one during the stop is taken and ignored).
     """
     # rclpy.init first: it refuses a malformed --ros-args part (a params file YAML cannot read,
     # a trailing --params-file, -p NAME:=[0.1) in one line; remove_ros_args, which
@@ -184,7 +204,10 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=()):
         warn_unmatched_params_files(node, args)
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        if stop_with_context_up:
+            spin_until_signal(executor, node.context)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:   # e.g. RCLError: Ctrl-C shut the context down under the wait
