@@ -72,7 +72,19 @@ def model_parameters_yaml(model, rate_hz):
     return yaml.safe_dump(mapping, sort_keys=False)
 
 
-def _numbers(mapping, key, default, count=None):
+def yaml_mapping(text):
+    """Return the mapping of a YAML text (a latched String topic's), or raise ValueError."""
+    try:
+        mapping = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f'not YAML ({exc})'.replace('\n', ' ')) from None
+    if not isinstance(mapping, dict):
+        raise ValueError(f'expected a mapping, got {type(mapping).__name__}')
+    return mapping
+
+
+def numbers(mapping, key, default, count=None):
+    """Return mapping[key] (default when absent or null) as floats; ValueError naming it."""
     value = mapping.get(key, default)
     if value is None:
         value = default
@@ -86,12 +98,7 @@ def _numbers(mapping, key, default, count=None):
 
 def read_model_parameters(text):
     """Return the `ModelParameters` of the YAML text, or raise ValueError saying what is wrong."""
-    try:
-        mapping = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f'not YAML ({exc})'.replace('\n', ' ')) from None
-    if not isinstance(mapping, dict):
-        raise ValueError(f'expected a mapping, got {type(mapping).__name__}')
+    mapping = yaml_mapping(text)
     for key in ('base_link', 'tip_link'):
         if not isinstance(mapping.get(key), str) or not mapping[key]:
             raise ValueError(f'{key}={mapping.get(key)!r}: expected a link name')
@@ -108,7 +115,7 @@ def read_model_parameters(text):
         raise ValueError(f'joint_names={names!r}: expected a list of joint names')
     return ModelParameters(
         mapping['base_link'], mapping['tip_link'], tuple(names),
-        _numbers(mapping, 'motor_inertias', []), _numbers(mapping, 'gravity', [0.0] * 3, 3),
+        numbers(mapping, 'motor_inertias', []), numbers(mapping, 'gravity', [0.0] * 3, 3),
         float(rate), {str(k): float(v) for k, v in locked.items()},
         _payload(mapping.get('payload'), mapping['tip_link']))
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import yaml
 
 from .cdr import string_message_text
+from .model_parameters import numbers, yaml_mapping
 
 STOPS_DEPTH = 10      # the publisher's history: a late reader gets the last stops
 
@@ -76,30 +77,15 @@ def _number(mapping, key):
     return float(value)
 
 
-def _vector(mapping, key, count):
-    value = mapping.get(key) or []
-    if not isinstance(value, list) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        raise ValueError(f'{key}={value!r}: expected a list of numbers')
-    if count is not None and len(value) != count:
-        raise ValueError(f'{key}={value!r}: expected {count} numbers')
-    return tuple(float(v) for v in value)
-
-
 def read_stop(text):
     """Return the `StopRecord` of the YAML text, or raise ValueError saying what is wrong."""
-    try:
-        mapping = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f'not YAML ({exc})'.replace('\n', ' ')) from None
-    if not isinstance(mapping, dict):
-        raise ValueError(f'expected a mapping, got {type(mapping).__name__}')
+    mapping = yaml_mapping(text)
     idle = mapping.get('t_start_ns') is None
     stamps = [_stamp(mapping, key, idle) for key in ('t_start_ns', 'cut_ns', 'rest_ns')]
     if not idle and not stamps[0] <= stamps[1] <= stamps[2]:
         raise ValueError(f't_start_ns, cut_ns, rest_ns = {stamps}: expected them in order')
-    q = _vector(mapping, 'q_cut', None)
-    vectors = [q] + [_vector(mapping, key, len(q)) for key in ('dq_cut', 'ddq_cut', 'q_rest')]
+    q = numbers(mapping, 'q_cut', [])
+    vectors = [q] + [numbers(mapping, key, [], len(q)) for key in ('dq_cut', 'ddq_cut', 'q_rest')]
     withdrawn = mapping.get('withdrawn') or []
     if not isinstance(withdrawn, list) or not all(
             isinstance(t, int) and not isinstance(t, bool) for t in withdrawn):
