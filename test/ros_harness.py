@@ -267,8 +267,11 @@ def gone(pid):
         os.kill(pid, 0)
     except ProcessLookupError:
         return True
-    with open(f'/proc/{pid}/stat') as f:   # a zombie awaiting its parent counts as gone
-        return f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+    try:
+        with open(f'/proc/{pid}/stat') as f:   # a zombie awaiting its parent counts as gone
+            return f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+    except (FileNotFoundError, ProcessLookupError):   # reaped between the two looks
+        return True
 
 
 def start_process(executable, *args, env=None):
