@@ -4,9 +4,11 @@
 ~/stop through a real controller_node: a running motion to rest, the queued one never runs.
 
 Read back on ~/joint_states: the motion's samples up to the cut, then a deceleration whose
-velocities reach 0 within stop_time, without a position or velocity jump; the motion queued
-behind it never starts; a plan from the rest state is accepted; idle, a stop is "already at
-rest".
+velocities reach 0 within stop_time, without a position or velocity jump, every torque step
+within max_effort_rate (the plans' and the stop's: a bound under the stop's is said); the
+motion queued behind it never starts; a plan from the rest state is accepted; idle, a stop is
+"already at rest"; a stop with the stream frozen is refused in time and never runs later;
+Ctrl-C mid-motion stops first and announces the stop on ~/stops.
 """
 import os
 import re
@@ -27,13 +29,15 @@ from primary_controller.ros.controller_topics import STOPS_QOS
 START, GOAL = (0.5, 0.3), (0.5, 0.5)
 PERIOD_NS = 1_000_000
 STOP_TIME_S = 0.4
+EFFORT_RATE = (10.0, 1.0)   # max_effort_rate, N m/s: the lines need 0.28 and 2.2, stops ~4.8
 
 
 @pytest.mark.timeout(120)
 def test_a_stop_mid_motion_comes_to_rest_and_the_queued_motion_never_runs(harness):
     ns = f'stopper{os.getpid()}'
     proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
-                         '-p', f'stop_time:={STOP_TIME_S}')
+                         '-p', f'stop_time:={STOP_TIME_S}',
+                         '-p', f'max_effort_rate:={list(EFFORT_RATE)}')
     try:
         listener = Listener(harness, ns=f'/{ns}')
         stop = listener.node.create_client(Trigger, f'/{ns}/primary_controller/stop')
@@ -44,11 +48,12 @@ def test_a_stop_mid_motion_comes_to_rest_and_the_queued_motion_never_runs(harnes
         assert first.plan.poses, listener.rejection_reasons()
         t_start = stamp_ns(first.plan.poses[0].header.stamp)
         t_end = stamp_ns(first.plan.poses[-1].header.stamp)
-        queued = listener.plan(GOAL, START, 1.0, start_ns=t_end)
+        queued = listener.plan(GOAL, START, 2.0, start_ns=t_end)
         assert queued.plan.poses, listener.rejection_reasons()
         wait_past(t_start + 1_500_000_000, 30.0, 'the motion did not run 1.5 s')
         answer = listener.call(stop, Trigger.Request())
         assert answer.success and '1 queued motion withdrawn' in answer.message, answer.message
+        assert 'max_effort_rate' not in answer.message, answer.message
         found = re.search(r'stopping from (\d+)\.(\d{9}) s: at rest at (\d+)\.(\d{9}) s',
                           answer.message)
         cut_ns, rest_ns = (int(found[1]) * 10**9 + int(found[2]),
@@ -68,12 +73,15 @@ def test_a_stop_mid_motion_comes_to_rest_and_the_queued_motion_never_runs(harnes
         np.testing.assert_array_equal(dq[during][-1], 0.0)
         assert np.abs(np.diff(q[during], axis=0)).max() < 2e-3        # no position jump
         assert np.abs(np.diff(dq[during], axis=0)).max() < 0.05        # no velocity jump
+        Q = np.array([m.effort for m in messages])[during]
+        steps = np.abs(np.diff(Q, axis=0)).max(axis=0) * 1e9 / PERIOD_NS
+        assert np.all(steps <= EFFORT_RATE), steps       # N m/s: the stop's too (~4.8, 0.47)
         np.testing.assert_allclose(q[during][stamps[during] > last_moving], [rest] * int(
             np.sum(stamps[during] > last_moving)), rtol=0, atol=0)   # held, the queue gone
         model = config_from_file().model
         x_rest = tip_pose(model, rest)[0]
         assert 0.3 < x_rest[1] < 0.5           # stopped on the way, not at the goal
-        after = listener.plan(tuple(x_rest[:2]), START, 0.5)
+        after = listener.plan(tuple(x_rest[:2]), START, 2.0)
         assert after.plan.poses, listener.rejection_reasons()
     finally:
         proc.send_signal(2)
