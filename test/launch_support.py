@@ -154,9 +154,15 @@ class Launched:
                 self._changed.wait(min(left, 0.5))
 
     def stop(self, timeout=30.0):
-        """SIGINT (Ctrl-C) to ros2 launch; return its exit code (SIGKILL to its group if hung)."""
+        """
+        Ctrl-C: SIGINT to ros2 launch's process group; its exit code (SIGKILL to it if hung).
+
+        To the group, as a terminal's Ctrl-C: launch waits for processes that got the signal
+        too; SIGINT to launch alone could leave its Shutdown event unprocessed until a child
+        printed something (ros2/launch#473): a quiet demo then hung for the whole timeout.
+        """
         if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
+            os.killpg(self.process.pid, signal.SIGINT)
         try:
             code = self.process.wait(timeout)
         except subprocess.TimeoutExpired:

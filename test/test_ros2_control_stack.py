@@ -121,9 +121,9 @@ class Stack:
                 self.changed.wait(min(left, 0.5))
 
     def stop(self):
-        """SIGINT to ros2 launch (it stops its nodes); SIGKILL to the group if it hangs."""
+        """Ctrl-C to ros2 launch's group (`launch_support.Launched.stop`); SIGKILL if it hangs."""
         if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
+            os.killpg(self.process.pid, signal.SIGINT)
         try:
             self.process.wait(30)
         except subprocess.TimeoutExpired:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.errors import ModelError, PlanRejected
+from ..core.errors import ModelError, PlanRejected, stop_if
 from ..core.inverse_geometry import structural_rank
 from ..core.payload import with_payload
 from ..core.planner import holding_torque, Motion, plan_motion, PlannerSettings, tip_pose
@@ -295,10 +295,11 @@ class ControllerSession:
         plan = motion.plan
         with self.lock:
             before_G = self.held_G.copy()
+        stop_if(self.cancelled)            # each stage of a long plan is ~1 s: stop between
         self.check_effort_rate(plan.terms.Q, before_G)
         rel = self.rows.offsets_ns(len(plan.t))
         if not execute:
-            self.rows.plan_rows(plan, rel, shared=False)   # an accepted plan's work, dropped
+            self.rows.plan_rows(plan, rel, shared=False, cancelled=self.cancelled)   # dropped
             return Outcome(motion, rel, line.start_ns or self.clock_ns(), 0, (t0, t1, t1))
         lead_ns = int(self.parameter('start_delay') * 1e9)
         t_start, command = self.stream.offer(self.rows.plan_rows(plan, rel), line.start_ns,

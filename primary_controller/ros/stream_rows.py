@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..control.stream import STOP_COMMANDS
 from ..control.stream_link import SharedRows
+from ..core.errors import stop_if
 from ..core.planner import holding_torque
 from .cdr_stream import FixedLayout
 
@@ -148,14 +149,15 @@ class StreamRows:
         return [layout.encode(v, zero[:, :len(layout.time_offsets)]).tobytes()
                 for layout, v in zip(self.layouts, values)]
 
-    def plan_rows(self, plan, rel, shared=True):
+    def plan_rows(self, plan, rel, shared=True, cancelled=None):
         """
         Return the plan's serialized samples (`SharedRows` if shared, else arrays).
 
         One per topic, then, with the effort topic, the G rows (G(q) of each sample in the
         effort layout: the stream's last command if it ends after that sample). Times from the
         start (rel, ns per sample) are written; header stamps are written by the stream process
-        when it publishes a sample.
+        when it publishes a sample. cancelled() -> True between two topics' rows: Interrupted
+        (a check's rows only: an accepted plan's are handed over whole).
         """
         T = plan.terms
         values = self.topic_values(plan.q, plan.dq, plan.ddq, T.Q, T.inertial, T.coriolis,
@@ -165,7 +167,11 @@ class StreamRows:
         layouts = self.plan_layouts()
         times = [np.repeat(rel[:, None], len(layout.time_offsets), axis=1) for layout in layouts]
         if not shared:
-            return [layout.encode(v, t) for layout, v, t in zip(layouts, values, times)]
+            out = []
+            for layout, v, t in zip(layouts, values, times):
+                stop_if(cancelled)
+                out.append(layout.encode(v, t))
+            return out
         out = []
         try:
             for layout, v, t in zip(layouts, values, times):
