@@ -105,7 +105,7 @@ class FakeRows:
     def offsets_ns(self, count):
         return np.arange(count, dtype=np.int64) * 1_000_000
 
-    def plan_rows(self, plan, rel, shared=True):
+    def plan_rows(self, plan, rel, shared=True, cancelled=None):
         return [plan.q.copy(), plan.terms.Q.copy()]
 
     def hold_rows(self, q, G=None):
