@@ -141,9 +141,10 @@ def test_a_stall_in_a_motion_skips_its_late_samples_and_says_how_many(harness):
         response = listener.plan(START, GOAL, 2.0)
         t_start = stamp_ns(response.plan.poses[0].header.stamp)
         t_end = stamp_ns(response.plan.poses[-1].header.stamp)
-        while not listener.count() or stamp_ns(
-                listener.joint_states(listener.count() - 1)[0].header.stamp) < t_start + 5e8:
-            time.sleep(0.005)
+        # By the clock the stamps are on, not by what the listener got: a loaded listener is
+        # behind, and a freeze after the motion's end left no hole in it (a fresh-clone run).
+        while time.time_ns() < t_start + 500_000_000:
+            time.sleep(0.001)
         controller.freeze()
         time.sleep(0.6)
         controller.thaw()
