@@ -10,7 +10,10 @@ the recorders start: its latched plan shows them matched), the way back is sent 
 same time with `plan_trajectory --namespace`, so the two runs overlap. One `recorder_node` with
 `namespaces: [/left, /right]` records both into one continuous bag, a second one (per_run) into
 a file per run and robot. compare_run passes on each robot of the bag (--namespace), asks
-which robot without it, and takes the only robot of a per-run file by itself.
+which robot without it, and takes the only robot of a per-run file by itself. Both stream at
+250 Hz: two controllers, two recorders and four stream topics at 1 kHz starved a recorder on the
+loaded 2-core machine (thousands of messages lost, a fresh-clone run); the rate is not what is
+tested here.
 """
 import json
 import os
@@ -27,10 +30,13 @@ from test_recorder_support import Recorder
 
 from chains import planar_chain
 from primary_controller.core.planner import tip_pose
+from primary_controller.core.trajectory import sample_count
 from primary_controller.review import compare_run
 
 BIN = Path(sys.executable).parent
 Q0_RIGHT = [0.3, 0.6, 0.4]
+RATE_HZ = 250.0
+LEFT_N, RIGHT_N = sample_count(1.15, RATE_HZ), sample_count(0.5, RATE_HZ)   # 289, 126
 ROBOT_TOPICS = ('primary_controller/joint_states', 'primary_controller/robot_description',
                 'primary_controller/dynamics', 'primary_controller/planned_path',
                 'primary_controller/model_parameters')
@@ -44,7 +50,7 @@ def _right_params(tmp_path):
     params.write_text(yaml.safe_dump({'/right/primary_controller': {'ros__parameters': {
         'robot_description_file': str(urdf), 'base_link': chain.base_link,
         'tip_link': chain.tip_link, 'motor_inertias': [0.01, 0.02, 0.005],
-        'gravity': [0.0, -9.81, 0.0], 'initial_positions': Q0_RIGHT}}}))
+        'gravity': [0.0, -9.81, 0.0], 'initial_positions': Q0_RIGHT, 'rate_hz': RATE_HZ}}}))
     return params, chain.model()
 
 
@@ -57,8 +63,8 @@ def _plan_both(left, right):
         for ns, (start, goal), duration in (('/left', left, '1.15'), ('/right', right, '0.5'))]
     answers = [call.communicate(timeout=60)[0] for call in calls]
     assert [call.returncode for call in calls] == [0, 0], answers
-    assert answers[0].startswith('accepted: 1151 samples'), answers
-    assert answers[1].startswith('accepted: 501 samples'), answers
+    assert answers[0].startswith(f'accepted: {LEFT_N} samples'), answers
+    assert answers[1].startswith(f'accepted: {RIGHT_N} samples'), answers
     return answers
 
 
@@ -75,7 +81,7 @@ def test_two_robots_one_recorder_both_runs_compare(tmp_path, capsys):
     bag_dir, runs_dir = tmp_path / 'bag', tmp_path / 'runs'
     try:
         procs.append(start_logged(tmp_path, 'left', 'controller_node', '--ros-args', '-r',
-                                  '__ns:=/left'))
+                                  '__ns:=/left', '-p', f'rate_hz:={RATE_HZ}'))
         procs.append(start_logged(tmp_path, 'right', 'controller_node', '--ros-args', '-r',
                                   '__ns:=/right', '--params-file', str(params)))
         # A first motion of each, recorded by no one, leaves a latched plan: a recorder that
@@ -103,7 +109,7 @@ def test_two_robots_one_recorder_both_runs_compare(tmp_path, capsys):
     logs = '\n'.join((tmp_path / f'{n}.log').read_text() for n in ('left', 'right'))
     assert codes == [0, 0], '\n'.join(rec.output for rec in recorders)
     assert controller_codes == [0, 0], logs
-    for ns, n in (('/left', 1151), ('/right', 501)):
+    for ns, n in (('/left', LEFT_N), ('/right', RIGHT_N)):
         assert f'{ns}: run of t_start' in recorders[0].output
         assert any(f'{ns}: run of t_start' in line and f'complete: {n} of {n} samples' in line
                    for line in recorders[0].lines), recorders[0].output
@@ -126,17 +132,17 @@ def test_two_robots_one_recorder_both_runs_compare(tmp_path, capsys):
     left, right = reports['/left'], reports['/right']
     assert left['facts']['robot'] == 'paper_2dof' and left['facts']['namespace'] == '/left'
     assert left['facts']['reference'].startswith('closed form eq. (20)-(24)')
-    assert left['facts']['samples_recorded'] == left['facts']['samples_expected'] == 1151
+    assert left['facts']['samples_recorded'] == left['facts']['samples_expected'] == LEFT_N
     assert right['facts']['robot'] == 'planar' and right['facts']['namespace'] == '/right'
     assert right['facts']['reference'].startswith('core.dynamics matrix route')
-    assert right['facts']['samples_recorded'] == right['facts']['samples_expected'] == 501
+    assert right['facts']['samples_recorded'] == right['facts']['samples_expected'] == RIGHT_N
     assert [j['name'] for j in right['joints']] == ['joint1', 'joint2', 'joint3']
     sizing = right['motor_sizing']
     assert [r['joint'] for r in sizing['joints']] == ['joint1', 'joint2', 'joint3']
-    assert sizing['samples'] == 501
+    assert sizing['samples'] == RIGHT_N
     assert all(r['peak_torque'] > 0 for r in sizing['joints'])   # gravity
     csv_lines = (tmp_path / 'right.csv').read_text().splitlines()
-    assert len(csv_lines) == 502 and len(csv_lines[0].split(',')) == 1 + 3 * 8
+    assert len(csv_lines) == RIGHT_N + 1 and len(csv_lines[0].split(',')) == 1 + 3 * 8
     assert csv_lines[0].split(',')[-1] == 'joint3.gravity'
 
     # per_run: a file per run and robot, which compare_run takes without --namespace.
