@@ -117,3 +117,20 @@ def test_the_parameter_is_refused_without_the_topics_it_needs(values, reason):
     assert str(refused.value) == reason
     load_config(dict(default_parameters(), idle_effort='measured_gravity',
                      effort_command_topic='e', measured_joint_states_topic='m').__getitem__)
+
+
+def test_a_measured_state_that_goes_stale_while_active_is_said_once_and_when_fresh():
+    from primary_controller.control.measured_state import StaleWatch
+    clock = [5.0]
+    measured = MeasuredState('/measured', ('joint1', 'joint2'), monotonic=lambda: clock[0])
+    measured.take(['joint1', 'joint2'], [0.1, 0.2], 1)
+    watch = StaleWatch(measured, lambda: 0.1, monotonic=lambda: clock[0])
+    assert watch.change(True) is None
+    clock[0] += 0.2
+    level, text = watch.change(True)
+    assert level == 'warn' and 'went stale: none for 0.2 s' in text and watch.stale
+    assert watch.change(True) is None                        # said once
+    measured.take(['joint1', 'joint2'], [0.1, 0.2], 2)
+    assert watch.change(True) == ('info', 'the measured state on /measured is fresh again')
+    clock[0] += 1.0
+    assert watch.change(False) is None and not watch.stale  # inactive: not watched

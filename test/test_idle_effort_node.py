@@ -8,7 +8,8 @@ publisher: the first effort command is G(q_measured); when the measured state mo
 sags, say), the idle command becomes G of the new state (to 1e-9) while ~/joint_states keeps
 the hold; when the publisher stops, the command falls back to G of the held q after
 measured_state_max_age_s, with one WARN and the controller status at WARN on /diagnostics;
-when it comes back, so does G(q_measured).
+when it comes back, so does G(q_measured). The measured state going stale is said too (one
+WARN, a 'measured state' status), and its coming back (INFO).
 """
 import os
 import threading
@@ -99,6 +100,9 @@ def test_the_idle_command_follows_the_measured_state_and_falls_back_when_it_stop
         with listener.lock:
             last = [s for s in listener.diag if s.name.endswith(': controller')][-1]
         assert last.level == DiagnosticStatus.WARN, last
+        wait_for(lambda: any(s.name.endswith(': measured state') and s.level ==
+                             DiagnosticStatus.WARN and 'went stale' in s.message
+                             for s in list(listener.diag)), 5.0, 'the stale state on /diagnostics')
         measured.q, measured.on = Q_BACK, True
         commands_reach(efforts, gravity_of(Q_BACK), fallback, 10.0, 'G(q_back)')
     finally:
@@ -108,3 +112,6 @@ def test_the_idle_command_follows_the_measured_state_and_falls_back_when_it_stop
     assert proc.returncode == 0, err[-3000:]
     assert err.count('the idle effort command falls back to the hold') == 1, err[-3000:]
     assert 'the idle effort command is G of the measured state on' in err, err[-3000:]
+    stale = [line for line in err.splitlines() if 'went stale' in line]
+    assert len(stale) == 1 and stale[0].startswith('[WARN]'), err[-3000:]
+    assert 'is fresh again' in err, err[-3000:]

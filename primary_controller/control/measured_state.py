@@ -12,7 +12,10 @@ used when it arrived at most `measured_state_max_age_s` ago and its header.stamp
 controller's clock within that age and `measured_stamp_tolerance_s` (the clock offset allowed);
 a message whose names and positions do not pair up, or that lacks a chain joint, is dropped and
 the refusal says why. No rclpy here but the message fields: the node subscribes and hands each
-message to `MeasuredState.take`.
+message to `MeasuredState.take`. While the controller is active its watchdog asks `StaleWatch`
+whether the measured state went stale (none arrived for measured_state_max_age_s: the
+controller_manager or the broadcaster stopped, say): one WARN and a /diagnostics status when
+it does, one INFO when states come again.
 """
 import threading
 import time
@@ -119,3 +122,33 @@ def check_start(measured_q, held_q, measured_x, held_x, tolerance):
             f'to {joint:.6g} rad (m) (measured q {numbers_text(measured_q)}, held '
             f'{numbers_text(held_q)}; start_tolerance {tolerance:g}): call ~/reset to hold the '
             'measured state, then plan')
+
+
+class StaleWatch:
+    """Whether the measured state went stale while active; each change said once."""
+
+    def __init__(self, measured, max_age_s, monotonic=time.monotonic):
+        self.measured, self.max_age_s, self.monotonic = measured, max_age_s, monotonic
+        self.stale = False
+
+    def change(self, active):
+        """Return (level 'warn' or 'info', text) when the state went stale or fresh, or None."""
+        if not active:                   # an activation holds a fresh state: fresh from there
+            self.stale = False
+            return None
+        with self.measured.lock:
+            received = self.measured.received
+        max_age = self.max_age_s()
+        age = None if received is None else self.monotonic() - received
+        stale = age is None or age > max_age
+        if stale == self.stale:
+            return None
+        self.stale = stale
+        topic = self.measured.topic
+        if stale:
+            since = 'none yet' if age is None else f'none for {age:.3g} s'
+            return 'warn', (f'the measured state on {topic} went stale: {since} '
+                            f'(measured_state_max_age_s {max_age:g} s; the controller_manager or '
+                            'joint_state_broadcaster stopped?): plans are refused until it comes '
+                            'again')
+        return 'info', f'the measured state on {topic} is fresh again'

@@ -28,7 +28,7 @@ from std_srvs.srv import Trigger
 from ..control.controller_config import (default_parameters, load_config, NODE_NAME, PARAMETERS,
                                          PREFIXED_PARAMETERS)
 from ..control.idle_effort import IdleGravity
-from ..control.measured_state import MeasuredState
+from ..control.measured_state import MeasuredState, StaleWatch
 from ..control.parameters import ConfigError
 from ..control.run_time_parameters import refusal, SIM_TIME_REFUSED
 from ..control.session import ControllerSession
@@ -67,6 +67,7 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         self.stopping = threading.Event()      # set by stop(): planning ends at its next step
         self.session = self.stream = self.measured = self._name_lock = None
         self.idle_gravity = None               # idle_effort measured_gravity (control.idle_effort)
+        self.stale_watch = None                # a measured state that went stale (while active)
         self.stream_failure = None
         self._values, self._prefixed = self._declare()
         if self._values['autostart']:
@@ -112,10 +113,12 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         self.rate_hz = self.config.rate_hz
         self.period_ns = 1e9 / self.rate_hz
         self.effort_topic = values['effort_command_topic']
-        self.measured = None
+        self.measured = self.stale_watch = None
         if values['measured_joint_states_topic']:
             self.measured = MeasuredState(self.resolve_topic_name(
                 values['measured_joint_states_topic']), self.config.model.joint_names)
+            self.stale_watch = StaleWatch(
+                self.measured, lambda: self.get_parameter('measured_state_max_age_s').value)
         order = self.config.command_order if self.effort_topic else None
         self.session = ControllerSession(
             self.config, lambda name: self.get_parameter(name).value,
@@ -306,7 +309,9 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         """Publish the 1 Hz controller status on /diagnostics (and free a long plan's memory)."""
         message, values = self.session.status()
         idle = self.idle_gravity
-        level = DiagnosticStatus.WARN if idle and idle.falling_back() else DiagnosticStatus.OK
+        stale = self.stale_watch is not None and self.stale_watch.stale
+        level = (DiagnosticStatus.WARN if stale or (idle and idle.falling_back())
+                 else DiagnosticStatus.OK)
         self._status(level, 'controller', message, values + [
             ('lifecycle_state', self._lifecycle_label()), ('stream_pid', str(self.stream.pid)),
             ('idle_effort', idle.status() if idle else self.config.idle_effort),

@@ -98,7 +98,7 @@ class StreamWatch:
                 self.get_logger().warning(text)
                 self._stream_status(DiagnosticStatus.WARN, text,
                                     {'stall_ms': report.duration_ns * 1e-6})
-            self._say_idle_effort()
+            self._say_changes()
             stalled = self.stall_reason(now)
             if stalled and (report is not None or time.monotonic() - said >= STALL_REPEAT_S):
                 said = time.monotonic()
@@ -106,18 +106,21 @@ class StreamWatch:
                     self.get_logger().error(stalled)
                 self._stream_status(DiagnosticStatus.ERROR, stalled)
 
-    def _say_idle_effort(self):
-        """idle_effort measured_gravity: say when the stream falls back to the hold, and back."""
-        change = None if self.idle_gravity is None else self.idle_gravity.change()
-        if change is None:
-            return
-        level, text = change
-        if level == 'warn':
-            self.get_logger().warning(text)
-        else:
-            self.get_logger().info(text)
-        self._stream_status(DiagnosticStatus.WARN if level == 'warn' else DiagnosticStatus.OK,
-                            text, {'idle_effort': self.idle_gravity.status()})
+    def _say_changes(self):
+        """Say each change (WARN; INFO when back) of the idle effort and the measured state."""
+        changes = (
+            ('idle effort', self.idle_gravity and self.idle_gravity.change()),
+            ('measured state', self.stale_watch and self.stale_watch.change(self.session.active)))
+        for what, change in changes:
+            if not change:
+                continue
+            level, text = change
+            if level == 'warn':
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
+            self._status(DiagnosticStatus.WARN if level == 'warn' else DiagnosticStatus.OK,
+                         what, text)
 
     def stall_reason(self, now_ns=None):
         """Return 'stream stalled for N ms since T' while the stream stalls, else ''."""
