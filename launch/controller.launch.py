@@ -18,9 +18,10 @@ Launch arguments:
                /left/primary_controller/plan_trajectory, ...).
   log_level    debug, info, warn, error or fatal (default info); the stream process logs at
                the same level.
-  autostart    true (default): configure and activate at start; false: a managed node left
-               unconfigured (ros2 lifecycle set /NAMESPACE/primary_controller configure, then
-               activate), as a hardware bring-up wants it.
+  autostart    '' (default: the params file's autostart, itself true by default): configure
+               and activate at start; false: a managed node left unconfigured (ros2 lifecycle
+               set /NAMESPACE/primary_controller configure, then activate), as a hardware
+               bring-up wants it; true overrides a params file's false.
 
 The node key of a parameters file must match the node's fully qualified name, or be a
 wildcard; the file is passed to the node as it is and the node keeps its name. A key
@@ -40,22 +41,33 @@ For a file used in a namespace, write the key as one of:
 parameters: it is configured by the controller.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = 'primary_controller'
 LOG_LEVELS = ['debug', 'info', 'warn', 'error', 'fatal']
 
 
+def _controller(context):
+    """Return the controller node; autostart given overrides the params file's, else not."""
+    autostart = LaunchConfiguration('autostart').perform(context)
+    if autostart not in ('', 'true', 'false'):
+        raise ValueError(f"autostart={autostart!r}: true, false or '' (the params file's)")
+    given = [{'autostart': autostart == 'true'}] if autostart else []
+    return [Node(
+        package=PACKAGE,
+        executable='controller_node',
+        namespace=LaunchConfiguration('namespace'),
+        parameters=[LaunchConfiguration('params_file'), *given],
+        ros_arguments=['--log-level', LaunchConfiguration('log_level')],
+        output='screen',
+    )]
+
+
 def generate_launch_description():
     """Return the description: four arguments and the controller node."""
-    params_file = LaunchConfiguration('params_file')
-    namespace = LaunchConfiguration('namespace')
-    log_level = LaunchConfiguration('log_level')
-    autostart = LaunchConfiguration('autostart')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -71,16 +83,8 @@ def generate_launch_description():
             'log_level', default_value='info', choices=LOG_LEVELS,
             description='Log level of the controller and its stream process'),
         DeclareLaunchArgument(
-            'autostart', default_value='true', choices=['true', 'false'],
+            'autostart', default_value='', choices=['', 'true', 'false'],
             description='Configure and activate at start (false: a managed node left '
-                        'unconfigured, for ros2 lifecycle set)'),
-        Node(
-            package=PACKAGE,
-            executable='controller_node',
-            namespace=namespace,
-            parameters=[params_file,
-                        {'autostart': ParameterValue(autostart, value_type=bool)}],
-            ros_arguments=['--log-level', log_level],
-            output='screen',
-        ),
+                        "unconfigured, for ros2 lifecycle set; '': the params file's)"),
+        OpaqueFunction(function=_controller),
     ])

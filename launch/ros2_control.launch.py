@@ -38,10 +38,12 @@ Launch arguments:
                     or false.
   start_controller  true (default), or false: everything but controller_node, to start it
                     yourself (ros2 run, a debugger) with the same parameters.
-  autostart         true (default): the controller configures and activates at start (the
-                    activation holds the broadcaster's first measured state); false: a managed
-                    node left unconfigured, brought up with ros2 lifecycle set
-                    NAMESPACE/primary_controller configure, then activate.
+  autostart         '' (default: the params file's autostart, itself true by default): the
+                    controller configures and activates at start (the activation holds the
+                    broadcaster's first measured state); false: a managed node left
+                    unconfigured, brought up with ros2 lifecycle set
+                    NAMESPACE/primary_controller configure, then activate; true overrides a
+                    params file's false.
   namespace         ROS namespace of every node ('' = the root namespace).
   log_level         debug, info, warn, error or fatal (default info).
 
@@ -88,8 +90,8 @@ def _nodes(context):
     trajectory = wanted == 'true' or (wanted == 'auto' and _trajectory_controller_installed())
     start_controller = LaunchConfiguration('start_controller').perform(context) == 'true'
     autostart = LaunchConfiguration('autostart').perform(context)
-    if autostart not in ('true', 'false'):
-        raise ValueError(f'autostart={autostart!r}: true or false')
+    if autostart not in ('', 'true', 'false'):
+        raise ValueError(f"autostart={autostart!r}: true, false or '' (the params file's)")
     setup = block.bring_up(LaunchConfiguration('params_file').perform(context),
                            LaunchConfiguration('description_file').perform(context), trajectory)
     folder = tempfile.mkdtemp(prefix='ros2_control_bring_up_')
@@ -97,7 +99,9 @@ def _nodes(context):
                             overrides=os.path.join(folder, 'primary_controller.yaml'),
                             manager=os.path.join(folder, 'controller_manager.yaml'))
     # Files, not dicts: launch_ros would read the URDF text of a dict value as YAML.
-    overrides = dict(setup.controller_overrides, autostart=autostart == 'true')
+    overrides = dict(setup.controller_overrides)
+    if autostart:          # given: it wins; not given: the params file's own (a false stays)
+        overrides['autostart'] = autostart == 'true'
     for path, document in ((files.overrides, {'/**/primary_controller': {
             'ros__parameters': overrides}}), (files.manager, setup.manager_parameters)):
         with open(path, 'w', encoding='utf-8') as f:
@@ -166,7 +170,7 @@ def generate_launch_description():
             'start_controller', default_value='true', choices=['true', 'false'],
             description='Start controller_node (false: start it yourself)'),
         DeclareLaunchArgument(
-            'autostart', default_value='true', choices=['true', 'false'],
+            'autostart', default_value='', choices=['', 'true', 'false'],
             description='Configure and activate the controller at start (false: ros2 lifecycle '
                         'set NODE configure, then activate)'),
         DeclareLaunchArgument(

@@ -235,3 +235,30 @@ def test_ros2_finds_the_package_through_the_editable_prefix(ros2, tmp_path):
     venv_only = dict(ros2.env, AMENT_PREFIX_PATH=sys.prefix)
     before = ros2.run('pkg', 'prefix', PACKAGE, env=venv_only)
     assert before.returncode != 0 and 'Package not found' in before.stdout + before.stderr
+
+
+AUTOSTART_PROBE = """
+import importlib.util, sys
+from launch import LaunchContext
+spec = importlib.util.spec_from_file_location('controller_launch', sys.argv[1])
+module = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(module)
+context = LaunchContext()
+context.launch_configurations.update({'autostart': sys.argv[2], 'params_file': 'robot.yaml',
+                                      'namespace': '', 'log_level': 'info'})
+(node,) = module._controller(context)
+given = node._Node__parameters[1:]        # launch_ros keeps them in order, keys as substitutions
+print(repr([{''.join(part.text for part in key): value for key, value in d.items()}
+            for d in given]))
+"""
+
+
+@pytest.mark.parametrize('given, after', [
+    ('', '[]'), ('false', "[{'autostart': False}]"), ('true', "[{'autostart': True}]")])
+def test_autostart_overrides_the_params_file_only_when_given(ros2, given, after):
+    """controller.launch.py autostart:='' (the default) leaves a file's 'autostart: false'."""
+    probe = subprocess.run([sys.executable, '-c', AUTOSTART_PROBE,
+                            str(REPO / 'launch' / 'controller.launch.py'), given],
+                           env=ros2.env, capture_output=True, text=True, timeout=60)
+    assert probe.returncode == 0, probe.stderr
+    assert probe.stdout.strip() == after, probe.stdout
