@@ -140,3 +140,15 @@ def test_idle_a_stop_is_already_at_rest_and_withdraws_the_queued_motions():
     np.testing.assert_array_equal(w.session.held_q, before[1])
     cuts.withdrawn = 0
     assert w.session.stop()[1] == 'already at rest'
+
+
+def test_a_stop_during_a_stop_lets_it_run_to_its_rest():
+    """A second ~/stop (or Ctrl-C after one) answers with the first stop's rest, no new cut."""
+    w = World(stop_time=0.3)
+    running(w)
+    cuts = Cuts(w.stream)
+    rest_ns, _ = w.session.stop()
+    w.clock.sleep(0.1)                           # into the deceleration
+    again_ns, text = w.session.stop()
+    assert len(cuts.calls) == 1, cuts.calls      # the stream got one cut only
+    assert again_ns == rest_ns and text.startswith('already stopping: at rest at '), text

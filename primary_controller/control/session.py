@@ -41,8 +41,8 @@ from .measured_state import check_start
 from .parameters import ConfigError
 from .plan_request import clip, numbers_text, orientations, parse_request
 from .run_time_parameters import payload_values
-from .stop import (Accepted, cut_point, effort_note, live, stop_record, stop_samples,
-                   stop_time_refusal, withdrawn_text)
+from .stop import (Accepted, already_stopping, cut_point, effort_note, live, stop_record,
+                   stop_samples, stop_time_refusal, withdrawn_text)
 from .stream import busy_message, queue_refusal
 from .stream_health import StreamHealth
 
@@ -359,6 +359,8 @@ class ControllerSession:
             return 0, 'already at rest' + withdrawn_text(withdrawn), stop_record(
                 None, 0, None, 0, stop_time, self.rate_hz, queued if withdrawn else ())
         motion, k = point
+        if motion.is_stop and not [a for a in accepted if a.t_start > motion.t_start]:
+            return already_stopping(motion, self.period_ns, stop_time, self.rate_hz)
         stop = stop_samples(self.model, motion.q[k], motion.dq[k], motion.ddq[k], stop_time,
                             self.rate_hz)
         q_rest, at = stop.q[-1], motion.tick_ns(k, self.period_ns)
@@ -374,7 +376,7 @@ class ControllerSession:
             self.held_q, self.expected_generation = q_rest.copy(), command
             self.held_G = stop.terms.gravity[-1].copy()
             self.accepted = [Accepted(at, command, stop.q, stop.dq, stop.ddq,
-                                      (motion.command, stop.q[0], stop.terms.gravity[0]))]
+                                      (motion.command, stop.q[0], stop.terms.gravity[0]), True)]
         notes = ''.join(f'; {note}' for note in stop.notes) + effort_note(self.model, stop)
         try:
             self.check_effort_rate(stop.terms.Q, None)
@@ -386,9 +388,8 @@ class ControllerSession:
 
     def stop_time_refusal(self, stop_time):
         """Return why stop_time s is too short for the effort limits at the held q ('' if not)."""
-        with self.lock:
-            q = self.held_q.copy()
-        return stop_time_refusal(self.model, q, stop_time, self.rate_hz, 'the held state')
+        return stop_time_refusal(self.model, self.held_q.copy(), stop_time, self.rate_hz,
+                                 'the held state')
 
     def check_effort_rate(self, Q, before):
         """

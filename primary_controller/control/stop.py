@@ -21,7 +21,9 @@ from ..core.dynamics import TorqueTerms
 from ..core.fast.dynamics import generalized_forces
 from ..core.stopping import stop_plan, stop_time_shortfall
 from ..recording.stops import StopRecord
+from ..stamps import format_ns
 from .grid import first_at_or_after, tick_ns
+from .plan_request import numbers_text
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,7 @@ class Accepted:
     dq: np.ndarray         # (N, n)
     ddq: np.ndarray        # (N, n)
     before: tuple          # (generation, q) of the hold it starts from
+    is_stop: bool = False  # a stop's deceleration (a second stop lets it run)
 
     def tick_ns(self, k, period_ns):
         """Return the stamp of sample k (the stream's grid, `grid.tick_ns`)."""
@@ -136,3 +139,10 @@ def withdrawn_text(withdrawn):
     if not withdrawn:
         return ''
     return f'; {withdrawn} queued motion{"s" if withdrawn != 1 else ""} withdrawn'
+
+
+def already_stopping(motion, period_ns, stop_time, rate_hz):
+    """Return (rest ns, answer, record) of a stop asked while a stop runs: its rest, no cut."""
+    rest_ns, q_rest = motion.t_end(period_ns), numbers_text(motion.q[-1])
+    text = f'already stopping: at rest at {format_ns(rest_ns)} s at q = {q_rest}'
+    return rest_ns, text, stop_record(None, 0, None, 0, stop_time, rate_hz, ())
