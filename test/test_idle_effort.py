@@ -48,6 +48,24 @@ def test_a_row_being_written_is_not_read_the_last_whole_one_is():
     assert bytes(s.row(1_002)) == b'a' * SIZE
 
 
+def test_a_write_that_ends_during_a_read_is_read_again_whole():
+    """The sequence word changed between the two looks: the torn row is not taken."""
+    class Racing(bytearray):
+        slot = None
+
+        def __getitem__(self, index):
+            out = bytearray.__getitem__(self, index)
+            if isinstance(index, slice) and self.slot is not None:
+                slot, self.slot = self.slot, None      # a whole write, once, mid-read
+                slot.write(b'b' * SIZE, 2_000, AGE_NS)
+            return out
+
+    s = IdleEffortSlot(Racing(IdleEffortSlot.size(SIZE)), SIZE)
+    s.write(b'a' * SIZE, 1_000, AGE_NS)
+    s.buffer.slot = s
+    assert bytes(s.row(2_001)) == b'b' * SIZE          # the torn 'a' copy was dropped
+
+
 class FakeScheduler:
     def __init__(self, is_hold):
         self.stream = type('S', (), {'is_hold': is_hold})()
@@ -65,9 +83,12 @@ def test_the_gate_takes_the_slot_row_on_hold_samples_only(is_hold):
     assert bytes(out[0]) == (b'm' if is_hold else b'h') * SIZE
 
 
-def writer(active=True, stamp_age_s=0.0, now=10**18):
+RECEIVED_S = 5.0       # the measured state's arrival on the fake monotonic clock
+
+
+def writer(stamp_age_s=0.0, now=10**18, take=True):
     model = CONFIG.model
-    measured = MeasuredState('/measured', model.joint_names, monotonic=lambda: 5.0)
+    measured = MeasuredState('/measured', model.joint_names, monotonic=lambda: RECEIVED_S)
     measured.take(list(model.joint_names), [0.3, 1.1], now - int(stamp_age_s * 1e9))
     s = slot()
     params = dict(default_parameters(), measured_state_max_age_s=0.1)
@@ -77,30 +98,46 @@ def writer(active=True, stamp_age_s=0.0, now=10**18):
         rows.append(G)
         return np.asarray(G, dtype=float).tobytes().ljust(SIZE, b'\0')
 
-    gravity = IdleGravity(s, measured, lambda: model, effort_row, params.__getitem__,
-                          lambda: active)
-    gravity.take(clock_ns=lambda: now)
-    return gravity, rows, s
+    gravity = IdleGravity(s, measured, lambda: model, effort_row, params.__getitem__)
+    if take:
+        gravity.take(clock_ns=lambda: now)
+    return gravity, rows, s, measured
 
 
-def test_the_controller_writes_g_of_a_fresh_measured_state_while_active_only():
-    gravity, rows, s = writer()
+def test_the_controller_writes_g_of_a_fresh_measured_state_stamped_with_its_arrival():
+    """Arrival on CLOCK_MONOTONIC (no clock step moves it), the state's own, not the write's."""
+    gravity, rows, s, measured = writer()
     np.testing.assert_allclose(rows[0], holding_torque(CONFIG.model, np.array([0.3, 1.1])),
                                rtol=0, atol=1e-12)
-    assert s.words[s.ARRIVAL_NS] == 10**18 and s.words[s.MAX_AGE_NS] == 100_000_000
-    assert writer(active=False)[1] == []
+    assert s.words[s.ARRIVAL_NS] == RECEIVED_S * 1e9 and s.words[s.MAX_AGE_NS] == AGE_NS
     assert writer(stamp_age_s=5.0)[1] == []           # stamped too long ago: not written
+    measured.take(['joint1'], [0.3], 10**18)           # dropped (a joint lacks): not fresher
+    gravity.take(clock_ns=lambda: 10**18)
+    assert s.words[s.ARRIVAL_NS] == RECEIVED_S * 1e9
 
 
 def test_each_change_of_what_the_stream_used_is_said_once():
-    gravity, _, s = writer()
+    gravity, _, s, _ = writer()
+    arrival = int(RECEIVED_S * 1e9)
     assert gravity.change() is None                    # the stream used nothing yet
-    s.row(10**18 + 1)
-    assert gravity.change()[0] == 'info' and gravity.change() is None
-    s.row(10**18 + AGE_NS + 1)
+    s.row(arrival + 1)
+    assert gravity.change() is None                    # its first use: nothing came back
+    s.row(arrival + AGE_NS + 1)
     level, text = gravity.change()
     assert level == 'warn' and 'falls back to the hold' in text and gravity.falling_back()
     assert gravity.status().startswith('hold (measured_gravity fallback')
+    s.write(b'n' * SIZE, arrival + AGE_NS, AGE_NS)
+    s.row(arrival + AGE_NS + 2)
+    assert gravity.change()[0] == 'info' and gravity.change() is None
+
+
+def test_a_row_is_copied_only_when_a_new_one_was_written():
+    s = slot()
+    s.write(b'a' * SIZE, 1_000, AGE_NS)
+    first = s.row(1_001)
+    assert s.row(1_002) is first                       # no new write: the same bytes object
+    s.write(b'b' * SIZE, 1_000, AGE_NS)
+    assert bytes(s.row(1_003)) == b'b' * SIZE
 
 
 @pytest.mark.parametrize('values, reason', [

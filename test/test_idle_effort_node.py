@@ -27,7 +27,7 @@ from primary_controller.core.planner import holding_torque
 
 GRAVITY = [0.0, -9.81, 0.0]
 Q_HELD, Q_SAGGED, Q_BACK = [0.2, 1.2], [0.15, 1.25], [0.1, 1.3]
-MAX_AGE_S = 0.2
+MAX_AGE_S = 1.0      # a loaded 2-core machine's hiccups stay under it
 
 
 class MeasuredPublisher:
@@ -111,7 +111,8 @@ def test_the_idle_command_follows_the_measured_state_and_falls_back_when_it_stop
         out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err[-3000:]
     assert err.count('the idle effort command falls back to the hold') == 1, err[-3000:]
-    assert 'the idle effort command is G of the measured state on' in err, err[-3000:]
+    back = [line for line in err.splitlines() if 'the idle effort command is G of the' in line]
+    assert len(back) == 1 and back[0].startswith('[INFO]'), err[-3000:]   # once, when back
     stale = [line for line in err.splitlines() if 'went stale' in line]
     assert len(stale) == 1 and stale[0].startswith('[WARN]'), err[-3000:]
     assert 'is fresh again' in err, err[-3000:]

@@ -7,12 +7,14 @@ With `idle_effort: measured_gravity` (and a measured topic), while the stream ho
 moving) its effort command each tick is the holding torque of eq. (13), G(q), at the newest
 measured state instead of at the held q: gravity compensation of the arm as it is. The
 controller computes G when a measured state arrives (`IdleGravity.take`, fresh and well
-stamped as a plan's start must be) and writes the serialized effort row into a shared block
-(`IdleEffortSlot`, a memfd both processes map, as the stream's status block); the stream reads
-it at each hold tick (`IdleEffortSlot.row`) and publishes it when it arrived at most
-measured_state_max_age_s ago (CLOCK_REALTIME, the stream's own clock), else the hold's own row:
-the fallback. The stream writes which it used (`state`), and the controller's watchdog says
-each change (`IdleGravity.change`: one WARN when it falls back, one INFO when it is back).
+stamped as a plan's start must be; inactive too, so that an activation finds it fresh) and
+writes the serialized effort row into a shared block (`IdleEffortSlot`, a memfd both processes
+map, as the stream's status block), stamped with the state's arrival (CLOCK_MONOTONIC, which
+both processes share and no clock step moves); the stream reads it at each hold tick
+(`IdleEffortSlot.row`, the row copied only when a new one was written) and publishes it when
+the state arrived at most measured_state_max_age_s ago, else the hold's own row: the fallback.
+The stream writes which it used (`state`), and the controller's watchdog says each change
+(`IdleGravity.change`: one WARN when it falls back, one INFO when it is back).
 
 The block is a sequence lock (the controller the only writer of the row, the stream of the
 state): the sequence word is odd while the row is written, and a row read between two equal,
@@ -39,6 +41,7 @@ class IdleEffortSlot:
         self.words = memoryview(buffer).cast('B')[:8 * self.HEADER].cast('q')
         self._row_at = 8 * self.HEADER
         self._last = None            # the last whole row read (a torn read takes it)
+        self._sequence = 0           # the sequence word of _last
 
     @classmethod
     def size(cls, row_size):
@@ -59,13 +62,12 @@ class IdleEffortSlot:
         words = self.words
         for _ in range(3):
             sequence = words[self.SEQUENCE]
-            if sequence & 1:
-                continue
+            if sequence == self._sequence or sequence & 1:
+                break                        # nothing new (no copy), or being written
             arrival, max_age = words[self.ARRIVAL_NS], words[self.MAX_AGE_NS]
             row = self.buffer[self._row_at:self._row_at + self.row_size]
             if words[self.SEQUENCE] == sequence:
-                if sequence:
-                    self._last = (row, arrival, max_age)
+                self._last, self._sequence = (row, arrival, max_age), sequence
                 break
         if self._last is None:
             return self._mark(NONE_YET, now_ns, None)
@@ -88,35 +90,33 @@ class IdleEffortSlot:
 class IdleGravity:
     """The controller's side: G(q_measured) into the slot, and what the stream did with it."""
 
-    def __init__(self, slot, measured, model, effort_row, parameter, active):
+    def __init__(self, slot, measured, model, effort_row, parameter):
         self.slot, self.measured = slot, measured
         self.model = model              # () -> the model in use (a payload changes it)
         self.effort_row = effort_row    # (model, G (n,)) -> the effort row, bytes
         self.parameter = parameter      # name -> value (the measured-state checks)
-        self.active = active            # () -> True while the effort commands are on
         self._said = NONE_YET
 
     def take(self, clock_ns=time.time_ns):
-        """After a measured state arrived: write G(q_measured) when fresh, well stamped, active."""
-        if not self.active():
-            return
+        """After a measured state arrived: write G(q_measured) when it is fresh, well stamped."""
         p = self.parameter
         max_age_s = p('measured_state_max_age_s')
-        now = clock_ns()
+        with self.measured.lock:
+            received = self.measured.received        # monotonic s of the last state taken
         try:
-            q = self.measured.positions(max_age_s, now, p('measured_stamp_tolerance_s'))
+            q = self.measured.positions(max_age_s, clock_ns(), p('measured_stamp_tolerance_s'))
         except PlanRejected:
             return                       # not written: the stream falls back when it is old
         model = self.model()
-        self.slot.write(self.effort_row(model, holding_torque(model, q)), now,
+        self.slot.write(self.effort_row(model, holding_torque(model, q)), int(received * 1e9),
                         int(max_age_s * 1e9))
 
     def change(self):
         """Return (level 'warn' or 'info', text) when the stream changed what it uses, or None."""
         state, since = self.slot.state()
-        if state == self._said or state == NONE_YET:
-            return None
-        self._said = state
+        said, self._said = self._said, state
+        if state == said or state == NONE_YET or (state == MEASURED and said == NONE_YET):
+            return None                  # no change, or the first use: nothing came back
         if state == FALLBACK:
             return 'warn', (f'idle_effort measured_gravity: no fresh measured state on '
                             f'{self.measured.topic} (measured_state_max_age_s '

@@ -189,14 +189,17 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         if link.idle_effort is not None:
             self.idle_gravity = IdleGravity(
                 link.idle_effort, self.measured, lambda: self.session.model,
-                lambda model, G: self.rows.effort_row(G), self.session.parameter,
-                lambda: self.session.active)
+                lambda model, G: self.rows.effort_row(G), self.session.parameter)
         return link
 
     def _on_measured(self):
         """After a measured state was taken: idle_effort measured_gravity's G to the stream."""
-        if self.idle_gravity is not None:
+        if self.idle_gravity is None:
+            return
+        try:
             self.idle_gravity.take()
+        except Exception as exc:  # noqa: B902 -- the subscription's callback must not end spin
+            self.get_logger().error(f'idle_effort measured_gravity: G not written: {exc}')
 
     def _warm_up(self):
         """Plan a zero-length line and serialize its answer once: the first request is fast."""

@@ -126,7 +126,7 @@ class EffortGate:
                 return True
             self.on, self.enabling = True, None
         if self.idle is not None and scheduler.stream.is_hold:
-            row = self.idle.row(time.time_ns()) or row      # stale: the hold's own G row
+            row = self.idle.row(time.monotonic_ns()) or row   # stale: the hold's own G row
         return self.publish(row)
 
 

@@ -98,7 +98,10 @@ class StreamWatch:
                 self.get_logger().warning(text)
                 self._stream_status(DiagnosticStatus.WARN, text,
                                     {'stall_ms': report.duration_ns * 1e-6})
-            self._say_changes()
+            try:
+                self._say_changes()
+            except Exception as exc:  # noqa: B902 -- the watchdog must go on (stalls)
+                self.get_logger().error(f'watchdog: {exc}', throttle_duration_sec=1.0)
             stalled = self.stall_reason(now)
             if stalled and (report is not None or time.monotonic() - said >= STALL_REPEAT_S):
                 said = time.monotonic()
