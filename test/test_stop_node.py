@@ -138,8 +138,8 @@ def test_a_stop_while_the_stream_is_frozen_is_refused_in_time_and_never_runs_lat
     """
     SIGSTOP of the stream 1 s into a 4 s motion, then ~/stop: refused within the deadline.
 
-    The answer comes within the stream command's deadline (2 s, plus the guard of a loaded
-    machine) and says the stream did not take it; after SIGCONT the stop does not happen late:
+    The answer comes within 2 s (the stop's deadline 0.5 s, the link's grace, the withdrawal)
+    and says the stream did not take it; after SIGCONT the stop does not happen late:
     the motion goes on (late samples skipped) to its goal and its own end.
     """
     ns = f'frozen_stop{os.getpid()}'
@@ -179,3 +179,31 @@ def test_a_stop_while_the_stream_is_frozen_is_refused_in_time_and_never_runs_lat
         proc.send_signal(2)
         out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err[-3000:]
+
+
+@pytest.mark.timeout(120)
+def test_a_second_ctrl_c_ends_the_wait_for_rest_at_once(harness):
+    """stop_time 3 s: the first SIGINT starts the stop, a second one 0.3 s later ends it all."""
+    ns = f'twice_int{os.getpid()}'
+    proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
+                         '-p', 'stop_time:=3.0')
+    try:
+        listener = Listener(harness, ns=f'/{ns}')
+        listener.wait_for_stream(timeout=30.0)
+        answer = listener.plan(START, GOAL, 4.0)
+        assert answer.plan.poses, listener.rejection_reasons()
+        wait_past(stamp_ns(answer.plan.poses[0].header.stamp) + 1_000_000_000, 30.0,
+                  'the motion did not run 1 s')
+        proc.send_signal(2)
+        time.sleep(0.3)
+        asked = time.monotonic()
+        proc.send_signal(2)
+        out, err = proc.communicate(timeout=30)
+        took = time.monotonic() - asked
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0 and 'Traceback' not in err, err[-3000:]
+    assert 'stopping mid-motion: stopping from ' in err, err[-3000:]
+    assert took < 2.0, took               # not the 3 s stop's rest

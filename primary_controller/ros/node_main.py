@@ -34,12 +34,23 @@ SIGNAL_POLL_S = 0.05     # stop_with_context_up: a signal ends the spin within t
 
 
 def spin_until_signal(executor, context):
-    """Spin until SIGINT or SIGTERM (taken from rclpy here) or the context's shutdown."""
+    """
+    Spin until SIGINT or SIGTERM (taken from rclpy here) or the context's shutdown.
+
+    Then Python's own handlers are back: a second Ctrl-C during the node's stop raises
+    KeyboardInterrupt (the wait for rest ends at once; the entry point exits 0 quietly), a
+    second SIGTERM ends the process.
+    """
     asked = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda number, frame: asked.append(number))
-    while context.ok() and not asked:
-        executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+    previous = {signum: signal.signal(signum, lambda number, frame: asked.append(number))
+                for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        while context.ok() and not asked:
+            executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
+                          else handler if handler is not None else signal.SIG_DFL)
     return asked
 
 
@@ -188,7 +199,7 @@ def spin_node(node_name, make_node, make_executor, args=None, errors=(),
     stderr; None when the node just stopped (the caller decides). node: None when it was never
     made. The node is stopped (`node.stop()`) and destroyed in every case; no traceback unless
     the context is still up. stop_with_context_up: SIGINT and SIGTERM end the spin with the
-    context up (`spin_until_signal`; a second one during the stop is taken and ignored).
+    context up (`spin_until_signal`; a second one during the stop ends it at once).
     """
     # rclpy.init first: it refuses a malformed --ros-args part (a params file YAML cannot read,
     # a trailing --params-file, -p NAME:=[0.1) in one line; remove_ros_args, which
