@@ -110,3 +110,30 @@ def test_every_transition_by_its_service_and_no_effort_command_outside_active(ha
             out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0 and 'Traceback' not in err, err[-3000:]
     assert 'cleanup is not supported' in err, err[-3000:]
+
+
+@pytest.mark.timeout(120)
+def test_a_stop_time_set_while_unconfigured_is_checked_at_configure(harness):
+    """ros2 param set stop_time 0.1 before configure (not checked then): configure refuses it."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    ns = f'late_stop_time{os.getpid()}'
+    proc = start_process('controller_node', '--ros-args', '-r', f'__ns:=/{ns}',
+                         '-p', 'autostart:=false', '-p', f'gravity:={GRAVITY}')
+    try:
+        listener = Listener(harness, ns=f'/{ns}')
+        managed = Managed(listener, ns)
+        assert managed.state() == 'unconfigured'
+        client = listener.node.create_client(SetParameters,
+                                             f'/{ns}/primary_controller/set_parameters')
+        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.1)
+        result = listener.call(client, SetParameters.Request(
+            parameters=[Parameter(name='stop_time', value=value)]))
+        assert result.results[0].successful, result
+        assert not managed.transition(Transition.TRANSITION_CONFIGURE)
+        assert managed.state() == 'unconfigured'
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    assert ('configure failed: parameter stop_time=0.1: too short for the effort limits at '
+            'initial_positions') in err, err[-3000:]

@@ -109,7 +109,9 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         values, prefixed = self._values, self._prefixed
         if self.get_parameter('use_sim_time').value:
             raise ConfigError(f'parameter {SIM_TIME_REFUSED}')
-        self.config = load_config(values.__getitem__, prefixed.get)
+        # stop_time may have been set since start (unconfigured: not checked then): its value now
+        now = dict(values, stop_time=self.get_parameter('stop_time').value)
+        self.config = load_config(now.__getitem__, prefixed.get)
         self.rate_hz = self.config.rate_hz
         self.period_ns = 1e9 / self.rate_hz
         self.effort_topic = values['effort_command_topic']
