@@ -89,6 +89,24 @@ def test_a_stop_mid_motion_comes_to_rest_and_the_queued_motion_never_runs(harnes
     assert 'stop: stopping from ' in err, err[-3000:]
 
 
+def interrupted_mid_motion(listener, proc, again_after_s=None):
+    """SIGINT 1 s into a 4 s line (again again_after_s later): (t_start, stderr, s to exit)."""
+    answer = listener.plan(START, GOAL, 4.0)
+    assert answer.plan.poses, listener.rejection_reasons()
+    t_start = stamp_ns(answer.plan.poses[0].header.stamp)
+    wait_past(t_start + 1_000_000_000, 30.0, 'the motion did not run 1 s')
+    proc.send_signal(2)
+    if again_after_s is not None:
+        time.sleep(again_after_s)
+        proc.send_signal(2)
+    asked = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    took = time.monotonic() - asked
+    assert proc.returncode == 0 and 'Traceback' not in err, err[-3000:]
+    assert 'stopping mid-motion: stopping from ' in err, err[-3000:]
+    return t_start, err, took
+
+
 @pytest.mark.timeout(120)
 def test_ctrl_c_mid_motion_stops_it_first_then_ends_the_stream_at_rest(harness):
     """SIGINT 1 s into a 4 s motion: the stop's deceleration is streamed, then exit 0."""
@@ -101,20 +119,11 @@ def test_ctrl_c_mid_motion_stops_it_first_then_ends_the_stream_at_rest(harness):
         listener.node.create_subscription(String, f'/{ns}/primary_controller/stops',
                                           stops.append, STOPS_QOS)
         listener.wait_for_stream(timeout=30.0)
-        answer = listener.plan(START, GOAL, 4.0)
-        assert answer.plan.poses, listener.rejection_reasons()
-        t_start = stamp_ns(answer.plan.poses[0].header.stamp)
-        wait_past(t_start + 1_000_000_000, 30.0, 'the motion did not run 1 s')
-        asked = time.monotonic()
-        proc.send_signal(2)
-        out, err = proc.communicate(timeout=30)
-        took = time.monotonic() - asked
+        t_start, err, took = interrupted_mid_motion(listener, proc)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert proc.returncode == 0 and 'Traceback' not in err, err[-3000:]
-    assert 'stopping mid-motion: stopping from ' in err, err[-3000:]
     assert took < 2.0 + STOP_TIME_S, took
     time.sleep(0.3)                        # the listener's last samples
     messages = [m for m in listener.joint_states() if stamp_ns(m.header.stamp) >= t_start]
@@ -190,20 +199,9 @@ def test_a_second_ctrl_c_ends_the_wait_for_rest_at_once(harness):
     try:
         listener = Listener(harness, ns=f'/{ns}')
         listener.wait_for_stream(timeout=30.0)
-        answer = listener.plan(START, GOAL, 4.0)
-        assert answer.plan.poses, listener.rejection_reasons()
-        wait_past(stamp_ns(answer.plan.poses[0].header.stamp) + 1_000_000_000, 30.0,
-                  'the motion did not run 1 s')
-        proc.send_signal(2)
-        time.sleep(0.3)
-        asked = time.monotonic()
-        proc.send_signal(2)
-        out, err = proc.communicate(timeout=30)
-        took = time.monotonic() - asked
+        _, _, took = interrupted_mid_motion(listener, proc, again_after_s=0.3)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert proc.returncode == 0 and 'Traceback' not in err, err[-3000:]
-    assert 'stopping mid-motion: stopping from ' in err, err[-3000:]
     assert took < 2.0, took               # not the 3 s stop's rest
