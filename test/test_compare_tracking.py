@@ -90,10 +90,11 @@ def _record_two_runs(tmp_path, heavy):
     the heavier one (URDF heavy); a recorder each, started once its plant publishes (a
     recorder that is already running may match a new publisher late).
     """
-    # The plan goes out 1 s before its first sample (start_delay; 0.1 s by default): the plants
-    # reset to it (sync_on_plan) only when it arrives first, and under load it once did not.
+    # The plan goes out 2 s before its first sample (start_delay; 0.1 s by default): the plants
+    # reset to it (sync_on_plan) only when it arrives first; under load it once did not with
+    # 0.1 s, and once not with 1 s (the plant 1.3 s behind: a fresh-clone run).
     controller = start_logged(tmp_path, 'controller', 'controller_node', '--ros-args', '-p',
-                              'start_delay:=1.0')
+                              'start_delay:=2.0')
     codes, runs = {}, []
     try:
         answer = _plan(['0.5', '0.3'], ['0.5', '0.5'])
