@@ -34,8 +34,11 @@ lint: $(STAMP)
 
 # Two pytest-xdist workers (this machine's 2 cores; each its own DDS domain, test/conftest.py):
 # most of a test's time is waiting on processes and DDS, and one worker left a core idle.
+# Then the `alone` cases by themselves: the MuJoCo plants of test_compare_tracking fell seconds
+# behind whenever the other worker ran a heavy case beside them.
 test: $(STAMP) lint
-	$(VENV)/bin/pytest -q -n 2 --dist worksteal test
+	$(VENV)/bin/pytest -q -n 2 --dist worksteal -m 'not alone' test
+	$(VENV)/bin/pytest -q -m alone test
 
 demo: $(STAMP)
 	$(PY) -m primary_controller.review.demo_run --out out

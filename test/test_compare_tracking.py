@@ -137,6 +137,7 @@ def _record_one(tmp_path, name, args, start, goal, codes, runs):
 
 
 @pytest.mark.slow
+@pytest.mark.alone             # make test: after the parallel part (plants starved beside it)
 @pytest.mark.timeout(300)      # its two plants, and the wait for the other worker's heavy test
 def test_compare_run_reports_the_tracking_and_fails_on_a_heavier_plant(
         tmp_path, capsys, cores_to_itself):
