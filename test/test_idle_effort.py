@@ -94,7 +94,7 @@ def writer(stamp_age_s=0.0, now=10**18, take=True):
     params = dict(default_parameters(), measured_state_max_age_s=0.1)
     rows = []
 
-    def effort_row(model, G):
+    def effort_row(G):
         rows.append(G)
         return np.asarray(G, dtype=float).tobytes().ljust(SIZE, b'\0')
 

@@ -93,7 +93,7 @@ class IdleGravity:
     def __init__(self, slot, measured, model, effort_row, parameter):
         self.slot, self.measured = slot, measured
         self.model = model              # () -> the model in use (a payload changes it)
-        self.effort_row = effort_row    # (model, G (n,)) -> the effort row, bytes
+        self.effort_row = effort_row    # G (n,) -> the effort row, bytes
         self.parameter = parameter      # name -> value (the measured-state checks)
         self._said = NONE_YET
 
@@ -108,7 +108,7 @@ class IdleGravity:
         except PlanRejected:
             return                       # not written: the stream falls back when it is old
         model = self.model()
-        self.slot.write(self.effort_row(model, holding_torque(model, q)), int(received * 1e9),
+        self.slot.write(self.effort_row(holding_torque(model, q)), int(received * 1e9),
                         int(max_age_s * 1e9))
 
     def change(self):

@@ -359,7 +359,8 @@ class ControllerSession:
             return 0, 'already at rest' + withdrawn_text(withdrawn), stop_record(
                 None, 0, None, 0, stop_time, self.rate_hz, queued if withdrawn else ())
         motion, k = point
-        if motion.is_stop and not [a for a in accepted if a.t_start > motion.t_start]:
+        behind = [a for a in accepted if a.t_start > motion.t_start]   # queued after it
+        if motion.is_stop and not behind:
             return already_stopping(motion, self.period_ns, stop_time, self.rate_hz)
         stop = stop_samples(self.model, motion.q[k], motion.dq[k], motion.ddq[k], stop_time,
                             self.rate_hz)
@@ -370,8 +371,7 @@ class ControllerSession:
             q_rest, timeout_s)
         rest_ns = at + int(round((len(stop.t) - 1) * self.period_ns))
         record = stop_record(motion, k, stop, rest_ns, stop_time, self.rate_hz,
-                             [a for a in accepted if a.t_start > motion.t_start] if withdrawn
-                             else ())
+                             behind if withdrawn else ())
         with self.lock:
             self.held_q, self.expected_generation = q_rest.copy(), command
             self.held_G = stop.terms.gravity[-1].copy()

@@ -191,7 +191,7 @@ class PrimaryController(StreamWatch, ControllerLifecycle, LifecycleNode):
         if link.idle_effort is not None:
             self.idle_gravity = IdleGravity(
                 link.idle_effort, self.measured, lambda: self.session.model,
-                lambda model, G: self.rows.effort_row(G), self.session.parameter)
+                lambda G: self.rows.effort_row(G), self.session.parameter)
         return link
 
     def _on_measured(self):

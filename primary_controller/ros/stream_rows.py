@@ -107,9 +107,7 @@ class StreamRows:
             raise ValueError(f'stop_command {stop_command!r}: one of {", ".join(STOP_COMMANDS)}')
         if self.command_order is None or stop_command not in ('zero', 'nan'):
             return None
-        value = 0.0 if stop_command == 'zero' else np.nan
-        row = np.full((1, len(self.command_order)), value)
-        return self.layouts[2].encode(row, np.zeros((1, 0), dtype=np.int64))[0].tobytes()
+        return self.effort_row(np.full(self.model.n, 0.0 if stop_command == 'zero' else np.nan))
 
     def stamp_offsets(self):
         """Return, per topic, where in a row its stamp goes."""
